@@ -1,0 +1,1 @@
+"""Pure hair algorithms: numpy arrays in, numpy arrays out (frame H, millimetres)."""

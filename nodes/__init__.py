@@ -1,0 +1,1 @@
+"""Built-in hairgraph node types, one module per type (installed as ``hairgraph_nodes``)."""
