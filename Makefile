@@ -1,0 +1,31 @@
+# Set-up on a fresh machine: `make demo` and `make test` (both create/update .venv first).
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+.PHONY: install demo test lint bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip "setuptools>=69" wheel
+	$(PY) -m pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+install: $(STAMP)
+
+demo: install
+	$(VENV)/bin/hairgraph run pipelines/demo.yaml -o out
+	@echo "demo: review stage out/hair.usda, cook report out/cook.json"
+
+test: install
+	$(PY) -m pytest -q
+
+lint: install
+	$(VENV)/bin/ruff check .
+
+bench: install
+	$(PY) benchmarks/usd_io.py
+
+clean:
+	rm -rf out pipelines/.hairgraph .pytest_cache

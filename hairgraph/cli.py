@@ -1,0 +1,280 @@
+"""The ``hairgraph`` command line (DESIGN §4).
+
+Exit codes: 0 success, 2 bad input (graph, params, files, data), 1 internal failure.
+Errors are one line on stderr; ``--debug`` adds the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import traceback
+from pathlib import Path
+
+from . import __version__
+from .errors import BadInput
+
+EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
+
+DESCRIPTION = """\
+hairgraph: single-view 3D hair modelling (Hu et al. 2015) as a graph of cached nodes.
+Graphs are YAML files; every curve result is a USD BasisCurves layer in millimetres.
+"""
+
+EPILOG = """\
+examples:
+  hairgraph run pipelines/demo.yaml            cook the demo graph into out/
+  hairgraph run g.yaml -p photo=me.png -o res  override a graph parameter, write to res/
+  hairgraph check g.yaml                       validate a graph without cooking
+  hairgraph nodes Resample                     document one node type
+  hairgraph validate out/*.usdc                check USD layers
+  hairgraph view out/resample.hair.usdc        render a preview PNG
+
+exit codes: 0 ok, 2 bad input (graph, params, files, data), 1 internal error.
+"""
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return EXIT_BAD_INPUT
+    try:
+        return args.func(args) or EXIT_OK
+    except BadInput as exc:
+        _fail(args, f"error: {exc}")
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("hairgraph: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return EXIT_OK
+    except Exception as exc:  # anything else is our bug: say so, briefly
+        _fail(args, f"internal error: {type(exc).__name__}: {exc}"
+              + ("" if args.debug else " (run with --debug for the traceback)"))
+        return EXIT_INTERNAL
+
+
+def _fail(args, message: str) -> None:
+    if getattr(args, "debug", False):
+        traceback.print_exc()
+    print(f"hairgraph: {' '.join(message.split())}", file=sys.stderr)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hairgraph", description=DESCRIPTION, epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"hairgraph {__version__}")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(title="commands", metavar="COMMAND")
+
+    def graph_args(p):
+        p.add_argument("graph", type=Path, help="the graph file (YAML)")
+        p.add_argument("-p", "--param", action="append", default=[], metavar="NAME=VALUE",
+                       help="set a graph parameter (repeatable); paths are relative to "
+                            "the current folder")
+
+    p = sub.add_parser("run", parents=[common], help="cook a graph",
+                       description="Cook a graph (or one node and what it needs), reusing "
+                                   "cached results, and write the results to the output folder.")
+    graph_args(p)
+    p.add_argument("-o", "--out", type=Path, default=Path("out"),
+                   help="output folder (default: out)")
+    p.add_argument("--cache", type=Path, default=None,
+                   help="cache folder (default: $HAIRGRAPH_CACHE or .hairgraph/cache next "
+                        "to the graph file)")
+    p.add_argument("--cache-mode", default="auto", choices=["auto", "read", "write", "off"],
+                   help="auto: use and fill the cache; read: use it, never write it; write: "
+                        "always cook and refresh it; off: ignore it")
+    p.add_argument("--node", default=None, help="cook only this node and what it needs")
+    p.add_argument("--progress", default="auto", choices=["auto", "bar", "openjd", "none"],
+                   help="progress display: a bar on a terminal (auto), OpenJD stdout lines "
+                        "for farm schedulers, or none")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("check", parents=[common], help="validate a graph without cooking")
+    graph_args(p)
+    p.set_defaults(func=_cmd_check)
+
+    p = sub.add_parser("summary", parents=[common],
+                       help="cook order, and whether each node's result is cached")
+    graph_args(p)
+    p.add_argument("--cache", type=Path, default=None, help="cache folder (as for run)")
+    p.set_defaults(func=_cmd_summary)
+
+    p = sub.add_parser("nodes", parents=[common], help="list node types with ports and params")
+    p.add_argument("type", nargs="?", help="document only this node type")
+    p.add_argument("--schema", action="store_true",
+                   help="print the JSON Schema of the params (generated from the declarations)")
+    p.set_defaults(func=_cmd_nodes)
+
+    p = sub.add_parser("graph", parents=[common], help="print the graph as dot or mermaid")
+    graph_args(p)
+    p.add_argument("--format", default="dot", choices=["dot", "mermaid"])
+    p.set_defaults(func=_cmd_graph)
+
+    p = sub.add_parser("validate", parents=[common],
+                       help="USD validation plus hairgraph's curve checks, one line per problem")
+    p.add_argument("layers", nargs="+", type=Path, metavar="LAYER")
+    p.set_defaults(func=_cmd_validate)
+
+    p = sub.add_parser("view", parents=[common], help="render a curves layer to a PNG")
+    p.add_argument("layer", type=Path)
+    p.add_argument("-o", "--out", type=Path, default=None,
+                   help="PNG to write (default: LAYER with .png)")
+    p.add_argument("--override", type=Path, action="append", default=[],
+                   help="override layer composed over LAYER (repeatable, strongest first)")
+    p.add_argument("--color-by", default="exampleId",
+                   help="per-strand primvar choosing colours (default exampleId)")
+    p.add_argument("--size", type=int, nargs=2, default=[1024, 1024], metavar=("W", "H"))
+    p.set_defaults(func=_cmd_view)
+    return parser
+
+
+def _parse_params(items: list[str]) -> dict[str, str]:
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise BadInput(f"expected NAME=VALUE, got {item!r}", field="-p")
+        out[name.strip()] = value
+    return out
+
+
+def _load(args):
+    from .graph import load_graph
+
+    return load_graph(args.graph, _parse_params(args.param))
+
+
+def _cmd_run(args) -> int:
+    from .cook import Cooker
+    from .progress import make_reporter
+
+    graph = _load(args)
+    if args.node is not None and args.node not in graph.nodes:
+        raise BadInput(f"no node named '{args.node}' (nodes: {', '.join(graph.nodes)})",
+                       file=str(args.graph), field="--node")
+    cooker = Cooker(graph, cache_dir=args.cache, mode=args.cache_mode,
+                    reporter=make_reporter(args.progress))
+    results = cooker.run(args.out, target=args.node)
+    cooked = sum(r.status == "cooked" for r in results)
+    seconds = sum(r.seconds for r in results)
+    stream = sys.stderr if args.progress == "openjd" else sys.stdout
+    print(f"hairgraph: {len(results)} nodes, {cooked} cooked, {len(results) - cooked} cached, "
+          f"{seconds:.2f} s of cooking; results in {args.out}/", file=stream)
+    return EXIT_OK
+
+
+def _cmd_check(args) -> int:
+    graph = _load(args)
+    print(f"{args.graph}: ok ({len(graph.nodes)} nodes: {' -> '.join(graph.order)})")
+    return EXIT_OK
+
+
+def _cmd_summary(args) -> int:
+    from .cook import Cooker
+
+    graph = _load(args)
+    cooker = Cooker(graph, cache_dir=args.cache)
+    width = max(len(n) for n in graph.order)
+    for i, name in enumerate(graph.order, 1):
+        spec = graph.nodes[name]
+        state = "cached" if cooker.is_cached(name) else "to cook"
+        inputs = ", ".join(f"{p}<-{u}.{o}" for p, (u, o) in spec.inputs.items())
+        print(f"{i:3d}. {name:<{width}}  {spec.type.name:<16} {state:<8} "
+              f"{cooker.key(name)[:12]}  {inputs}")
+    return EXIT_OK
+
+
+def _cmd_nodes(args) -> int:
+    from .registry import default_registry
+
+    reg = default_registry()
+    names = reg.names()
+    if args.type:
+        if args.type not in reg:
+            raise BadInput(f"unknown node type '{args.type}' (known: {', '.join(names)})")
+        names = [args.type]
+    if args.schema:
+        schemas = {n: reg.get(n).params_schema() for n in names}
+        print(json.dumps(schemas[names[0]] if args.type else schemas, indent=2))
+        return EXIT_OK
+    for name in names:
+        cls = reg.get(name)
+        print(f"{name} (version {cls.version}) — {cls.summary()}")
+        print(f"  from: {cls.origin}")
+        for port in cls.inputs:
+            print(f"  input  {port.name}: {port.type}{' (optional)' if port.optional else ''}"
+                  f" — {port.doc}")
+        for port in cls.outputs:
+            print(f"  output {port.name}: {port.type} — {port.doc}")
+        for param in cls.params:
+            print(f"  param  {param.name}: {param.describe()} — {param.doc}")
+        print()
+    return EXIT_OK
+
+
+def _cmd_graph(args) -> int:
+    graph = _load(args)
+    if args.format == "dot":
+        print(f'digraph "{graph.name}" {{\n  rankdir=LR;\n  node [shape=box];')
+        for name in graph.order:
+            spec = graph.nodes[name]
+            print(f'  "{name}" [label="{name}\\n{spec.type.name}"];')
+            for port, (up, out) in spec.inputs.items():
+                print(f'  "{up}" -> "{name}" [label="{out} → {port}"];')
+        print("}")
+    else:
+        print("flowchart LR")
+        for name in graph.order:
+            spec = graph.nodes[name]
+            print(f'  {name}["{name}<br/>{spec.type.name}"]')
+            for port, (up, out) in spec.inputs.items():
+                print(f"  {up} -->|{out} → {port}| {name}")
+    return EXIT_OK
+
+
+def _cmd_validate(args) -> int:
+    from .validation import validate_layer
+
+    bad = 0
+    for layer in args.layers:
+        if not layer.is_file():
+            print(f"{layer}: file not found")
+            bad += 1
+            continue
+        problems = validate_layer(layer)
+        for problem in problems:
+            print(problem)
+        if problems:
+            bad += 1
+        else:
+            print(f"{layer}: ok")
+    if bad:
+        print(f"hairgraph: {bad} of {len(args.layers)} layers have problems", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return EXIT_OK
+
+
+def _cmd_view(args) -> int:
+    from .view import render_strands
+
+    if not args.layer.is_file():
+        raise BadInput("file not found", file=str(args.layer))
+    out = args.out or args.layer.with_suffix(".png")
+    try:
+        render_strands(args.layer, out, overrides=args.override, size=tuple(args.size),
+                       color_by=args.color_by)
+    except ValueError as exc:
+        raise BadInput(str(exc), file=str(args.layer)) from None
+    print(out)
+    return EXIT_OK
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

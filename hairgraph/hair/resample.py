@@ -1,0 +1,104 @@
+"""Arc-length resampling of strands, vectorised over strands."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def arc_lengths(points: np.ndarray) -> np.ndarray:
+    """Cumulative arc length along each strand.
+
+    Parameters
+    ----------
+    points : (S, n, 3) float, mm.
+
+    Returns
+    -------
+    (S, n) float64, mm; column 0 is 0 and the last column is each strand's length.
+    """
+    d = np.diff(np.asarray(points, dtype=np.float64), axis=1)
+    seg = np.sqrt(np.einsum("...i,...i->...", d, d))
+    out = np.zeros(points.shape[:2], dtype=np.float64)
+    np.cumsum(seg, axis=1, out=out[:, 1:])
+    return out
+
+
+def resample_fixed(points: np.ndarray, samples: int) -> np.ndarray:
+    """Resample strands of one vertex count to ``samples`` points uniform in arc length.
+
+    Parameters
+    ----------
+    points : (S, n, 3) float, mm, root first; n >= 2.
+    samples : number of output points per strand, >= 2.
+
+    Returns
+    -------
+    (S, samples, 3) float32. Roots and tips are kept exactly; a strand of zero length
+    collapses to copies of its root.
+    """
+    points = np.asarray(points)
+    s, n = points.shape[:2]
+    counts = np.full(s, n, dtype=np.int64)
+    return resample_ragged(points.reshape(-1, 3), counts, samples)
+
+
+def resample_ragged(points: np.ndarray, counts: np.ndarray, samples: int) -> np.ndarray:
+    """Resample strands of any vertex counts (CSR layout) to ``samples`` points each.
+
+    Parameters
+    ----------
+    points : (P, 3) float, mm; strand i is the next ``counts[i]`` points.
+    counts : (S,) int, each >= 2.
+    samples : output points per strand, >= 2.
+
+    Returns
+    -------
+    (S, samples, 3) float32. Roots and tips are kept exactly.
+    """
+    return resample_with_values(points, counts, samples)[0]
+
+
+def resample_with_values(
+    points: np.ndarray, counts: np.ndarray, samples: int, values: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Like :func:`resample_ragged`, also interpolating per-vertex ``values`` (P, ...) at the
+    same arc-length positions (e.g. widths). Returns ``(points (S, samples, 3) float32,
+    values (S, samples, ...) float32 or None)``."""
+    if samples < 2:
+        raise ValueError(f"samples must be >= 2, got {samples}")
+    counts = np.asarray(counts, dtype=np.int64)
+    s = counts.size
+    if s == 0:
+        empty = np.zeros((0, samples, 3), dtype=np.float32)
+        return empty, None if values is None else np.zeros((0, samples), np.float32)
+    if counts.min() < 2:
+        raise ValueError("every strand needs at least 2 points to be resampled")
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    d = np.diff(pts, axis=0)
+    seg = np.sqrt(np.einsum("ij,ij->i", d, d))
+    seg[starts[1:] - 1] = 0.0  # the "segment" joining two strands does not exist
+    cum = np.concatenate([[0.0], np.cumsum(seg)])  # (P,) running length over all strands
+    base = cum[starts]
+    total = cum[starts + counts - 1] - base  # (S,)
+    # Strand i's targets live in [base_i, base_i + total_i]; one global search serves all.
+    target = base[:, None] + np.linspace(0.0, 1.0, samples)[None, :] * total[:, None]
+    idx = np.searchsorted(cum, target, side="right") - 1
+    idx = np.clip(idx, starts[:, None], (starts + counts - 2)[:, None])
+    lo, hi = cum[idx], cum[idx + 1]
+    span = hi - lo
+    t = np.divide(target - lo, span, out=np.zeros_like(target), where=span > 0)
+    t[:, 0], t[:, -1] = 0.0, 1.0  # roots and tips exactly
+    idx[:, 0] = starts
+    idx[:, -1] = starts + counts - 2
+    out = _lerp(np.asarray(points, dtype=np.float32).reshape(-1, 3), idx, t.astype(np.float32))
+    vals = None
+    if values is not None:
+        vals = _lerp(np.asarray(values, dtype=np.float64), idx, t)
+    return out.astype(np.float32), None if vals is None else vals.astype(np.float32)
+
+
+def _lerp(values: np.ndarray, idx: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """values[idx] + t * (values[idx + 1] - values[idx]), broadcasting trailing dims."""
+    tt = t.reshape(t.shape + (1,) * (values.ndim - 1))
+    return values[idx] + tt * (values[idx + 1] - values[idx])

@@ -1,0 +1,114 @@
+"""The node contract: a node type declares its ports and params once, and computes.
+
+A node type is a subclass of :class:`Node` with class attributes ``version``, ``inputs``,
+``outputs`` and ``params`` and a :meth:`Node.compute` method. The engine validates params
+against the declarations, derives the cache key (see :mod:`hairgraph.cache`) and hands
+``compute`` a :class:`Context` with resolved inputs and params. ``compute`` returns a dict of
+output values; the engine writes them. A node never writes outside ``ctx.workdir``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+from .params import Param, params_schema
+
+
+@dataclass(frozen=True)
+class Input:
+    """An input port: ``name``, artifact ``type`` (e.g. ``Strands``) and a one-line doc."""
+
+    name: str
+    type: str
+    doc: str = ""
+    optional: bool = False
+
+
+@dataclass(frozen=True)
+class Output:
+    """An output port: ``name``, artifact ``type`` and a one-line doc."""
+
+    name: str
+    type: str
+    doc: str = ""
+
+
+@dataclass
+class Context:
+    """What ``compute`` receives.
+
+    Attributes
+    ----------
+    node : the node's name in the graph.
+    inputs : input values by port name (loaded artifacts, overrides composed).
+    params : resolved params by name (paths absolute).
+    workdir : a private folder for this cook; extra files written here (pictures, reports)
+        are kept in the cache entry and copied to the run's output folder as
+        ``<node>.<filename>``.
+    progress : ``progress(fraction in [0, 1], status="")`` reports progress of this node.
+    """
+
+    node: str
+    inputs: dict[str, Any]
+    params: dict[str, Any]
+    workdir: Path
+    progress: Callable[..., None] = field(default=lambda fraction, status="": None)
+
+    def extra_file(self, name: str) -> Path:
+        """Path for an extra output file named ``name`` inside ``workdir``."""
+        return self.workdir / name
+
+
+class Node:
+    """Base class of node types. Subclasses declare:
+
+    - ``name``: the type name used in graph files (defaults to the class name);
+    - ``version``: an int, bumped whenever results change (it is part of the cache key);
+    - ``inputs``, ``outputs``: lists of :class:`Input` / :class:`Output`;
+    - ``params``: a list of :class:`~hairgraph.params.Param`;
+    - a docstring whose first line says what the node does.
+    """
+
+    name: ClassVar[str] = ""
+    version: ClassVar[int] = 1
+    inputs: ClassVar[list[Input]] = []
+    outputs: ClassVar[list[Output]] = []
+    params: ClassVar[list[Param]] = []
+    #: Where the registry found this type (module file or entry point); set by the registry.
+    origin: ClassVar[str] = ""
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        if "name" not in cls.__dict__ or not cls.__dict__["name"]:
+            cls.name = cls.__name__
+
+    def compute(self, ctx: Context) -> dict[str, Any]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    # Declarations, looked up by name -------------------------------------------------------
+    @classmethod
+    def param(cls, name: str) -> Param | None:
+        return next((p for p in cls.params if p.name == name), None)
+
+    @classmethod
+    def input(cls, name: str) -> Input | None:
+        return next((p for p in cls.inputs if p.name == name), None)
+
+    @classmethod
+    def output(cls, name: str) -> Output | None:
+        return next((p for p in cls.outputs if p.name == name), None)
+
+    @classmethod
+    def summary(cls) -> str:
+        doc = (cls.__doc__ or "").strip()
+        return doc.splitlines()[0] if doc else ""
+
+    @classmethod
+    def params_schema(cls) -> dict:
+        """JSON Schema of this type's params, generated from the declarations."""
+        schema = params_schema(cls.params)
+        schema["title"] = f"{cls.name} params (version {cls.version})"
+        return schema

@@ -1,0 +1,28 @@
+"""Resample: arc-length resampling of every strand to a fixed number of points."""
+
+from hairgraph.node import Context, Input, Node, Output
+from hairgraph.params import Param
+
+
+class Resample(Node):
+    """Resample every strand to `samples` points spaced uniformly in arc length."""
+
+    version = 1
+    inputs = [Input("hair", "Strands", "the strands to resample")]
+    outputs = [Output("hair", "Strands", "the same strands with `samples` points each")]
+    params = [
+        Param("samples", "int", default=100, minimum=2, unit="points",
+              doc="points per strand after resampling, root and tip included"),
+    ]
+
+    def compute(self, ctx: Context) -> dict:
+        from hairgraph.hair.resample import resample_with_values
+        from hairgraph.strands import Strands
+
+        hair = ctx.inputs["hair"]
+        n = ctx.params["samples"]
+        points, widths = resample_with_values(hair.points, hair.counts, n, hair.widths)
+        return {"hair": Strands(
+            points=points.reshape(-1, 3), counts=[n] * hair.num_strands,
+            widths=None if widths is None else widths.reshape(-1),
+            primvars=dict(hair.primvars), metadata=dict(hair.metadata), guides=hair.guides)}

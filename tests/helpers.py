@@ -1,0 +1,32 @@
+"""Helpers shared by the engine tests."""
+
+from pathlib import Path
+from textwrap import dedent
+
+from hairgraph.registry import build_registry
+
+FIXTURE_NODES = Path(__file__).parent / "fixture_nodes"
+
+
+def fixture_registry():
+    """The built-in nodes plus the test node types (no entry points: hermetic)."""
+    return build_registry(extra_folders=[FIXTURE_NODES], entry_points=False)
+
+
+def write(path: Path, text: str) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(dedent(text).lstrip())
+    return path
+
+
+CHAIN = """
+hairgraph: 1
+name: chain
+params:
+  start: {type: float, default: 0.0}
+nodes:
+  make: {type: MakeStrands, params: {count: 3, value: "${start}"}}
+  move: {type: Offset, inputs: {hair: make.hair}, params: {dy: 2.0}}
+  again: {type: Offset, inputs: {hair: move}, params: {dy: 3.0}}
+outputs: {hair: again.hair}
+"""
