@@ -1,0 +1,288 @@
+"""USD validation of hairgraph layers: pxr's stock validators plus hairgraph's curve checks.
+
+hairgraph's checks are registered with ``UsdValidation.ValidationRegistry`` as ordinary
+validators (usd-core 26.11's Python bindings expose ``RegisterPrimValidator`` and
+``RegisterStageValidator``; the task functions receive ``(prim | stage, timeRange)``), so they
+run in the same ``UsdValidation.ValidationContext`` as the stock ones and any tool that loads
+all validators after :func:`register_validators` sees them too. Their names start with
+``hairgraph:`` and they carry the keyword ``hairgraph``:
+
+- ``hairgraph:CurveVertexCounts`` -- ``curveVertexCounts`` exist, are >= 0 and sum to the
+  number of points; every curve has >= 2 points (>= 4, 3n+1 for cubic bezier);
+- ``hairgraph:CurveWidthsSize`` -- ``widths`` size matches its interpolation;
+- ``hairgraph:CurveFiniteValues`` -- no NaN/inf in ``points`` or ``widths``;
+- ``hairgraph:CurveTypeAuthored`` -- ``type`` is authored (else it falls back to cubic);
+- ``hairgraph:StageUnits`` -- authored ``metersPerUnit`` is 0.001 and ``upAxis`` is Y (the
+  stock ``StageMetadataChecker`` validators report missing metadata and ``defaultPrim``).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+from pxr import Usd, UsdGeom, UsdValidation
+
+from hairgraph.usd_io import METERS_PER_UNIT, UP_AXIS, LayerError, _open_layer
+
+__all__ = ["Problem", "validate_layer", "register_validators", "HAIRGRAPH_VALIDATORS"]
+
+_V = UsdValidation
+_ERROR = _V.ValidationErrorType.Error
+_WARN = _V.ValidationErrorType.Warn
+_LOCK = threading.Lock()
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One validation problem (an error or a warning) found in a layer."""
+
+    layer: str
+    prim: str
+    check: str
+    message: str
+    severity: str = "error"
+
+    def __str__(self) -> str:
+        prefix = "warning: " if self.severity == "warning" else ""
+        return f"{self.layer}: {self.prim}: {self.check}: {prefix}{self.message}"
+
+
+# --------------------------------------------------------------------------------------------
+# hairgraph's checks (each returns a list of (error name, message))
+
+
+def _value(attr: Usd.Attribute):
+    if not attr:
+        return None
+    value = attr.Get()
+    if value is None and attr.GetNumTimeSamples():
+        value = attr.Get(Usd.TimeCode.EarliestTime())
+    return value
+
+
+def _check_counts(prim: Usd.Prim) -> list[tuple[str, str]]:
+    curves = UsdGeom.BasisCurves(prim)
+    counts_v = _value(curves.GetCurveVertexCountsAttr())
+    points_v = _value(curves.GetPointsAttr())
+    if counts_v is None:
+        return [("MissingCurveVertexCounts", "curveVertexCounts is not authored")]
+    counts = np.asarray(counts_v, dtype=np.int64).reshape(-1)
+    num_points = 0 if points_v is None else len(points_v)
+    out = []
+    if counts.size and counts.min() < 0:
+        out.append(("NegativeCount", f"{int((counts < 0).sum())} curves have negative counts"))
+    if int(counts.sum()) != num_points:
+        out.append(
+            (
+                "CountsMismatch",
+                f"curveVertexCounts sum to {int(counts.sum())} but there are "
+                f"{num_points} points",
+            )
+        )
+    short = int((counts < 2).sum())
+    if short:
+        out.append(("CurveTooShort", f"{short} curves have fewer than 2 points"))
+    if curves.GetTypeAttr().Get() == UsdGeom.Tokens.cubic and curves.GetWrapAttr().Get() in (
+        UsdGeom.Tokens.nonperiodic,
+        UsdGeom.Tokens.pinned,
+    ):
+        basis = curves.GetBasisAttr().Get()
+        bad = counts < 4
+        if basis == UsdGeom.Tokens.bezier:
+            bad |= (counts - 4) % 3 != 0
+        if bad.any():
+            out.append(
+                (
+                    "CubicVertexCounts",
+                    f"{int(bad.sum())} cubic {basis} curves have vertex counts that are not "
+                    "valid for that basis (bezier needs 3n+1 >= 4)",
+                )
+            )
+    return out
+
+
+def _check_widths(prim: Usd.Prim) -> list[tuple[str, str]]:
+    curves = UsdGeom.BasisCurves(prim)
+    widths = _value(curves.GetWidthsAttr())
+    if widths is None:
+        return []
+    n = len(widths)
+    t = Usd.TimeCode.Default()
+    interp = curves.GetWidthsInterpolation()
+    expected = {
+        UsdGeom.Tokens.constant: lambda: 1,
+        UsdGeom.Tokens.uniform: lambda: curves.ComputeUniformDataSize(t),
+        UsdGeom.Tokens.varying: lambda: curves.ComputeVaryingDataSize(t),
+        UsdGeom.Tokens.vertex: lambda: curves.ComputeVertexDataSize(t),
+        UsdGeom.Tokens.faceVarying: lambda: curves.ComputeVaryingDataSize(t),
+    }.get(interp, lambda: -1)()
+    if n == expected:
+        return []
+    fits = curves.ComputeInterpolationForSize(n, t) or "no interpolation"
+    return [
+        (
+            "WidthsSizeMismatch",
+            f"widths has {n} values but {interp} interpolation needs {expected} "
+            f"(that size fits {fits})",
+        )
+    ]
+
+
+def _check_finite(prim: Usd.Prim) -> list[tuple[str, str]]:
+    curves = UsdGeom.BasisCurves(prim)
+    out = []
+    for name, attr in (("points", curves.GetPointsAttr()), ("widths", curves.GetWidthsAttr())):
+        value = _value(attr)
+        if value is None:
+            continue
+        arr = np.asarray(value, dtype=np.float64)
+        bad = int((~np.isfinite(arr)).any(axis=-1).sum()) if arr.ndim > 1 else int(
+            (~np.isfinite(arr)).sum()
+        )
+        if bad:
+            out.append(("NonFiniteValues", f"{name} has {bad} NaN or infinite values"))
+    return out
+
+
+def _check_type(prim: Usd.Prim) -> list[tuple[str, str]]:
+    if UsdGeom.BasisCurves(prim).GetTypeAttr().HasAuthoredValue():
+        return []
+    return [
+        (
+            "TypeNotAuthored",
+            "type is not authored and falls back to cubic (bezier needs 3n+1 vertices); "
+            "author type = \"linear\" for polylines",
+        )
+    ]
+
+
+def _check_stage(stage: Usd.Stage) -> list[tuple[str, str]]:
+    out = []
+    if stage.HasAuthoredMetadata("metersPerUnit"):
+        mpu = float(stage.GetMetadata("metersPerUnit"))
+        if not math.isclose(mpu, METERS_PER_UNIT, rel_tol=1e-9):
+            out.append(
+                (
+                    "NotMillimetres",
+                    f"metersPerUnit is {mpu:g}; hairgraph layers are in millimetres "
+                    f"({METERS_PER_UNIT})",
+                )
+            )
+    if stage.HasAuthoredMetadata("upAxis"):
+        up = stage.GetMetadata("upAxis")
+        if up != UP_AXIS:
+            out.append(("NotYUp", f"upAxis is {up}; hairgraph layers are {UP_AXIS}-up"))
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# registration
+
+
+def _errors(site: _V.ValidationErrorSite, found):
+    return [_V.ValidationError(name, _ERROR, [site], message) for name, message in found]
+
+
+def _prim_task(check):
+    @functools.wraps(check)
+    def task(prim, _time_range=None):
+        site = _V.ValidationErrorSite(prim.GetStage(), prim.GetPath())
+        try:
+            return _errors(site, check(prim))
+        except Exception as exc:  # a crashing check must show up as a problem, not vanish
+            return _errors(site, [("CheckFailed", f"check raised {exc!r}")])
+
+    return task
+
+
+def _stage_task(check):
+    @functools.wraps(check)
+    def task(stage, _time_range=None):
+        site = _V.ValidationErrorSite(stage, stage.GetPseudoRoot().GetPath())
+        try:
+            return _errors(site, check(stage))
+        except Exception as exc:
+            return _errors(site, [("CheckFailed", f"check raised {exc!r}")])
+
+    return task
+
+
+_PRIM_CHECKS = {
+    "hairgraph:CurveVertexCounts": (_check_counts, "curve vertex counts sum to the points, >= 2"),
+    "hairgraph:CurveWidthsSize": (_check_widths, "widths size matches its interpolation"),
+    "hairgraph:CurveFiniteValues": (_check_finite, "no NaN/inf in points or widths"),
+    "hairgraph:CurveTypeAuthored": (_check_type, "BasisCurves type is authored"),
+}
+_STAGE_CHECKS = {
+    "hairgraph:StageUnits": (_check_stage, "metersPerUnit 0.001 (mm) and upAxis Y"),
+}
+#: Names of the validators hairgraph registers.
+HAIRGRAPH_VALIDATORS = (*_PRIM_CHECKS, *_STAGE_CHECKS)
+
+
+def register_validators() -> None:
+    """Register hairgraph's validators with the global registry (idempotent, thread-safe)."""
+    registry = _V.ValidationRegistry()
+    with _LOCK:
+        for name, (check, doc) in _PRIM_CHECKS.items():
+            if not registry.HasValidator(name):
+                meta = _V.ValidatorMetadata(
+                    name=name, doc=doc, keywords=["hairgraph"], schemaTypes=["UsdGeomBasisCurves"]
+                )
+                registry.RegisterPrimValidator(meta, _prim_task(check))
+        for name, (check, doc) in _STAGE_CHECKS.items():
+            if not registry.HasValidator(name):
+                meta = _V.ValidatorMetadata(name=name, doc=doc, keywords=["hairgraph"])
+                registry.RegisterStageValidator(meta, _stage_task(check))
+
+
+# --------------------------------------------------------------------------------------------
+# running
+
+
+def _site_path(error: _V.ValidationError) -> str:
+    for site in error.GetSites():
+        if site.IsProperty():
+            return str(site.GetProperty().GetPath())
+        if site.IsPrim():
+            return str(site.GetPrim().GetPath())
+    return "/"
+
+
+def validate_layer(path: str | os.PathLike) -> list[Problem]:
+    """Validate one USD layer with every stock validator plus hairgraph's (see module doc).
+
+    Returns one :class:`Problem` per error or warning (informational notes are dropped); an
+    unreadable or missing file gives a single ``hairgraph:LayerOpen`` problem. Empty when the
+    layer is sound.
+    """
+    name = str(path)
+    try:
+        layer = _open_layer(path)
+    except LayerError as exc:
+        return [Problem(name, "/", "hairgraph:LayerOpen", str(exc).split(": ", 1)[-1])]
+    register_validators()
+    stage = Usd.Stage.Open(layer, Usd.Stage.LoadAll)
+    context = _V.ValidationContext(list(_V.ValidationRegistry().GetOrLoadAllValidators()))
+    problems = []
+    for error in context.Validate(stage):
+        kind = error.GetType()
+        if kind not in (_ERROR, _WARN):
+            continue
+        problems.append(
+            Problem(
+                layer=name,
+                prim=_site_path(error),
+                check=error.GetIdentifier() or error.GetName(),
+                message=error.GetMessage(),
+                severity="error" if kind == _ERROR else "warning",
+            )
+        )
+    problems.sort(key=lambda p: (p.prim, p.check, p.message))
+    return problems
+

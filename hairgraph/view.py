@@ -1,0 +1,155 @@
+"""Off-screen preview renders of strand layers (``hairgraph view``), with pyvista.
+
+Strands are drawn as unlit polylines, one flat colour per label of a primvar (the palette of
+:func:`hairgraph.palette.label_colors`, the same as the layers' ``displayColor``), optionally
+over the head mesh. pyvista is imported lazily: importing it costs ~1.5 s.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from hairgraph.atomic import atomic_path
+from hairgraph.palette import HAIR_COLOR, label_colors
+from hairgraph.strands import Strands
+from hairgraph.usd_io import read_mesh, read_strands
+
+__all__ = ["render_strands", "strand_colors", "VIEWS"]
+
+#: View name -> (direction from the focus to the camera, view-up), frame H (+z out of the face).
+VIEWS = {
+    "front": ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0)),
+    "back": ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
+    "side": ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+    "left": ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+    "right": ((-1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+    "top": ((0.0, 1.0, 0.0), (0.0, 0.0, -1.0)),
+}
+BACKGROUND = (0.93, 0.93, 0.93)
+SKIN_COLOR = (0.86, 0.70, 0.60)
+
+
+def strand_colors(strands: Strands, color_by: str = "exampleId") -> np.ndarray:
+    """(S, 3) float32 colour per strand.
+
+    Labels of the integer primvar ``color_by`` through :func:`label_colors`; else (or when
+    ``color_by == "displayColor"``) the ``displayColor`` primvar; else a plain hair colour.
+    """
+    values = strands.primvars.get(color_by)
+    if color_by != "displayColor" and values is not None:
+        values = np.asarray(values)
+        if values.ndim == 1 and values.dtype.kind in "biu":
+            return label_colors(values)
+    color = strands.primvars.get("displayColor")
+    if color is not None:
+        return np.asarray(color, dtype=np.float32).reshape(-1, 3)
+    return np.broadcast_to(HAIR_COLOR, (strands.num_strands, 3)).copy()
+
+
+def _polylines(strands: Strands, colors: np.ndarray):
+    """pyvista PolyData of the strands with per-point uint8 RGB ``colors``."""
+    import pyvista as pv
+
+    counts = strands.counts.astype(np.int64)
+    cells = np.empty(strands.num_points + strands.num_strands, dtype=np.int64)
+    heads = strands.offsets[:-1] + np.arange(strands.num_strands)
+    is_head = np.zeros(cells.size, dtype=bool)
+    is_head[heads] = True
+    cells[heads] = counts
+    cells[~is_head] = np.arange(strands.num_points)
+    poly = pv.PolyData(strands.points.astype(np.float32), lines=cells)  # no vertex cells
+    rgb = np.clip(np.round(np.repeat(colors, counts, axis=0) * 255), 0, 255).astype(np.uint8)
+    poly.point_data["rgb"] = rgb
+    return poly
+
+
+def _head_polydata(head_layer: str | os.PathLike):
+    import pyvista as pv
+
+    mesh = read_mesh(head_layer)
+    faces = mesh["faces"].astype(np.int64)
+    cells = np.hstack([np.full((faces.shape[0], 1), 3, dtype=np.int64), faces]).reshape(-1)
+    return pv.PolyData(mesh["points"], cells)
+
+
+@contextlib.contextmanager
+def _quiet_vtk() -> Iterator[None]:
+    """Silence VTK's warning output (e.g. headless X-server noise) for the duration."""
+    import vtk
+
+    previous = vtk.vtkObject.GetGlobalWarningDisplay()
+    vtk.vtkObject.GlobalWarningDisplayOff()
+    try:
+        yield
+    finally:
+        vtk.vtkObject.SetGlobalWarningDisplay(previous)
+
+
+def render_strands(
+    layer_path: str | os.PathLike,
+    png_path: str | os.PathLike,
+    overrides: Sequence[str | os.PathLike] = (),
+    size: tuple[int, int] = (1024, 1024),
+    color_by: str = "exampleId",
+    head_layer: str | os.PathLike | None = None,
+    views: Sequence[str] = ("front",),
+    line_width: float = 1.0,
+) -> Path:
+    """Render a strand layer (composed with ``overrides``) to a PNG, off screen.
+
+    Parameters
+    ----------
+    layer_path : strand layer (see :func:`hairgraph.usd_io.read_strands`).
+    png_path : output PNG, written atomically.
+    size : (width, height) in pixels of each view; views are tiled left to right, so the
+        image is ``(size[1], size[0] * len(views))``.
+    color_by : per-curve integer primvar whose labels pick the colours (see
+        :func:`strand_colors`).
+    head_layer : optional mesh layer drawn in skin colour.
+    views : names from :data:`VIEWS`: ``front`` looks at the face (camera on +z), ``side``
+        from +x, also ``back``, ``right``, ``top``.
+
+    Returns the PNG path. Raises ValueError for an unknown view, LayerError for bad layers.
+    """
+    unknown = [v for v in views if v not in VIEWS]
+    if unknown or not views:
+        raise ValueError(f"unknown views {unknown or list(views)}; choose from {sorted(VIEWS)}")
+    width, height = int(size[0]), int(size[1])
+    if width < 1 or height < 1:
+        raise ValueError(f"image size must be positive, got {size}")
+    strands = read_strands(layer_path, overrides)
+    head = _head_polydata(head_layer) if head_layer is not None else None
+
+    import pyvista as pv
+
+    pv.OFF_SCREEN = True
+    png_path = Path(png_path)
+    with _quiet_vtk():
+        lines = _polylines(strands, strand_colors(strands, color_by))
+        plotter = pv.Plotter(
+            off_screen=True, shape=(1, len(views)), window_size=(width * len(views), height),
+            border=False,
+        )
+        try:
+            for i, view in enumerate(views):
+                plotter.subplot(0, i)
+                plotter.set_background(BACKGROUND)
+                if strands.num_points:
+                    plotter.add_mesh(
+                        lines, scalars="rgb", rgb=True, lighting=False, line_width=line_width
+                    )
+                if head is not None:
+                    plotter.add_mesh(head, color=SKIN_COLOR, smooth_shading=True)
+                direction, up = VIEWS[view]
+                plotter.view_vector(direction, viewup=up)
+                plotter.reset_camera()
+            with atomic_path(png_path) as tmp:
+                plotter.screenshot(str(tmp))
+        finally:
+            plotter.close()
+    return png_path
