@@ -61,13 +61,52 @@ def bench_write_read(strands: int = 10000, samples: int = 100, repeats: int = 5)
     }
 
 
+CHAIN_GRAPH = """hairgraph: 1
+name: bench_chain
+nodes:
+  n0: {type: GenerateCurves, params: {count: 10000, points: 100, seed: 1}}
+%s
+"""
+
+
+def bench_cached_rerun(nodes: int = 10, repeats: int = 5) -> dict:
+    """Overhead of a fully cached re-run of a ``nodes``-node graph (10k-strand layers).
+
+    Times whole ``hairgraph run`` processes (what a user waits for): the first run cooks,
+    the following runs find every node cached. Returns best and median seconds.
+    """
+    import subprocess
+    import sys
+
+    chain = "\n".join(f"  n{i}: {{type: Resample, inputs: {{hair: n{i - 1}}}, params: "
+                       f"{{samples: {100 + i}}}}}" for i in range(1, nodes))
+    with tempfile.TemporaryDirectory() as tmp:
+        graph = Path(tmp) / "chain.yaml"
+        graph.write_text(CHAIN_GRAPH % chain)
+        cmd = [sys.executable, "-m", "hairgraph.cli", "run", str(graph), "-o",
+               str(Path(tmp) / "out"), "--progress", "none"]
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        first = time.perf_counter() - t0
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            out = subprocess.run(cmd, check=True, capture_output=True, text=True)
+            times.append(time.perf_counter() - t0)
+            if f"{nodes} cached" not in out.stdout:
+                raise RuntimeError(f"re-run was not fully cached: {out.stdout}")
+    return {"nodes": nodes, "first_run_s": first, "cached_best_s": min(times),
+            "cached_median_s": float(np.median(times)),
+            "cached_fraction_of_first": float(np.median(times)) / first}
+
+
 def _print(name: str, result: dict) -> None:
     print(name + ": " + ", ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}"
                                   for k, v in result.items()))
 
 
 #: Benchmarks run by :func:`main`, as (name, zero-argument callable returning a dict).
-BENCHMARKS = [("write_read_usdc", bench_write_read)]
+BENCHMARKS = [("write_read_usdc", bench_write_read), ("cached_rerun", bench_cached_rerun)]
 
 
 def main() -> None:

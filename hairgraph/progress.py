@@ -42,7 +42,7 @@ class BarReporter(Reporter):
     def progress(self, fraction: float, text: str = "") -> None:
         if text:
             self._text = text
-        self._draw(fraction)
+        self._draw(fraction, force=fraction >= 1.0)
 
     def _draw(self, fraction: float | None, force: bool = False) -> None:
         now = time.monotonic()

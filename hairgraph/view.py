@@ -19,7 +19,7 @@ from hairgraph.palette import HAIR_COLOR, label_colors
 from hairgraph.strands import Strands
 from hairgraph.usd_io import read_mesh, read_strands
 
-__all__ = ["render_strands", "strand_colors", "VIEWS"]
+__all__ = ["render", "render_strands", "strand_colors", "VIEWS"]
 
 #: View name -> (direction from the focus to the camera, view-up), frame H (+z out of the face).
 VIEWS = {
@@ -48,7 +48,10 @@ def strand_colors(strands: Strands, color_by: str = "exampleId") -> np.ndarray:
     color = strands.primvars.get("displayColor")
     if color is not None:
         return np.asarray(color, dtype=np.float32).reshape(-1, 3)
-    return np.broadcast_to(HAIR_COLOR, (strands.num_strands, 3)).copy()
+    # No labels: jitter the hair colour per strand so single strands and flow stay readable.
+    jitter = 0.55 + 0.7 * ((np.arange(strands.num_strands) * 0.6180339887) % 1.0)
+    return np.clip(np.asarray(HAIR_COLOR, np.float32) * jitter[:, None], 0.0, 1.0).astype(
+        np.float32)
 
 
 def _polylines(strands: Strands, colors: np.ndarray):
@@ -68,10 +71,9 @@ def _polylines(strands: Strands, colors: np.ndarray):
     return poly
 
 
-def _head_polydata(head_layer: str | os.PathLike):
+def _head_polydata(mesh: dict):
     import pyvista as pv
 
-    mesh = read_mesh(head_layer)
     faces = mesh["faces"].astype(np.int64)
     cells = np.hstack([np.full((faces.shape[0], 1), 3, dtype=np.int64), faces]).reshape(-1)
     return pv.PolyData(mesh["points"], cells)
@@ -116,14 +118,31 @@ def render_strands(
 
     Returns the PNG path. Raises ValueError for an unknown view, LayerError for bad layers.
     """
+    strands = read_strands(layer_path, overrides)
+    head = read_mesh(head_layer) if head_layer is not None else None
+    return render(strands, png_path, size=size, color_by=color_by, head=head, views=views,
+                  line_width=line_width)
+
+
+def render(
+    strands: Strands,
+    png_path: str | os.PathLike,
+    size: tuple[int, int] = (1024, 1024),
+    color_by: str = "exampleId",
+    head: dict | None = None,
+    views: Sequence[str] = ("front",),
+    line_width: float = 1.0,
+) -> Path:
+    """Render ``strands`` (and an optional head mesh dict with ``points (V,3)`` and
+    ``faces (F,3)``, as :func:`hairgraph.usd_io.read_mesh` returns) to a PNG, off screen.
+    Parameters as :func:`render_strands`."""
     unknown = [v for v in views if v not in VIEWS]
     if unknown or not views:
         raise ValueError(f"unknown views {unknown or list(views)}; choose from {sorted(VIEWS)}")
     width, height = int(size[0]), int(size[1])
     if width < 1 or height < 1:
         raise ValueError(f"image size must be positive, got {size}")
-    strands = read_strands(layer_path, overrides)
-    head = _head_polydata(head_layer) if head_layer is not None else None
+    head = _head_polydata(head) if head is not None else None
 
     import pyvista as pv
 

@@ -15,7 +15,7 @@ class GenerateCurves(Node):
         Param("points", "int", default=60, minimum=2, maximum=10_000, unit="points",
               doc="points per strand as generated (unevenly spaced on purpose)"),
         Param("length", "float", default=150.0, minimum=1.0, unit="mm",
-              doc="mean strand length"),
+              doc="mean length of the centreline (curls add to the arc length)"),
         Param("curl_radius", "float", default=6.0, minimum=0.0, unit="mm",
               doc="radius of the curls (0 for straight strands)"),
         Param("seed", "int", default=0, minimum=0, doc="random seed"),

@@ -1,5 +1,6 @@
-# The built-in demo: procedural strands, resampled to the paper's 100 samples per strand.
-# Grows toward the full single-view pipeline as the hair nodes land.
+# The built-in demo: procedural strands, resampled to the paper's 100 samples per strand,
+# with statistics and a preview picture. Grows toward the full single-view pipeline as the
+# hair nodes land.
 hairgraph: 1
 name: demo
 params:
@@ -12,5 +13,8 @@ nodes:
     type: Resample
     inputs: {hair: tuft.hair}
     params: {samples: 100}
+  inspect:
+    type: Inspect
+    inputs: {hair: resample.hair}
 outputs:
   hair: resample.hair

@@ -6,6 +6,7 @@ from textwrap import dedent
 from hairgraph.registry import build_registry
 
 FIXTURE_NODES = Path(__file__).parent / "fixture_nodes"
+REPO = Path(__file__).resolve().parents[1]
 
 
 def fixture_registry():

@@ -147,3 +147,20 @@ def test_subprocess_exit_codes(tmp_path):
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert result.stderr.strip().count("\n") == 0
     assert cli("--help").returncode == 0 and "exit codes" in cli("--help").stdout
+
+
+def test_progress_bar_on_request(tmp_path, capsys):
+    g = write(tmp_path / "g.yaml", CHAIN)
+    code, _, err = run(["run", g, "-o", tmp_path / "o", "--cache", tmp_path / "c",
+                        "--progress", "bar"], capsys)
+    assert code == 0
+    frames = err.split("\r")
+    assert any("100.0%" in f for f in frames) and any("[" in f and "#" in f for f in frames)
+    assert err.endswith("\n")
+
+
+def test_demo_graph_checks_and_documents(capsys):
+    from helpers import REPO
+
+    code, out, _ = run(["check", REPO / "pipelines" / "demo.yaml"], capsys)
+    assert code == 0 and "tuft -> resample -> inspect" in out

@@ -91,7 +91,10 @@ def test_head_mesh_is_drawn(tmp_path):
 
 def test_colour_fallbacks(tmp_path):
     hair = Strands(points=np.zeros((4, 3)), counts=[2, 2])
-    np.testing.assert_allclose(strand_colors(hair), np.tile(HAIR_COLOR, (2, 1)))
+    plain = strand_colors(hair)  # the hair colour, brightness jittered per strand
+    assert plain.shape == (2, 3) and not np.allclose(plain[0], plain[1])
+    ratio = plain / np.asarray(HAIR_COLOR)
+    assert np.allclose(ratio, ratio[:, :1], atol=1e-5)  # same hue
     hair.primvars["displayColor"] = np.array([[1, 0, 0], [0, 0, 1]], np.float32)
     np.testing.assert_array_equal(strand_colors(hair), hair.primvars["displayColor"])
     hair.primvars["clusterId"] = np.array([5, 6], np.int32)
