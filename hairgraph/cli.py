@@ -30,6 +30,7 @@ examples:
   hairgraph nodes Resample                     document one node type
   hairgraph validate out/*.usdc                check USD layers
   hairgraph view out/resample.hair.usdc        render a preview PNG
+  hairgraph convert Bangs.data bangs.usdc      convert a hair file to a USD layer
 
 exit codes: 0 ok, 2 bad input (graph, params, files, data), 1 internal error.
 """
@@ -132,6 +133,17 @@ def _parser() -> argparse.ArgumentParser:
                    help="per-strand primvar choosing colours (default exampleId)")
     p.add_argument("--size", type=int, nargs=2, default=[1024, 1024], metavar=("W", "H"))
     p.set_defaults(func=_cmd_view)
+
+    p = sub.add_parser("convert", parents=[common],
+                       help="convert a hair file (any supported format) to a hairgraph USD layer")
+    p.add_argument("source", type=Path, help="hair file: see `hairgraph formats`")
+    p.add_argument("dest", type=Path, help="USD layer to write (.usdc or .usda)")
+    p.add_argument("--scale", type=float, default=1.0,
+                   help="multiply coordinates by this (e.g. 1000 for metres to mm)")
+    p.set_defaults(func=_cmd_convert)
+
+    p = sub.add_parser("formats", parents=[common], help="list the hair file formats read")
+    p.set_defaults(func=_cmd_formats)
     return parser
 
 
@@ -273,6 +285,35 @@ def _cmd_view(args) -> int:
     except ValueError as exc:
         raise BadInput(str(exc), file=str(args.layer)) from None
     print(out)
+    return EXIT_OK
+
+
+def _cmd_convert(args) -> int:
+    from .formats import read_hair
+    from .usd_io import write_strands
+
+    if args.dest.suffix.lower() not in (".usdc", ".usda", ".usd"):
+        raise BadInput("the output must be a .usdc, .usda or .usd layer", file=str(args.dest))
+    try:
+        hair = read_hair(args.source)
+        if args.scale != 1.0:
+            hair.points *= args.scale
+            if hair.widths is not None:
+                hair.widths *= args.scale
+        write_strands(hair, args.dest, provenance={
+            "type": "convert", "source": str(args.source), "scale": args.scale})
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+    print(f"{args.dest}: {hair.num_strands} strands, {hair.num_points} points "
+          f"from {args.source}")
+    return EXIT_OK
+
+
+def _cmd_formats(args) -> int:
+    from .formats import supported_formats
+
+    for ext, description in sorted(supported_formats().items()):
+        print(f"{ext:7s} {description}")
     return EXIT_OK
 
 

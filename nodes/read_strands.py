@@ -5,16 +5,16 @@ from hairgraph.params import Param
 
 
 class ReadStrands(Node):
-    """Read strands from a hair file: USD BasisCurves, or any format `hairgraph convert` reads."""
+    """Read strands from a hair file: USD, .data, .hair, .tfx, .ply or .obj hair cards."""
 
     version = 1
-    outputs = [Output("hair", "Strands", "the strands as stored in the file (mm if USD)")]
+    outputs = [Output("hair", "Strands", "the strands as stored in the file (USD: in mm)")]
     params = [
-        Param("path", "path", doc="the hair file to read (.usd/.usda/.usdc, and the other "
-              "registered hair formats)"),
+        Param("path", "path", doc="the hair file to read; `hairgraph formats` lists the "
+              "supported extensions"),
     ]
 
     def compute(self, ctx: Context) -> dict:
-        from hairgraph.hair_files import read_hair_file
+        from hairgraph.formats import read_hair
 
-        return {"hair": read_hair_file(ctx.params["path"])}
+        return {"hair": read_hair(ctx.params["path"])}

@@ -164,3 +164,24 @@ def test_demo_graph_checks_and_documents(capsys):
 
     code, out, _ = run(["check", REPO / "pipelines" / "demo.yaml"], capsys)
     assert code == 0 and "tuft -> resample -> inspect" in out
+
+
+def test_convert_real_files(tmp_path, capsys, shared_data):
+    from hairgraph.usd_io import read_strands
+
+    dest = tmp_path / "bangs.usdc"
+    code, out, _ = run(["convert", shared_data / "formats" / "Bangs_100.data", dest], capsys)
+    assert code == 0 and "100 strands, 1165 points" in out
+    hair = read_strands(dest)
+    assert hair.num_strands == 100 and hair.num_points == 1165
+    code, _, err = run(["convert", shared_data / "formats" / "Bangs_100.abc", tmp_path / "x.usdc"],
+                       capsys)
+    assert code == 2 and "Bangs_100.abc" in err and ".abc" in err and "Traceback" not in err
+    code, _, err = run(["convert", tmp_path / "nope.hair", tmp_path / "x.usdc"], capsys)
+    assert code == 2 and "nope.hair" in err
+
+
+def test_formats_lists_every_reader(capsys):
+    code, out, _ = run(["formats"], capsys)
+    for ext in (".data", ".hair", ".tfx", ".ply", ".obj", ".usd", ".usdc"):
+        assert ext in out

@@ -1,0 +1,233 @@
+"""Readers of hair file formats, one registry keyed by file extension.
+
+Every reader is a plain function ``reader(path) -> Strands`` returning the strands exactly as
+stored in the file (float32, file units and axes, no conversion; alignment happens later) with
+``metadata`` holding at least ``source_format``, ``source_file`` (basename) and ``units_hint``.
+Malformed files raise :class:`HairFileError`; unknown extensions raise
+:class:`UnsupportedFormatError`. Both are ``ValueError`` subclasses with one-line messages.
+
+Built-in readers (registered on import): ``.data`` (USC-HairSalon), ``.hair`` (Cem Yuksel),
+``.tfx`` (AMD TressFX 3.0/4.0), ``.ply`` (strand PLY) and ``.obj`` (hair-card meshes).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from hairgraph.strands import Strands
+
+Reader = Callable[[str | os.PathLike], Strands]
+
+
+class HairFileError(ValueError):
+    """A hair file is malformed: truncated, inconsistent counts, NaN, bad header."""
+
+
+class UnsupportedFormatError(ValueError):
+    """No reader is registered for a file's extension."""
+
+
+_READERS: dict[str, tuple[Reader, str]] = {}
+
+#: Extensions that are recognised but deliberately not read, with the reason.
+_KNOWN_UNSUPPORTED = {
+    ".abc": "Alembic (.abc) is not supported; export the curves as .hair, .ply or USD",
+}
+
+
+def _norm_ext(ext: str) -> str:
+    ext = ext.strip().lower()
+    return ext if ext.startswith(".") else "." + ext
+
+
+def register_reader(ext: str, fn: Reader, description: str) -> None:
+    """Register ``fn(path) -> Strands`` for files ending in ``ext`` (case-insensitive).
+
+    Registering an extension again replaces its reader.
+    """
+    _READERS[_norm_ext(ext)] = (fn, description)
+
+
+def supported_formats() -> dict[str, str]:
+    """``{extension: description}`` of every registered reader, sorted by extension."""
+    return {ext: desc for ext, (_, desc) in sorted(_READERS.items())}
+
+
+def reader_for(path: str | os.PathLike) -> Reader:
+    """The reader registered for ``path``'s extension; raises :class:`UnsupportedFormatError`."""
+    name = Path(path).name
+    ext = Path(path).suffix.lower()
+    if ext in _READERS:
+        return _READERS[ext][0]
+    supported = ", ".join(sorted(_READERS))
+    shown = ext or "(no extension)"
+    reason = _KNOWN_UNSUPPORTED.get(ext, f"unsupported hair file format '{shown}'")
+    raise UnsupportedFormatError(f"{name}: {reason} (supported: {supported})")
+
+
+def read_hair(path: str | os.PathLike) -> Strands:
+    """Read any supported hair file into :class:`Strands` (file units, as stored)."""
+    return reader_for(path)(path)
+
+
+# --------------------------------------------------------------------------- helpers for readers
+
+
+def read_bytes(path: str | os.PathLike) -> bytes:
+    """The whole file; an unreadable file is a :class:`HairFileError`."""
+    try:
+        return Path(path).read_bytes()
+    except OSError as exc:
+        raise HairFileError(f"{Path(path).name}: cannot read file ({exc.strerror})") from None
+
+
+def take(buf: bytes, dtype, count: int, offset: int, name: str, field: str) -> np.ndarray:
+    """``count`` items of ``dtype`` at byte ``offset``, never reading beyond ``buf``.
+
+    Raises :class:`HairFileError` naming ``field`` when the file is too short.
+    """
+    dtype = np.dtype(dtype)
+    if count < 0:
+        raise HairFileError(f"{name}: {field} has a negative count ({count})")
+    need = offset + count * dtype.itemsize
+    if offset < 0 or need > len(buf):
+        raise HairFileError(
+            f"{name}: {field} needs bytes {offset}..{need} but the file has {len(buf)} bytes"
+        )
+    return np.frombuffer(buf, dtype=dtype, count=count, offset=offset)
+
+
+def check_finite(values: np.ndarray, counts: np.ndarray | None, name: str, field: str) -> None:
+    """Raise :class:`HairFileError` naming the first strand with a NaN/inf in ``values``.
+
+    ``values`` is (P, ...) per vertex; ``counts`` (S,) maps vertices to strands (None: report
+    the vertex index).
+    """
+    bad = ~np.isfinite(values.reshape(values.shape[0], -1)).all(axis=1)
+    if not bad.any():
+        return
+    vertex = int(np.argmax(bad))
+    if counts is None:
+        raise HairFileError(f"{name}: {field} of vertex {vertex} is NaN or infinite")
+    strand = int(np.searchsorted(np.cumsum(counts), vertex, side="right"))
+    raise HairFileError(f"{name}: {field} of strand {strand} (vertex {vertex}) is NaN or infinite")
+
+
+def chain_consecutive_edges(edges: np.ndarray, num_vertices: int, name: str) -> np.ndarray:
+    """Strand vertex counts from edges that join consecutive vertices ``(i, i + 1)``.
+
+    Parameters
+    ----------
+    edges : (E, 2) int vertex indices.
+    num_vertices : V.
+
+    Returns
+    -------
+    (S,) int64 counts summing to V; a vertex on no edge is a 1-point strand.
+    """
+    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    if edges.size and (edges.min() < 0 or edges.max() >= num_vertices):
+        raise HairFileError(f"{name}: edge vertex index outside 0..{num_vertices - 1}")
+    step = np.abs(edges[:, 1] - edges[:, 0])
+    if np.any(step != 1):
+        k = int(np.argmax(step != 1))
+        a, b = (int(v) for v in edges[k])
+        raise HairFileError(
+            f"{name}: edge {k} joins vertices {a} and {b}; only edges between consecutive "
+            "vertices (strands stored in order) are supported"
+        )
+    linked = np.zeros(max(num_vertices - 1, 0), dtype=bool)
+    linked[edges.min(axis=1)] = True
+    starts = np.concatenate([[0], np.flatnonzero(~linked) + 1])
+    return np.diff(np.concatenate([starts, [num_vertices]])) if num_vertices else starts[:0]
+
+
+def make_strands(
+    path: str | os.PathLike,
+    source_format: str,
+    points: np.ndarray,
+    counts: np.ndarray,
+    *,
+    units_hint: str = "unknown",
+    widths: np.ndarray | None = None,
+    vertex_colors: np.ndarray | None = None,
+    primvars: dict[str, np.ndarray] | None = None,
+    metadata: dict | None = None,
+    root_index: str = "if-dropped",
+) -> Strands:
+    """Assemble a reader's result, dropping strands with fewer than 2 points.
+
+    Parameters
+    ----------
+    points : (P, 3) float, file units.
+    counts : (S,) int, vertices per strand as stored (0 and 1 allowed: they are dropped).
+    widths : (P,) float or None.
+    vertex_colors : (P, 3) float in [0, 1] or None; each strand's root colour becomes the
+        per-curve ``displayColor``.
+    primvars : per-curve arrays (S, ...) for the strands as stored.
+    root_index : ``"always"`` stores the file index of every kept strand as ``rootIndex``;
+        ``"if-dropped"`` only when strands were dropped.
+    """
+    name = Path(path).name
+    points = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+    counts = np.asarray(counts, dtype=np.int64).reshape(-1)
+    if int(counts.sum()) != points.shape[0]:
+        raise HairFileError(
+            f"{name}: strand vertex counts sum to {int(counts.sum())} "
+            f"but there are {points.shape[0]} points"
+        )
+    check_finite(points, counts, name, "point position")
+    keep = counts >= 2
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    vert = np.repeat(starts[keep] - np.cumsum(counts[keep]) + counts[keep], counts[keep])
+    vert += np.arange(vert.size)
+    primvars = {k: np.asarray(v)[keep] for k, v in (primvars or {}).items()}
+    if vertex_colors is not None:
+        colors = np.asarray(vertex_colors, dtype=np.float32).reshape(-1, 3)
+        primvars["displayColor"] = colors[starts[keep]]
+    dropped = int((~keep).sum())
+    if root_index == "always" or dropped:
+        primvars["rootIndex"] = np.flatnonzero(keep).astype(np.int32)
+    meta = {
+        "source_format": source_format,
+        "source_file": name,
+        "units_hint": units_hint,
+        "file_strands": int(counts.size),
+        "dropped_strands": dropped,
+    }
+    meta.update(metadata or {})
+    if widths is not None:
+        widths = np.asarray(widths, dtype=np.float32).reshape(-1)
+        check_finite(widths, counts, name, "width")
+        widths = widths[vert]
+    all_kept = dropped == 0
+    return Strands(
+        points=points if all_kept else points[vert],
+        counts=counts[keep].astype(np.int32),
+        widths=widths,
+        primvars=primvars,
+        metadata=meta,
+    )
+
+
+# --------------------------------------------------------------------------- built-in readers
+
+
+def _register_builtins() -> None:
+    # Imported here (not at the top) because the reader modules import the helpers above.
+    from hairgraph.formats import cem_hair, obj_cards, ply, tressfx, usc_data, usd
+
+    register_reader(".data", usc_data.read_usc_data, "USC-HairSalon strands (.data)")
+    register_reader(".hair", cem_hair.read_cem_hair, "Cem Yuksel HAIR file (.hair)")
+    register_reader(".tfx", tressfx.read_tressfx, "AMD TressFX 3.0/4.0 guide strands (.tfx)")
+    register_reader(".ply", ply.read_strand_ply, "strand PLY, ASCII or binary (.ply)")
+    register_reader(".obj", obj_cards.read_obj_cards, "OBJ hair-card mesh or polylines (.obj)")
+    for ext in (".usd", ".usda", ".usdc", ".usdz"):
+        register_reader(ext, usd.read_usd_hair, f"USD BasisCurves, or Mesh hair cards ({ext})")
+
+
+_register_builtins()
