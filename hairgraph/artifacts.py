@@ -91,6 +91,94 @@ def _read_json(path: Path, overrides: list[Path]):
     return json.loads(path.read_text())["value"]
 
 
+def _write_camera(value, path: Path, provenance: dict) -> None:
+    from .usd_io import write_camera
+
+    description = value.to_dict()
+    write_camera(path, value.usd_camera_params(), description, provenance)
+    atomic_write_text(path.with_suffix(".json"), json.dumps(description, indent=1))
+
+
+def _read_camera(path: Path, overrides: list[Path]):
+    from .hair.camera import camera_from_dict
+    from .usd_io import read_camera_json
+
+    return camera_from_dict(read_camera_json(path), source=str(path))
+
+
+def _write_strokes(value, path: Path, provenance: dict) -> None:
+    width, height = value["image_size"]
+    doc = {"image": {"width": int(width), "height": int(height)},
+           "strokes": [{"points": [[round(float(u), 3), round(float(v), 3)] for u, v in s]}
+                       for s in value["strokes"]],
+           "hairgraph": provenance}
+    atomic_write_text(path, json.dumps(doc, indent=1))
+
+
+def _read_strokes(path: Path, overrides: list[Path]):
+    import numpy as np
+
+    doc = json.loads(path.read_text())
+    return {"image_size": (doc["image"]["width"], doc["image"]["height"]),
+            "strokes": [np.asarray(s["points"], dtype=np.float32) for s in doc["strokes"]]}
+
+
+def _write_image(value, path: Path, provenance: dict) -> None:
+    from .image_io import write_exr
+
+    channels = {name: value.pixels[..., i] for i, name in enumerate(value.channel_names)}
+    write_exr(path, channels, pixel_type="half" if value.bit_depth <= 16 else "float",
+              colorspace=value.colorspace)
+
+
+def _read_image(path: Path, overrides: list[Path]):
+    from .image_io import read_image
+
+    return read_image(path)
+
+
+def _write_mask(value, path: Path, provenance: dict) -> None:
+    from .image_io import write_png
+
+    write_png(path, value)
+
+
+def _read_mask(path: Path, overrides: list[Path]):
+    from .image_io import read_mask
+
+    return read_mask(path)
+
+
+def _write_orientation(value, path: Path, provenance: dict) -> None:
+    from .image_io import write_exr
+
+    write_exr(path, {"theta": value.theta, "confidence": value.confidence,
+                     "mask": value.mask.astype("float32")})
+
+
+def _read_orientation(path: Path, overrides: list[Path]):
+    from .hair.orientation2d import OrientationMap
+    from .image_io import read_exr_channels
+
+    ch = read_exr_channels(path)
+    return OrientationMap(theta=ch["theta"], confidence=ch["confidence"], mask=ch["mask"] > 0.5)
+
+
+register_artifact(ArtifactType(
+    "Image", ".exr", _write_image, _read_image,
+    doc="a photo: OpenEXR with its channels and colour space kept (half or float)"))
+register_artifact(ArtifactType(
+    "Mask", ".png", _write_mask, _read_mask, doc="a binary image mask (PNG, 0/255)"))
+register_artifact(ArtifactType(
+    "OrientationMap", ".exr", _write_orientation, _read_orientation,
+    doc="2D orientation map: EXR channels theta (rad, [0, pi) from +u toward +v), "
+        "confidence ([0, 1]) and mask"))
+register_artifact(ArtifactType(
+    "Camera", ".usda", _write_camera, _read_camera,
+    doc="the photo's camera: USD layer with /Camera, plus <name>.json (K, R, t, image size)"))
+register_artifact(ArtifactType(
+    "Strokes", ".json", _write_strokes, _read_strokes,
+    doc="user strokes root to tip in pixels: {image: {width, height}, strokes: [{points}]}"))
 register_artifact(ArtifactType(
     "Strands", ".usdc", _write_strands, _read_strands, composable=True,
     doc="hair strands as a USD BasisCurves layer (DESIGN §6)"))

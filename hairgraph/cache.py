@@ -146,26 +146,41 @@ class Cache:
 
     def commit(self, key: str, tmp: Path, manifest: dict) -> Path:
         """Write the manifest last and rename ``tmp`` into place as the entry for ``key``."""
-        manifest_path = tmp / ENTRY_FILE
-        with open(manifest_path, "w") as f:
-            json.dump(manifest, f, indent=1)
+        final = self.entry_dir(key)
+        self.commit_folder(tmp, final, manifest)
+        return final
+
+    def memo(self, parts: dict, build) -> Path:
+        """A stored piece of a computation (see :attr:`hairgraph.node.Context.memo`)."""
+        key = sha256(canonical_json(parts))
+        final = self.root / "memo" / key[:2] / key
+        if (final / ENTRY_FILE).exists():
+            return final
+        with self.lock(f"memo-{key}"):
+            if (final / ENTRY_FILE).exists():
+                return final
+            tmp = self.begin(f"memo-{key}")
+            try:
+                build(tmp)
+                self.commit_folder(tmp, final, {"memo": parts})
+            except BaseException:
+                self.discard(tmp)
+                raise
+        return final
+
+    def commit_folder(self, tmp: Path, final: Path, manifest: dict) -> None:
+        """Write ``manifest`` into ``tmp`` last, then rename ``tmp`` onto ``final``."""
+        with open(tmp / ENTRY_FILE, "w") as f:
+            json.dump(manifest, f, indent=1, default=str)
             f.flush()
             os.fsync(f.fileno())
-        _fsync_dir(tmp)
-        final = self.entry_dir(key)
         final.parent.mkdir(parents=True, exist_ok=True)
-        if final.exists():  # cache-mode write, or a broken entry: replace it
-            trash = self.root / "tmp" / f"{key}.old.{uuid.uuid4().hex[:8]}"
+        if final.exists():
+            trash = self.root / "tmp" / f"{final.name}.old.{uuid.uuid4().hex[:8]}"
             final.rename(trash)
             shutil.rmtree(trash, ignore_errors=True)
-        try:
-            tmp.rename(final)
-        except OSError as exc:  # pragma: no cover - another writer without the lock
-            if exc.errno not in (errno.EEXIST, errno.ENOTEMPTY):
-                raise
-            shutil.rmtree(tmp, ignore_errors=True)
+        tmp.rename(final)
         _fsync_dir(final.parent)
-        return final
 
     def discard(self, tmp: Path) -> None:
         shutil.rmtree(tmp, ignore_errors=True)

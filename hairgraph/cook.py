@@ -184,8 +184,12 @@ class Cooker:
 
     def _compute(self, spec: NodeSpec, key: str, folder: Path, report):
         inputs = {port: self._load(up, out) for port, (up, out) in spec.inputs.items()}
+        memo = None
+        if self.mode in ("auto", "write"):
+            def memo(parts: dict, build, _t=spec.type):
+                return self.cache.memo({"type": _t.name, "version": _t.version, **parts}, build)
         ctx = Context(node=spec.name, inputs=inputs, params=dict(spec.params),
-                      workdir=folder, progress=report)
+                      workdir=folder, progress=report, memo=memo)
         provenance = {
             "node": spec.name, "type": spec.type.name, "version": spec.type.version,
             "params": spec.params, "inputs": self.input_keys(spec), "cacheKey": key,
@@ -271,10 +275,13 @@ class Cooker:
         (export or copy_export)(src, dest)
 
     def _write_review(self, out_dir: Path, results: list[NodeResult], previous: dict) -> None:
-        variants, keys = [], []
+        variants, keys, camera = [], [], None
         for r in results:
             spec = self.graph.nodes[r.node]
             for name, dest in r.outputs.items():
+                if spec.type.output(name).type == "Camera" and camera is None:
+                    camera = out_dir / dest
+                    keys.append(["camera", dest, r.key])
                 if spec.type.output(name).type == "Strands":
                     overrides = [spec.override] if spec.override else []
                     label = r.node if len(r.outputs) == 1 else f"{r.node}_{name}"
@@ -289,7 +296,7 @@ class Cooker:
             return
         from .review import write_review_stage
 
-        write_review_stage(path, variants, selected=selected)
+        write_review_stage(path, variants, selected=selected, camera_layer=camera)
 
     def _final_variant(self, variants) -> str:
         names = [v[0] for v in variants]

@@ -323,7 +323,10 @@ def _write(path: Path, pixels: np.ndarray, fmt: str, names: tuple[str, ...], att
 
 
 def write_exr(
-    path: str | os.PathLike, channels: dict[str, np.ndarray], pixel_type: str = "float"
+    path: str | os.PathLike,
+    channels: dict[str, np.ndarray],
+    pixel_type: str = "float",
+    colorspace: str | None = None,
 ) -> None:
     """Atomically write named (H, W) float channels to an OpenEXR file (zip compression).
 
@@ -331,6 +334,8 @@ def write_exr(
     ----------
     channels : {name: (H, W) float array}, all the same shape, finite values.
     pixel_type : "float" (32-bit) or "half" (16-bit).
+    colorspace : recorded as ``oiio:ColorSpace`` (e.g. "sRGB" for photo pixels kept encoded),
+        so :func:`read_image` reports it back; None leaves EXR's default (linear).
     """
     path = Path(path)
     if not channels:
@@ -345,7 +350,10 @@ def write_exr(
         if not np.isfinite(a).all():
             raise ValueError(f"{path}: channel {name!r} contains NaN or infinite values")
     names = tuple(str(n) for n in channels)
-    _write(path, np.stack(arrays, axis=-1), pixel_type, names, {"compression": "zip"})
+    attrs = {"compression": "zip"}
+    if colorspace is not None:
+        attrs["oiio:ColorSpace"] = colorspace
+    _write(path, np.stack(arrays, axis=-1), pixel_type, names, attrs)
 
 
 def write_png(path: str | os.PathLike, array: np.ndarray) -> None:
@@ -372,3 +380,17 @@ def write_png(path: str | os.PathLike, array: np.ndarray) -> None:
     names = {1: ("Y",), 2: ("Y", "A"), 3: ("R", "G", "B"), 4: ("R", "G", "B", "A")}[a.shape[2]]
     attrs = {"oiio:UnassociatedAlpha": 1} if a.shape[2] in (2, 4) else {}
     _write(path, a, fmt, names, attrs)
+
+
+def to_display_rgb(image: Image) -> np.ndarray:
+    """(H, W, 3) uint8 sRGB-encoded colour of ``image`` for overlays and previews.
+
+    Alpha is dropped, a single-channel image is repeated to gray RGB, linear data is encoded.
+    """
+    colour = _colour_channels(image)
+    px = image.pixels[..., colour[:3]] if len(colour) >= 3 else np.repeat(
+        image.pixels[..., colour[:1]], 3, axis=2)
+    px = np.clip(px, 0.0, 1.0)
+    if image.colorspace == "linear":
+        px = linear_to_srgb(px)
+    return np.round(px * 255.0).astype(np.uint8)

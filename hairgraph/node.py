@@ -49,6 +49,11 @@ class Context:
         are kept in the cache entry and copied to the run's output folder as
         ``<node>.<filename>``.
     progress : ``progress(fraction in [0, 1], status="")`` reports progress of this node.
+    memo : ``memo(parts: dict, build: (folder: Path) -> None) -> Path`` caches one piece of a
+        long computation (e.g. one example of a database build) under a key made of
+        ``parts`` plus the node type and version: ``build`` runs only if that piece is not
+        stored yet, into a temporary folder renamed into place when it returns. A cook that
+        is killed part-way resumes from the pieces already stored.
     """
 
     node: str
@@ -56,6 +61,23 @@ class Context:
     params: dict[str, Any]
     workdir: Path
     progress: Callable[..., None] = field(default=lambda fraction, status="": None)
+    memo: Callable[[dict, Callable[[Path], None]], Path] | None = None
+
+    def __post_init__(self) -> None:
+        if self.memo is None:
+            self.memo = self._uncached_memo
+
+    def _uncached_memo(self, parts: dict, build: Callable[[Path], None]) -> Path:
+        import hashlib
+        import json
+
+        name = hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode())
+        folder = self.workdir / ".memo" / name.hexdigest()[:16]
+        if not (folder / ".done").exists():
+            folder.mkdir(parents=True, exist_ok=True)
+            build(folder)
+            (folder / ".done").write_text("")
+        return folder
 
     def extra_file(self, name: str) -> Path:
         """Path for an extra output file named ``name`` inside ``workdir``."""

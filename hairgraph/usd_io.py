@@ -820,3 +820,48 @@ def read_mesh(path: str | os.PathLike) -> dict:
         elif interp == "uniform" and arr.shape[0] == counts.size:
             out["primvars"][name] = np.array(arr)[poly]
     return out
+
+
+def write_camera(
+    path: str | os.PathLike,
+    usd_params: Mapping,
+    camera_json: Mapping,
+    provenance: Mapping | None = None,
+) -> None:
+    """Write a camera layer: ``/Camera`` (a ``UsdGeom.Camera``, default prim) in millimetres.
+
+    ``usd_params`` are the numbers of :meth:`hairgraph.hair.camera.Camera.usd_camera_params`
+    (projection, focal length and apertures in tenths of a scene unit, clipping range,
+    ``camera_to_world_usd``); ``camera_json`` (K, R, t, image size, model) is stored in
+    ``customLayerData["hairgraph"]["camera"]`` so the exact camera can be read back.
+    """
+    path = _writable(path)
+    stage = Usd.Stage.CreateInMemory()
+    root = stage.GetRootLayer()
+    root.pseudoRoot.SetInfo("metersPerUnit", METERS_PER_UNIT)
+    root.pseudoRoot.SetInfo("upAxis", UP_AXIS)
+    cam = UsdGeom.Camera.Define(stage, "/Camera")
+    stage.SetDefaultPrim(cam.GetPrim())
+    cam.CreateProjectionAttr(str(usd_params["projection"]))
+    cam.CreateFocalLengthAttr(float(usd_params["focal_length"]))
+    cam.CreateHorizontalApertureAttr(float(usd_params["horizontal_aperture"]))
+    cam.CreateVerticalApertureAttr(float(usd_params["vertical_aperture"]))
+    cam.CreateHorizontalApertureOffsetAttr(float(usd_params["horizontal_aperture_offset"]))
+    cam.CreateVerticalApertureOffsetAttr(float(usd_params["vertical_aperture_offset"]))
+    near, far = usd_params["clipping_range"]
+    from pxr import Gf
+
+    cam.CreateClippingRangeAttr(Gf.Vec2f(float(near), float(far)))
+    cam.AddTransformOp().Set(Gf.Matrix4d(usd_params["camera_to_world_usd"]))
+    custom = _provenance(provenance, None)
+    custom["camera"] = dict(camera_json)
+    root.customLayerData = {"hairgraph": _encode(custom)}
+    _export(root, path)
+
+
+def read_camera_json(path: str | os.PathLike) -> dict:
+    """The camera description stored by :func:`write_camera` (K, R, t, image size, model)."""
+    data = read_provenance(path)
+    if "camera" not in data:
+        raise LayerError(f"{path}: not a hairgraph camera layer (no camera description)")
+    return data["camera"]

@@ -156,3 +156,24 @@ def test_override_layer_composes_and_recooks_downstream(tmp_path, registry):
     fix.write_text(OVERRIDE.format(points="(0, 200, 0), (0, 210, 0)"))
     assert cook(g, registry, cache, out) == dict(make="cached", move="cooked")
     assert np.allclose(read_strands(out / "move.hair.usdc").points[:, 1], [201.0, 211.0])
+
+
+def test_memo_pieces_survive_a_failed_cook(tmp_path, registry, monkeypatch):
+    counter = tmp_path / "built.txt"
+    counter.write_text("")
+    monkeypatch.setenv("HAIRGRAPH_TEST_COUNTER", str(counter))
+    g = write(tmp_path / "g.yaml", """
+        hairgraph: 1
+        params:
+          fail: {type: int, default: 2}
+        nodes:
+          p: {type: Pieces, params: {count: 4, fail_at: "${fail}"}}
+    """)
+    with pytest.raises(BadInput, match="piece 2 failed"):
+        cook(g, registry, tmp_path / "c", tmp_path / "o")
+    assert counter.read_text().split("\n")[:-1] == ["built 0", "built 1"]
+    assert cook(g, registry, tmp_path / "c", tmp_path / "o", overrides={"fail": "-1"}) == {
+        "p": "cooked"}
+    # Pieces 0 and 1 were reused; only 2 and 3 were built by the second cook.
+    assert counter.read_text().split("\n")[:-1] == ["built 0", "built 1", "built 2", "built 3"]
+    assert json.loads((tmp_path / "o" / "p.count.json").read_text())["value"] == 0 + 1 + 4 + 9

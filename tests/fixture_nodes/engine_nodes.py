@@ -97,3 +97,27 @@ class Pair(Node):
 
     def compute(self, ctx: Context) -> dict:
         return {"left": ctx.inputs["a"], "right": ctx.inputs["a"]}
+
+
+class Pieces(Node):
+    """Build `count` pieces through ctx.memo, failing at piece `fail_at` (tests resuming)."""
+
+    version = 1
+    outputs = [Output("count", "Json", "number of pieces")]
+    params = [
+        Param("count", "int", default=4, minimum=1, doc="pieces to build"),
+        Param("fail_at", "int", default=-1, doc="raise while building this piece (-1: never)"),
+    ]
+
+    def compute(self, ctx: Context) -> dict:
+        total = 0
+        for i in range(ctx.params["count"]):
+            def build(folder, i=i):
+                if i == ctx.params["fail_at"]:
+                    raise NodeFailure(f"piece {i} failed")
+                with open(os.environ["HAIRGRAPH_TEST_COUNTER"], "a") as f:
+                    f.write(f"built {i}\n")
+                (folder / "piece.txt").write_text(str(i * i))
+
+            total += int((ctx.memo({"i": i}, build) / "piece.txt").read_text())
+        return {"count": total}
