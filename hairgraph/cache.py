@@ -11,7 +11,6 @@ key lets concurrent cooks on one cache wait for each other instead of cooking tw
 from __future__ import annotations
 
 import contextlib
-import errno
 import fcntl
 import glob as globlib
 import hashlib
