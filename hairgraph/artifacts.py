@@ -164,6 +164,32 @@ def _read_orientation(path: Path, overrides: list[Path]):
     return OrientationMap(theta=ch["theta"], confidence=ch["confidence"], mask=ch["mask"] > 0.5)
 
 
+def _write_folder(value, path: Path, provenance: dict) -> None:
+    """Folder artifacts are built in place by their node; elsewhere they are copied."""
+    src = Path(value.folder if hasattr(value, "folder") else value.path)
+    if src.resolve() != path.resolve():
+        shutil.copytree(src, path)
+    atomic_write_text(path / "provenance.json", json.dumps(provenance, indent=1, default=str))
+
+
+def _read_examples(path: Path, overrides: list[Path]):
+    from .examples import ExampleSet
+
+    return ExampleSet.open(path)
+
+
+def _read_database(path: Path, overrides: list[Path]):
+    from .database import Database
+
+    return Database(path)
+
+
+register_artifact(ArtifactType(
+    "Examples", "", _write_folder, _read_examples,
+    doc="a set of example hairstyles: a folder of strand layers and examples.json"))
+register_artifact(ArtifactType(
+    "Database", "", _write_folder, _read_database,
+    doc="a hairstyle database folder (database.json manifest, head, roots, examples, fields)"))
 register_artifact(ArtifactType(
     "Image", ".exr", _write_image, _read_image,
     doc="a photo: OpenEXR with its channels and colour space kept (half or float)"))

@@ -65,10 +65,17 @@ def digest_tree(paths: list[Path], root: Path | None = None) -> str:
 
 
 def digest_path(value: str, kind: str) -> str:
-    """Digest of what a path param names: a file, a folder's files, or a glob's matches."""
+    """Digest of what a path param names: a file, a folder's files, or a glob's matches.
+
+    A hairgraph database or example-set folder is identified by its manifest, which records
+    everything the folder holds, so a gigabyte of fields is not re-read on every cook.
+    """
     p = Path(value)
     if p.is_file():
         return digest_file(p)
+    for manifest in ("database.json", "examples.json"):
+        if (p / manifest).is_file():  # a built hairgraph folder is named by its manifest
+            return digest_file(p / manifest)
     if p.is_dir():
         files = [f for f in p.rglob("*") if f.is_file()]
         return digest_tree(files, p)
@@ -174,6 +181,9 @@ class Cache:
             f.flush()
             os.fsync(f.fileno())
         final.parent.mkdir(parents=True, exist_ok=True)
+        if final.exists() and "memo" in manifest:  # a memo piece is the same whoever built it
+            shutil.rmtree(tmp, ignore_errors=True)
+            return
         if final.exists():
             trash = self.root / "tmp" / f"{final.name}.old.{uuid.uuid4().hex[:8]}"
             final.rename(trash)

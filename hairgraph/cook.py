@@ -184,12 +184,16 @@ class Cooker:
 
     def _compute(self, spec: NodeSpec, key: str, folder: Path, report):
         inputs = {port: self._load(up, out) for port, (up, out) in spec.inputs.items()}
-        memo = None
+        memo, store = None, None
+        prefix = {"type": spec.type.name, "version": spec.type.version}
         if self.mode in ("auto", "write"):
-            def memo(parts: dict, build, _t=spec.type):
-                return self.cache.memo({"type": _t.name, "version": _t.version, **parts}, build)
+            store = self.cache
+
+            def memo(parts: dict, build, _p=prefix):
+                return self.cache.memo({**_p, **parts}, build)
         ctx = Context(node=spec.name, inputs=inputs, params=dict(spec.params),
-                      workdir=folder, progress=report, memo=memo)
+                      workdir=folder, progress=report, memo=memo, memo_store=store)
+        ctx.memo_prefix = prefix
         provenance = {
             "node": spec.name, "type": spec.type.name, "version": spec.type.version,
             "params": spec.params, "inputs": self.input_keys(spec), "cacheKey": key,
@@ -268,10 +272,12 @@ class Cooker:
             self._place(folder / extra, out_dir / dest, fresh, None)
             result.extras[i] = dest
 
-    @staticmethod
-    def _place(src: Path, dest: Path, fresh: bool, export) -> None:
+    def _place(self, src: Path, dest: Path, fresh: bool, export) -> None:
         if fresh and dest.exists() and (src.is_dir() or dest.stat().st_size == src.stat().st_size):
             return  # already placed by an earlier run from the same cache entry
+        if src.is_dir() and self.mode in ("auto", "write"):
+            _link_folder(src, dest)  # cache entries are immutable: a link, not a GB copy
+            return
         (export or copy_export)(src, dest)
 
     def _write_review(self, out_dir: Path, results: list[NodeResult], previous: dict) -> None:
@@ -320,6 +326,17 @@ class Cooker:
         import json
 
         atomic_write_text(out_dir / REPORT, json.dumps(report, indent=1))
+
+
+def _link_folder(src: Path, dest: Path) -> None:
+    """Point ``dest`` at the cached folder ``src`` with a symlink, replacing what was there."""
+    tmp = dest.with_name(f".tmp-{dest.name}")
+    with contextlib.suppress(FileNotFoundError):
+        tmp.unlink()
+    tmp.symlink_to(src.resolve(), target_is_directory=True)
+    if dest.is_dir() and not dest.is_symlink():
+        shutil.rmtree(dest)
+    os.replace(tmp, dest)
 
 
 def _result(spec: NodeSpec, status: str, seconds: float, peak: float, key: str,

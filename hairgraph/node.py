@@ -62,10 +62,23 @@ class Context:
     workdir: Path
     progress: Callable[..., None] = field(default=lambda fraction, status="": None)
     memo: Callable[[dict, Callable[[Path], None]], Path] | None = None
+    memo_store: Any = None  # the engine's cache (None: pieces live in workdir only)
 
     def __post_init__(self) -> None:
         if self.memo is None:
             self.memo = self._uncached_memo
+
+    def memo_map(self, pieces: list[tuple[dict, tuple]], fn: Callable[..., None],
+                 workers: int = 2, label: str = "") -> list[Path]:
+        """Like :attr:`memo` for many pieces at once, built in parallel worker processes.
+
+        ``pieces`` are ``(parts, args)``: piece i is built by ``fn(folder, *args_i)`` (``fn``
+        a module-level function, ``args`` picklable) unless stored already. Progress is
+        reported as pieces finish. Returns the pieces' folders in order.
+        """
+        from .parallel import memo_map
+
+        return memo_map(self, pieces, fn, workers=workers, label=label)
 
     def _uncached_memo(self, parts: dict, build: Callable[[Path], None]) -> Path:
         import hashlib

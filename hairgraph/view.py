@@ -38,8 +38,11 @@ def strand_colors(strands: Strands, color_by: str = "exampleId") -> np.ndarray:
     """(S, 3) float32 colour per strand.
 
     Labels of the integer primvar ``color_by`` through :func:`label_colors`; else (or when
-    ``color_by == "displayColor"``) the ``displayColor`` primvar; else a plain hair colour.
+    ``color_by == "displayColor"``) the ``displayColor`` primvar; else (or for ``"none"``) the
+    hair colour with a per-strand brightness jitter.
     """
+    if color_by == "none":
+        return _jittered_hair(strands.num_strands)
     values = strands.primvars.get(color_by)
     if color_by != "displayColor" and values is not None:
         values = np.asarray(values)
@@ -48,8 +51,12 @@ def strand_colors(strands: Strands, color_by: str = "exampleId") -> np.ndarray:
     color = strands.primvars.get("displayColor")
     if color is not None:
         return np.asarray(color, dtype=np.float32).reshape(-1, 3)
-    # No labels: jitter the hair colour per strand so single strands and flow stay readable.
-    jitter = 0.55 + 0.7 * ((np.arange(strands.num_strands) * 0.6180339887) % 1.0)
+    return _jittered_hair(strands.num_strands)
+
+
+def _jittered_hair(count: int) -> np.ndarray:
+    """The hair colour with a per-strand brightness jitter, so single strands stay readable."""
+    jitter = 0.55 + 0.7 * ((np.arange(count) * 0.6180339887) % 1.0)
     return np.clip(np.asarray(HAIR_COLOR, np.float32) * jitter[:, None], 0.0, 1.0).astype(
         np.float32)
 
@@ -171,4 +178,61 @@ def render(
                 plotter.screenshot(str(tmp))
         finally:
             plotter.close()
+    return png_path
+
+
+def contact_sheet(
+    layers: Sequence[str | os.PathLike],
+    names: Sequence[str],
+    png_path: str | os.PathLike,
+    head: dict | None = None,
+    tile: int = 220,
+    columns: int = 8,
+    views: Sequence[str] = ("front", "side"),
+) -> Path:
+    """One PNG showing every strand layer on the head (``views`` side by side per example),
+    with its name under it, ``columns`` examples per row. Written atomically."""
+    import cv2
+
+    tiles = []
+    with _quiet_vtk():
+        import pyvista as pv
+
+        pv.OFF_SCREEN = True
+        head_poly = _head_polydata(head) if head is not None else None
+        plotter = pv.Plotter(off_screen=True, shape=(1, len(views)),
+                             window_size=(tile * len(views), tile), border=False)
+        try:
+            for layer in layers:
+                strands = read_strands(layer)
+                lines = _polylines(strands, strand_colors(strands, "none"))
+                for i, view in enumerate(views):
+                    plotter.subplot(0, i)
+                    plotter.clear()
+                    plotter.set_background(BACKGROUND)
+                    if strands.num_points:
+                        plotter.add_mesh(lines, scalars="rgb", rgb=True, lighting=False)
+                    if head_poly is not None:
+                        plotter.add_mesh(head_poly, color=SKIN_COLOR, smooth_shading=True)
+                    direction, up = VIEWS[view]
+                    plotter.view_vector(direction, viewup=up)
+                    plotter.reset_camera()
+                    plotter.camera.zoom(1.15)
+                tiles.append(np.asarray(plotter.screenshot(return_img=True))[..., :3])
+        finally:
+            plotter.close()
+    label_h = 22
+    cell_w, cell_h = tile * len(views), tile + label_h
+    rows = (len(tiles) + columns - 1) // columns
+    sheet = np.full((rows * cell_h, columns * cell_w, 3), 255, np.uint8)
+    for k, (img, name) in enumerate(zip(tiles, names, strict=True)):
+        r, c = divmod(k, columns)
+        y, x = r * cell_h, c * cell_w
+        sheet[y:y + tile, x:x + cell_w] = img[:tile, :cell_w]
+        cv2.putText(sheet, name[:40], (x + 6, y + tile + 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                    (20, 20, 20), 1, cv2.LINE_AA)
+    png_path = Path(png_path)
+    from hairgraph.image_io import write_png
+
+    write_png(png_path, sheet)
     return png_path

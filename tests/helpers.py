@@ -31,3 +31,11 @@ nodes:
   again: {type: Offset, inputs: {hair: move}, params: {dy: 3.0}}
 outputs: {hair: again.hair}
 """
+
+
+def square_piece(folder, value):
+    """A memo_map worker for the tests: writes value**2 into the piece's folder."""
+    import os
+
+    (folder / "value.txt").write_text(str(value * value))
+    (folder / "pid.txt").write_text(str(os.getpid()))

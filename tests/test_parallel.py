@@ -1,0 +1,46 @@
+"""ctx.memo_map: pieces built in worker processes, stored, reused after a failure."""
+
+import os
+
+import pytest
+from helpers import square_piece
+
+from hairgraph.cache import Cache
+from hairgraph.node import Context
+
+
+def make_ctx(tmp_path, store=True):
+    ctx = Context(node="n", inputs={}, params={}, workdir=tmp_path / "work",
+                  memo_store=Cache(tmp_path / "cache") if store else None)
+    ctx.workdir.mkdir()
+    ctx.memo_prefix = {"type": "T", "version": 1}
+    return ctx
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_pieces_are_built_once_and_in_order(tmp_path, workers):
+    ctx = make_ctx(tmp_path)
+    pieces = [({"i": i}, (i,)) for i in range(5)]
+    folders = ctx.memo_map(pieces, square_piece, workers=workers)
+    assert [int((f / "value.txt").read_text()) for f in folders] == [0, 1, 4, 9, 16]
+    pids = {(f / "pid.txt").read_text() for f in folders}
+    assert (str(os.getpid()) in pids) == (workers == 1)  # workers > 1: other processes
+    stamps = [(f / "value.txt").stat().st_mtime_ns for f in folders]
+    again = ctx.memo_map(pieces, square_piece, workers=workers)
+    assert again == folders and [(f / "value.txt").stat().st_mtime_ns for f in again] == stamps
+    assert not list((tmp_path / "cache" / "tmp").iterdir())
+
+
+def test_a_failing_piece_keeps_the_finished_ones(tmp_path):
+    ctx = make_ctx(tmp_path)
+    pieces = [({"i": i}, (i,)) for i in range(3)] + [({"i": "bad"}, ("x",))]
+    with pytest.raises(TypeError):
+        ctx.memo_map(pieces, square_piece, workers=1)
+    finished = ctx.memo_map(pieces[:3], square_piece, workers=1)
+    assert all((f / "entry.json").exists() for f in finished)
+
+
+def test_without_a_cache_pieces_live_in_the_workdir(tmp_path):
+    ctx = make_ctx(tmp_path, store=False)
+    folders = ctx.memo_map([({"i": 2}, (2,))], square_piece, workers=1)
+    assert folders[0].is_relative_to(ctx.workdir) and (folders[0] / "value.txt").read_text() == "4"
