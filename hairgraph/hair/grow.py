@@ -1,0 +1,487 @@
+"""Strand growth from scalp roots through an orientation field (ALGORITHMS §1.5, §4.6),
+strand mirroring (§1.6) and a closest-point distance between strand sets.
+
+Growth is vectorised over roots: every step advances all live strands at once with RK2
+(midpoint) on the trilinearly interpolated field; dead strands are dropped from the working
+set every ``compact_every`` steps. The hot loop keeps vectors as (3, A) arrays, gathers the
+8 cell corners of a packed (direction, occupancy) table in one ``np.take`` and reuses
+preallocated work buffers (fresh large temporaries per step cost page faults); 10,000
+strands x 1000 steps take about 2 s on one core.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from hairgraph.hair.field import OrientationField
+from hairgraph.hair.grid import corner_offsets
+from hairgraph.hair.resample import resample_ragged
+
+SdfFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+# Stop reasons reported in GrownStrands.stop_reason.
+STOP_NONE = 0  # never stopped (not reached: the point budget stops strands as STOP_LENGTH)
+STOP_OCCUPANCY = 1  # trilinear occupancy < threshold: left the hair volume
+STOP_GRID = 2  # left the grid
+STOP_LENGTH = 3  # the next step would exceed max_length_mm (or the point budget)
+STOP_HEAD = 4  # inside the head after one projection, or pushed against it (stalled)
+STOP_TURN = 5  # turn angle > 150 degrees
+STOP_WEAK = 6  # |F| < 0.05: undefined field
+
+_COS_STOP = np.float32(np.cos(np.radians(150.0)))
+_COS_SMOOTH = np.float32(np.cos(np.radians(60.0)))
+_NEAREST_BELOW = np.float32(0.3)  # §4.6: weaker interpolated vectors use the nearest corner
+_WEAK = np.float32(0.05)
+_STALL = 0.25  # a projected step shorter than this fraction of the step is a stall
+
+
+@dataclass(eq=False)
+class GrownStrands:
+    """Strands grown from roots.
+
+    Attributes
+    ----------
+    points : (R, samples, 3) float32, mm, root first, uniform in arc length; an invalid
+        strand is ``samples`` copies of its root.
+    valid : (R,) bool; False for strands shorter than ``min_length_mm``.
+    length_mm : (R,) float32 arc length (0 for invalid strands).
+    stop_reason : (R,) int8, one of the ``STOP_*`` codes (for diagnostics).
+    """
+
+    points: np.ndarray
+    valid: np.ndarray
+    length_mm: np.ndarray
+    stop_reason: np.ndarray
+
+
+class _Sampler:
+    """Trilinear sampling of (direction, occupancy) at (3, A) points, with work buffers.
+
+    Direction and occupancy are packed into one 16-byte element per voxel, so one gather of
+    the 8 cell corners serves both. Points outside the grid are clamped onto its border and
+    flagged. The §4.6 rule replaces interpolated directions shorter than 0.3 by the nearest
+    corner's vector.
+    """
+
+    def __init__(self, field: OrientationField, cap: int) -> None:
+        g = field.grid
+        packed = np.empty(g.shape + (4,), dtype=np.float32)
+        packed[..., :3] = field.direction
+        packed[..., 3] = field.occupancy
+        self.table = packed.reshape(-1).view(np.complex128)
+        self.offs = corner_offsets(g.dims)[:, None]
+        self.sx, self.sy = int(g.dims[1] * g.dims[2]), int(g.dims[2])
+        self.origin = g.origin.astype(np.float32)[:, None]
+        self.inv_h = np.float32(1.0 / g.spacing)
+        self.hi = (g.dims - 1).astype(np.float32)[:, None]
+        self.cell_hi = np.maximum(self.hi - 1, 0).astype(np.float32)
+        f32 = np.float32
+        self.u = np.empty((3, cap), f32)
+        self.uc = np.empty((3, cap), f32)
+        self.fl = np.empty((3, cap), f32)
+        self.i = np.empty((3, cap), np.int64)
+        self.idx = np.empty((8, cap), np.int64)
+        self.g = np.empty((8, cap), np.complex128)
+        self.rep = np.empty((3, 4 * cap), f32)
+        self.cz = np.empty((4, 4 * cap), f32)
+        self.cy = np.empty((2, 4 * cap), f32)
+        self.cx = np.empty(4 * cap, f32)
+        self.out = np.empty((2, 4, cap), f32)
+
+    def sample(self, p: np.ndarray, slot: int = 0):
+        """Field at ``p (3, A)`` float32, mm.
+
+        Returns
+        -------
+        vals : (4, A) float32 (a work buffer, reused by the next call with this ``slot``):
+            direction x, y, z after the §4.6 rule, and occupancy.
+        norm : (A,) float32 length of the direction.
+        outside : (A,) bool, p outside the box of the voxel centres.
+        """
+        a = p.shape[1]
+        u, uc, fl, i = self.u[:, :a], self.uc[:, :a], self.fl[:, :a], self.i[:, :a]
+        np.subtract(p, self.origin, out=u)
+        u *= self.inv_h
+        np.clip(u, 0, self.hi, out=uc)
+        outside = (uc != u).any(axis=0)
+        np.floor(uc, out=fl)
+        np.minimum(fl, self.cell_hi, out=fl)
+        frac = np.subtract(uc, fl, out=uc)
+        np.copyto(i, fl, casting="unsafe")
+        base = i[0] * self.sx
+        base += i[1] * self.sy
+        base += i[2]
+        idx = self.idx[:, :a]
+        np.add(base, self.offs, out=idx)
+        gath = self.g[:, :a]
+        np.take(self.table, idx, out=gath, mode="clip")
+        # Separable lerp z, y, x on (corner, A * channel) rows: contiguous inner loops.
+        n = 4 * a
+        rep = self.rep[:, :n]
+        rep.reshape(3, a, 4)[...] = frac[:, :, None]
+        g = gath.view(np.float32).reshape(8, n)
+        cz, cy, cx = self.cz[:, :n], self.cy[:, :n], self.cx[:n]
+        np.subtract(g[1::2], g[0::2], out=cz)
+        cz *= rep[2]
+        cz += g[0::2]
+        np.subtract(cz[1::2], cz[0::2], out=cy)
+        cy *= rep[1]
+        cy += cz[0::2]
+        np.subtract(cy[1], cy[0], out=cx)
+        cx *= rep[0]
+        cx += cy[0]
+        vals = self.out[slot, :, :a]
+        np.copyto(vals, cx.reshape(a, 4).T)
+        d = vals[:3]
+        norm = np.sqrt(np.einsum("ca,ca->a", d, d))
+        weak = norm < _NEAREST_BELOW
+        if weak.any():
+            k = np.flatnonzero(weak)
+            corner = np.array([4, 2, 1]) @ (frac[:, k] >= 0.5)
+            near = self.table[idx[corner, k]].view(np.float32).reshape(-1, 4)
+            d[:, k] = near[:, :3].T
+            norm[k] = np.sqrt(np.einsum("ca,ca->a", d[:, k], d[:, k]))
+        return vals, norm, outside
+
+
+def _inv(norm: np.ndarray) -> np.ndarray:
+    """1 / norm, with 0-length vectors mapped to 0 (not inf)."""
+    return 1.0 / np.maximum(norm, np.float32(1e-12))
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    """(A,) lengths of ``v (3, A)``."""
+    return np.sqrt(np.einsum("ca,ca->a", v, v))
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("ca,ca->a", a, b)
+
+
+def _align(v: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Flip the columns of ``v (3, A)`` that point away from ``ref`` (line fields)."""
+    return v * np.where(_dot(v, ref) < 0, np.float32(-1), np.float32(1))
+
+
+class _Growth:
+    """Working set of the live strands (structure of arrays: vectors are (3, A)) and the
+    per-root results."""
+
+    def __init__(self, n_roots: int, ncol: int, chunk: int) -> None:
+        self.buf = np.empty((n_roots, ncol, 3), np.float32)
+        self.count = np.full(n_roots, ncol, np.int64)
+        self.length = np.zeros(n_roots, np.float64)
+        self.reason = np.full(n_roots, STOP_LENGTH, np.int8)  # survivors hit the point budget
+        self.uniform = np.ones(n_roots, bool)  # every segment is one full step (no projection)
+        self.traj = np.empty((chunk, 3, max(n_roots, 1)), np.float32)
+        self.col = 2  # buffer column of traj[0]
+        self.n_traj = 0
+
+    def start(self, p, d, seg, l_max) -> None:
+        n = p.shape[1]
+        self.ids = np.arange(n)
+        self.p, self.d, self.l_max = p, d, l_max
+        self.L = np.full(n, seg, np.float32)
+        self.seg = np.full(n, seg, np.float32)
+        self.alive = np.ones(n, bool)
+
+    def stop(self, mask: np.ndarray, code: int, n_points: int) -> None:
+        """Stop the strands of ``mask (A,)`` with ``n_points`` accepted points."""
+        k = np.flatnonzero(mask)
+        j = self.ids[k]
+        self.reason[j], self.count[j], self.length[j] = code, n_points, self.L[k]
+        self.alive[k] = False
+
+    def record(self) -> None:
+        """Store the pending points; one column per step for the whole working set."""
+        self.traj[self.n_traj, :, : self.ids.size] = self.p
+        self.n_traj += 1
+
+    def flush_and_compact(self) -> None:
+        n = self.n_traj
+        if n:
+            a = self.ids.size
+            block = self.traj[:n, :, :a].transpose(2, 0, 1)
+            self.buf[self.ids, self.col : self.col + n] = block
+            self.col += n
+            self.n_traj = 0
+        k = np.flatnonzero(self.alive)
+        self.ids, self.L, self.seg = self.ids[k], self.L[k], self.seg[k]
+        self.l_max = self.l_max[k]
+        self.p, self.d = self.p[:, k], self.d[:, k]
+        self.alive = self.alive[k]
+
+
+def grow_strands(
+    field: OrientationField,
+    roots: np.ndarray,
+    normals: np.ndarray,
+    samples: int = 100,
+    step_mm: float = 1.0,
+    max_length_mm: float | np.ndarray = 1000.0,
+    sdf: SdfFn | None = None,
+    min_length_mm: float = 5.0,
+    occupancy_threshold: float = 0.5,
+    directed: bool = True,
+    collision_eps_mm: float = 1.0,
+    compact_every: int = 50,
+) -> GrownStrands:
+    """Grow one strand per root through the field (§1.5 growth, §4.6 interpolation rule).
+
+    Each strand starts with 2 steps of ``step_mm`` along its root normal n; its initial
+    direction is ``d0 = normalise(F(root) - (F.n) n + 0.3 n)``. It then takes RK2 midpoint
+    steps ``p <- p + h v`` with v the unit field at ``p + h/2 k1`` (k1 the unit field at p;
+    the field at p is the trilinear interpolation, or the nearest corner's vector where the
+    interpolation is shorter than 0.3). A strand stops when:
+
+    * the new point leaves the grid or has trilinear occupancy < ``occupancy_threshold``
+      (that point is dropped);
+    * the new point would make it longer than ``max_length_mm`` (dropped; at most
+      ``ceil(max_length_mm / step_mm) + 3`` points are stored);
+    * ``sdf(p) < collision_eps_mm``: p is moved once by ``(eps - sdf) grad/|grad|``; the strand
+      stops if the moved point still has ``sdf < eps / 2`` or moved less than a quarter step
+      (it pushes into the head);
+    * the turn from the previous direction is > 150 deg (between 60 and 150 deg the new
+      direction is averaged with the previous one first);
+    * ``|F| < 0.05`` at the current point (nothing to follow).
+
+    Strands shorter than ``min_length_mm`` become invalid; the others are resampled to
+    ``samples`` points uniform in arc length.
+
+    Parameters
+    ----------
+    field : OrientationField (directed unless ``directed=False``).
+    roots : (R, 3) float, mm, on the scalp.
+    normals : (R, 3) float, outward scalp normals (normalised here).
+    samples : points per output strand.
+    step_mm : integration step h, mm (<= half the voxel size is advisable).
+    max_length_mm : L_max, mm (the paper default is 1.05 x the longest source strand), or
+        an (R,) array of per-root limits (e.g. for length variation).
+    sdf : head signed distance ``points (N, 3) -> (d (N,), grad (N, 3))``, mm, positive
+        outside; called once per step on the working set (plus once on projected points).
+    min_length_mm : shorter strands become invalid.
+    occupancy_threshold : stop when trilinear occupancy falls below it.
+    directed : False for line fields: every sampled vector is flipped to agree with the
+        previous direction.
+    collision_eps_mm : head clearance eps, mm.
+    compact_every : drop dead strands from the working set every this many steps.
+
+    Returns
+    -------
+    GrownStrands.
+    """
+    roots = np.asarray(roots, dtype=np.float32)
+    normals = np.asarray(normals, dtype=np.float32)
+    if roots.ndim != 2 or roots.shape[1] != 3 or normals.shape != roots.shape:
+        raise ValueError(
+            f"grow_strands: roots {roots.shape} and normals {normals.shape} must both be (R, 3)"
+        )
+    if not (np.isfinite(roots).all() and np.isfinite(normals).all()):
+        raise ValueError("grow_strands: roots or normals contain NaN or inf")
+    try:
+        l_max_all = np.broadcast_to(np.asarray(max_length_mm, np.float64), roots.shape[:1])
+    except ValueError as exc:
+        raise ValueError("grow_strands: max_length_mm must be a number or (R,) array") from exc
+    if not (step_mm > 0 and np.all(l_max_all > 0)):
+        raise ValueError("grow_strands: step_mm and max_length_mm must be > 0")
+    if samples < 2:
+        raise ValueError(f"grow_strands: samples must be >= 2, got {samples}")
+    if compact_every < 1:
+        raise ValueError(f"grow_strands: compact_every must be >= 1, got {compact_every}")
+    n_roots = roots.shape[0]
+    if n_roots == 0:
+        z = np.zeros(0, np.float32)
+        empty = np.zeros((0, samples, 3), np.float32)
+        return GrownStrands(empty, z.astype(bool), z, z.astype(np.int8))
+    h = np.float32(step_mm)
+    ncol = int(np.ceil(l_max_all.max() / step_mm)) + 3
+    sampler = _Sampler(field, max(n_roots, 1))
+    gr = _Growth(n_roots, ncol, compact_every)
+
+    rt = np.ascontiguousarray(roots.T)
+    nt = np.ascontiguousarray(normals.T)
+    nt *= _inv(_norm(nt))
+    f0 = sampler.sample(rt)[0][:3]
+    d = f0 - _dot(f0, nt) * nt + np.float32(0.3) * nt
+    d *= _inv(_norm(d))
+    gr.buf[:, 0] = roots
+    gr.buf[:, 1] = (rt + h * nt).T
+    gr.start(rt + 2 * h * nt, d, h, (l_max_all * (1 + 1e-6)).astype(np.float32))
+    eps = np.float32(collision_eps_mm)
+    seg_is_h = True
+
+    for it in range(ncol - 2):
+        if it and it % compact_every == 0:
+            gr.flush_and_compact()
+            if gr.ids.size == 0:
+                break
+            seg_is_h = bool((gr.seg == h).all())
+        alive = gr.alive
+        # 1. Accept the pending point p (buffer column 2 + it) if it is inside and fits.
+        vals, norm1, outside = sampler.sample(gr.p, 0)
+        occ_bad = vals[3] < occupancy_threshold
+        len_bad = (gr.L + gr.seg) > gr.l_max
+        bad = (occ_bad | len_bad | outside) & alive
+        if bad.any():
+            gr.stop(bad & outside, STOP_GRID, 2 + it)
+            gr.stop(bad & alive & occ_bad, STOP_OCCUPANCY, 2 + it)
+            gr.stop(bad & alive, STOP_LENGTH, 2 + it)
+        gr.record()
+        gr.L += gr.seg
+        weak = (norm1 < _WEAK) & alive
+        if weak.any():
+            gr.stop(weak, STOP_WEAK, 3 + it)
+        # 2. RK2 midpoint.
+        k1 = vals[:3] * _inv(norm1)
+        if not directed:
+            k1 = _align(k1, gr.d)
+        vals2, norm2, _ = sampler.sample(gr.p + (0.5 * h) * k1, 1)
+        v = vals2[:3] * _inv(norm2)
+        if not directed:
+            v = _align(v, k1)
+        bad_mid = norm2 < _WEAK  # midpoint undefined: Euler step
+        if bad_mid.any():
+            v[:, bad_mid] = k1[:, bad_mid]
+        # 3. Turn-angle rules.
+        cos = _dot(v, gr.d)
+        sharp = (cos < _COS_STOP) & alive
+        if sharp.any():
+            gr.stop(sharp, STOP_TURN, 3 + it)
+        soft = cos < _COS_SMOOTH
+        if soft.any():
+            vs = v[:, soft] + gr.d[:, soft]
+            v[:, soft] = vs * _inv(_norm(vs))
+        p_new = gr.p + h * v
+        # 4. Head collision: one projection, then stop if it did not help.
+        moved = sdf is not None and _collide(sdf, gr, p_new, eps, h, 3 + it)
+        if moved:
+            step = p_new - gr.p
+            gr.seg = _norm(step)
+            gr.d = step * _inv(gr.seg)
+            seg_is_h = False
+        else:
+            if not seg_is_h:
+                gr.seg.fill(h)
+                seg_is_h = True
+            gr.d = v
+        gr.p = p_new
+    gr.flush_and_compact()
+    gr.length[gr.ids] = gr.L
+    return _finish(gr, roots, samples, min_length_mm)
+
+
+def _collide(sdf: SdfFn, gr: _Growth, p_new: np.ndarray, eps, h, n_points: int) -> bool:
+    """Project colliding points (in place in ``p_new (3, A)``) once out of the head and stop
+    the strands that stay in. Returns whether any point moved."""
+    dist, grad = _call_sdf(sdf, p_new.T)
+    hit = np.flatnonzero(gr.alive & (dist < eps))
+    if hit.size == 0:
+        return False
+    g = grad[hit].T
+    moved = p_new[:, hit] + (eps - dist[hit]) * g * _inv(_norm(g))
+    dist2, _ = _call_sdf(sdf, moved.T)
+    short = _norm(moved - gr.p[:, hit]) < _STALL * h
+    gr.uniform[gr.ids[hit]] = False
+    fail = np.zeros(gr.alive.shape, bool)
+    fail[hit] = (dist2 < 0.5 * eps) | short
+    if fail.any():
+        gr.stop(fail, STOP_HEAD, n_points)
+    p_new[:, hit] = moved
+    return True
+
+
+def _call_sdf(sdf: SdfFn, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    pts = np.ascontiguousarray(pts)
+    dist, grad = sdf(pts)
+    dist = np.asarray(dist, dtype=np.float32).reshape(-1)
+    grad = np.asarray(grad, dtype=np.float32).reshape(-1, 3)
+    if dist.shape[0] != pts.shape[0] or grad.shape[0] != pts.shape[0]:
+        raise ValueError("grow_strands: sdf must return d (N,) and grad (N, 3) for N points")
+    return dist, grad
+
+
+def _finish(gr: _Growth, roots, samples, min_length_mm) -> GrownStrands:
+    valid = gr.length >= min_length_mm
+    points = np.repeat(roots[:, None, :], samples, axis=1).astype(np.float32)
+    # Strands made only of full steps are uniform in arc length already: resample them by
+    # fractional index; the others (projected near the head) by arc length.
+    fast = np.flatnonzero(valid & gr.uniform)
+    if fast.size:
+        points[fast] = _resample_uniform(gr.buf, fast, gr.count[fast], samples)
+    slow = valid & ~gr.uniform
+    if slow.any():
+        cols = np.arange(gr.buf.shape[1])[None, :]
+        sel = (cols < gr.count[:, None]) & slow[:, None]
+        points[slow] = resample_ragged(gr.buf[sel], gr.count[slow], samples)
+    return GrownStrands(
+        points=points,
+        valid=valid,
+        length_mm=np.where(valid, gr.length, 0.0).astype(np.float32),
+        stop_reason=gr.reason,
+    )
+
+
+def _resample_uniform(buf: np.ndarray, rows: np.ndarray, counts: np.ndarray, samples: int):
+    """Resample equally spaced polylines ``buf[rows, :counts]`` to ``samples`` points."""
+    q = np.linspace(0.0, 1.0, samples)[None, :] * (counts - 1)[:, None]
+    i0 = np.minimum(np.floor(q).astype(np.int64), (counts - 2)[:, None])
+    t = (q - i0).astype(np.float32)[..., None]
+    r = rows[:, None]
+    a = buf[r, i0]
+    out = a + t * (buf[r, i0 + 1] - a)
+    out[:, -1] = buf[rows, counts - 1]
+    return out
+
+
+def mirror_strands(
+    points: np.ndarray, valid: np.ndarray, mirror: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Mirror a hairstyle under M = diag(-1, 1, 1): ``X'_i = M X_{sigma(i)}`` (§1.6).
+
+    Parameters
+    ----------
+    points : (R, n, 3) float, mm.
+    valid : (R,) bool.
+    mirror : (R,) int permutation sigma; root sigma(i) is the mirror image of root i.
+
+    Returns
+    -------
+    points' : (R, n, 3) same dtype; valid' : (R,) bool.
+    """
+    points = np.asarray(points)
+    valid = np.asarray(valid, dtype=bool)
+    sigma = np.asarray(mirror)
+    r = points.shape[0]
+    if points.ndim != 3 or points.shape[2] != 3 or valid.shape != (r,):
+        raise ValueError(f"mirror_strands: points {points.shape} / valid {valid.shape} mismatch")
+    if sigma.shape != (r,) or not np.issubdtype(sigma.dtype, np.integer):
+        raise ValueError(f"mirror_strands: mirror must be (R,) int, got {sigma.shape}")
+    if not np.array_equal(np.sort(sigma), np.arange(r)):
+        raise ValueError("mirror_strands: mirror is not a permutation of 0..R-1")
+    out = points[sigma].copy()
+    out[..., 0] *= -1
+    return out, valid[sigma].copy()
+
+
+def mean_closest_point_distance(
+    a_points: np.ndarray, b_points: np.ndarray, symmetric: bool = False
+) -> float:
+    """Mean distance (mm) from every point of A to its closest point of B.
+
+    Parameters
+    ----------
+    a_points, b_points : (..., 3) float, mm (e.g. the valid strands ``X[valid]``).
+    symmetric : average the A->B and B->A means instead.
+    """
+    a = np.asarray(a_points, dtype=np.float64).reshape(-1, 3)
+    b = np.asarray(b_points, dtype=np.float64).reshape(-1, 3)
+    if a.shape[0] == 0 or b.shape[0] == 0:
+        raise ValueError("mean_closest_point_distance: empty point set")
+    ab = float(cKDTree(b).query(a, workers=-1)[0].mean())
+    if not symmetric:
+        return ab
+    return 0.5 * (ab + float(cKDTree(a).query(b, workers=-1)[0].mean()))
