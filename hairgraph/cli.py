@@ -144,6 +144,16 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("formats", parents=[common], help="list the hair file formats read")
     p.set_defaults(func=_cmd_formats)
+
+    p = sub.add_parser("db", parents=[common], help="inspect a hairstyle database")
+    dbsub = p.add_subparsers(title="db commands", metavar="DBCOMMAND")
+    q = dbsub.add_parser("info", parents=[common], help="what a database holds")
+    q.add_argument("path", type=Path, help="database folder (with database.json)")
+    q.set_defaults(func=_cmd_db_info)
+
+    p = sub.add_parser("styles", parents=[common],
+                       help="list the procedural hairstyle catalogue")
+    p.set_defaults(func=_cmd_styles)
     return parser
 
 
@@ -314,6 +324,25 @@ def _cmd_formats(args) -> int:
 
     for ext, description in sorted(supported_formats().items()):
         print(f"{ext:7s} {description}")
+    return EXIT_OK
+
+
+def _cmd_db_info(args) -> int:
+    from .database import Database
+
+    try:
+        print(Database(args.path).summary())
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+    return EXIT_OK
+
+
+def _cmd_styles(args) -> int:
+    from .hair.styles import CATALOGUE
+
+    for name in CATALOGUE:
+        print(name)
+    print(f"({len(CATALOGUE)} styles)", file=sys.stderr)
     return EXIT_OK
 
 

@@ -1,0 +1,349 @@
+"""The hairstyle database on disk (DESIGN §5, ALGORITHMS §1): build it, open it, read it.
+
+Layout of a database folder::
+
+    database.json        manifest: format version, build params, grids, examples, files
+    head.usdc            the standard head mesh (face set ``scalp``), landmarks in metadata
+    roots.npz            the standard roots: positions, normals, uv, mirror permutation
+    examples/<name>.usdc one strand layer per original example (R roots x 100 samples)
+    fields/<name>.npz    its 3D orientation field and occupancy on the 2 mm grid (packed)
+    fields8/<name>.npz   the same on the 8 mm preview grid
+    coarse.npz           every 4th strand and sample of every example, mirrors included
+    contact_sheet.png    every original example on the head, front and side
+
+Mirrored examples are not stored: example ``i + N`` (N originals) is the mirror of ``i``,
+derived on load through the root permutation (strands) and a flip of the symmetric grid
+(fields), as ALGORITHMS §1.6 describes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import atomic_write_text
+from .examples import ExampleSet, _link_or_copy, safe_name
+
+MANIFEST = "database.json"
+FORMAT = 1
+#: Retrieval's coarse copy keeps every COARSE_STEP-th strand and sample (plus the tip).
+COARSE_STEP = 4
+
+
+class DatabaseError(ValueError):
+    """A database folder is missing, incomplete, or of an unknown format version."""
+
+
+@dataclass(frozen=True)
+class BuildParams:
+    """Parameters of a database build (all recorded in the manifest)."""
+
+    grid_mm: float = 2.0
+    coarse_factor: int = 4  # 8 mm preview grid
+    root_count: int = 10000
+    root_seed: int = 0
+    samples: int = 100
+    mirror: bool = True
+    regrow: str = "auto"  # auto: only examples not already on the standard roots
+    workers: int = 2
+    contact_sheet: bool = True
+
+
+# ----------------------------------------------------------------------------- reading
+
+
+class Database:
+    """An opened database folder; examples, fields and strands are read on demand."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        try:
+            self.manifest = json.loads((self.path / MANIFEST).read_text())
+        except FileNotFoundError:
+            raise DatabaseError(f"{self.path}: not a hairgraph database (no {MANIFEST})") from None
+        except ValueError as exc:
+            raise DatabaseError(f"{self.path / MANIFEST}: unreadable manifest: {exc}") from None
+        version = self.manifest.get("hairgraph_database")
+        if version != FORMAT:
+            raise DatabaseError(f"{self.path / MANIFEST}: unknown database format {version!r} "
+                                f"(this hairgraph reads {FORMAT})")
+        self._roots: dict | None = None
+
+    @property
+    def originals(self) -> list[dict]:
+        return self.manifest["examples"]
+
+    @property
+    def mirrored(self) -> bool:
+        return bool(self.manifest["build"]["mirror"])
+
+    def __len__(self) -> int:
+        return len(self.originals) * (2 if self.mirrored else 1)
+
+    @property
+    def names(self) -> list[str]:
+        names = [e["name"] for e in self.originals]
+        return names + [f"{n}__mirror" for n in names] if self.mirrored else names
+
+    def source_index(self, i: int) -> tuple[int, bool]:
+        """(original index, mirrored?) of example ``i``."""
+        n = len(self.originals)
+        if not 0 <= i < len(self):
+            raise IndexError(f"example {i} out of range (database has {len(self)})")
+        return (i - n, True) if i >= n else (i, False)
+
+    def roots(self) -> dict:
+        """Standard roots: ``positions (R,3)``, ``normals (R,3)``, ``uv (R,2)``, ``mirror (R,)``."""
+        if self._roots is None:
+            with np.load(self.path / self.manifest["roots"]) as data:
+                self._roots = {k: data[k] for k in data.files}
+        return self._roots
+
+    def head_mesh(self) -> dict:
+        from .usd_io import read_mesh
+
+        return read_mesh(self.path / self.manifest["head"])
+
+    def strands(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Example ``i`` on the standard roots: ``(X (R, n, 3) float32 mm, valid (R,) bool)``."""
+        from .hair.grow import mirror_strands
+        from .usd_io import read_strands
+
+        src, mirrored = self.source_index(i)
+        hair = read_strands(self.path / self.originals[src]["strands"])
+        x, valid = hair.to_fixed(self.manifest["build"]["root_count"])
+        if mirrored:
+            x, valid = mirror_strands(x, valid, self.roots()["mirror"])
+        return x, valid
+
+    def field(self, i: int, coarse: bool = False):
+        """Example ``i``'s :class:`~hairgraph.hair.field.OrientationField` (2 mm or 8 mm)."""
+        from .hair.field import OrientationField, mirror_field
+
+        src, mirrored = self.source_index(i)
+        key = "field_coarse" if coarse else "field"
+        with np.load(self.path / self.originals[src][key]) as data:
+            field = OrientationField.from_arrays(data)
+        return mirror_field(field) if mirrored else field
+
+    def coarse(self) -> dict:
+        """Retrieval's coarse copy: ``points (E, S', n', 3) float32`` (every example, mirrors
+        included) and ``root_index (S',)`` of the kept strands, ``valid (E, S')``."""
+        with np.load(self.path / self.manifest["coarse"]) as data:
+            return {"points": data["points"].astype(np.float32), "valid": data["valid"],
+                    "root_index": data["root_index"], "sample_index": data["sample_index"]}
+
+    def summary(self) -> str:
+        """A few lines describing the database (``hairgraph db info``)."""
+        m = self.manifest
+        b = m["build"]
+        size = sum(f.stat().st_size for f in self.path.rglob("*") if f.is_file())
+        lines = [
+            f"{self.path}: hairgraph database format {m['hairgraph_database']}",
+            f"  examples: {len(self.originals)} originals"
+            + (f" + {len(self.originals)} mirrored" if self.mirrored else ""),
+            f"  roots: {b['root_count']} standard roots, {b['samples']} samples per strand",
+            f"  fields: {b['grid_mm']} mm grid {m['grid']['dims']}, preview "
+            f"{b['grid_mm'] * b['coarse_factor']} mm",
+            f"  size on disk: {size / 1e6:.0f} MB; built {m['created']} in "
+            f"{m['build_seconds']:.0f} s",
+        ]
+        for e in self.originals:
+            src = e["source"]
+            what = src.get("style") or src.get("file") or "?"
+            lines.append(f"    {e['id']:3d} {e['name']:<34} {e['valid_strands']:6d} strands  "
+                         f"{what}")
+        return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- building
+
+
+def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) -> Database:
+    """Build a database folder ``out`` from ``examples`` (ALGORITHMS §1.3-1.6).
+
+    Per example (in ``params.workers`` processes, each piece stored through ``ctx.memo_map``
+    so an interrupted build resumes): the directed 3D orientation field on the 2 mm grid,
+    diffused into the volume, with occupancy; regrowth from the standard roots where needed;
+    the 8 mm preview field. Then the coarse copy for retrieval and the contact sheet.
+    """
+    from .hair.grid import Grid
+    from .standard import load_standard, standard_geometry
+    from .usd_io import write_mesh
+
+    start = time.time()
+    out.mkdir(parents=True, exist_ok=True)
+    ctx.progress(0.0, "standard head and roots")
+    standard = standard_geometry(ctx, params.root_count, params.root_seed)
+    head, roots, sdf = load_standard(standard)
+    write_mesh(out / "head.usdc", head.vertices, head.faces, prim_name="Head",
+               face_sets={"scalp": np.flatnonzero(head.scalp_faces)},
+               provenance={"landmarks": head.landmarks.tolist(),
+                           "eye_centers": head.eye_centers.tolist(),
+                           "face_width_mm": head.face_width_mm})
+    np.savez(out / "roots.npz", positions=roots.positions, normals=roots.normals,
+             uv=roots.uv, mirror=roots.mirror)
+
+    lo, hi = examples.bounds()
+    lo = np.minimum(lo, head.vertices.min(axis=0))
+    hi = np.maximum(hi, head.vertices.max(axis=0))
+    grid = Grid.around(np.stack([lo, hi]), params.grid_mm, pad_mm=10.0, symmetric_x=True,
+                       align=params.coarse_factor)
+    grid_doc = _grid_doc(grid)
+
+    ctx.progress(0.05, "fields")
+    pieces = []
+    for i, entry in enumerate(examples.entries):
+        from .cache import digest_file
+
+        regrow = params.regrow == "always" or (
+            params.regrow == "auto" and not entry["on_standard_roots"])
+        parts = {"piece": "example", "example": digest_file(examples.path(i)), "id": i,
+                 "spacing": params.grid_mm, "roots": [params.root_count, params.root_seed],
+                 "samples": params.samples, "regrow": regrow,
+                 "coarse_factor": params.coarse_factor, "standard": str(standard)}
+        args = (str(examples.path(i)), i, str(standard), params.grid_mm, params.samples,
+                regrow, params.coarse_factor)
+        pieces.append((parts, args))
+    folders = ctx.memo_map(pieces, _build_example, workers=params.workers, label="example")
+
+    entries = []
+    for i, (entry, folder) in enumerate(zip(examples.entries, folders, strict=True)):
+        name = safe_name(entry["name"])
+        files = {"strands": f"examples/{name}.usdc", "field": f"fields/{name}.npz",
+                 "field_coarse": f"fields8/{name}.npz"}
+        for key, rel in files.items():
+            (out / rel).parent.mkdir(parents=True, exist_ok=True)
+            _link_or_copy(folder / _PIECE_FILES[key], out / rel)
+        stats = json.loads((folder / "stats.json").read_text())
+        entries.append({"id": i, "name": entry["name"], "source": entry["source"], **files,
+                        **stats})
+    ctx.progress(0.9, "coarse copy for retrieval")
+    _write_coarse(out, entries, roots.mirror, params)
+    manifest = {
+        "hairgraph_database": FORMAT, "created": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "build": params.__dict__, "grid": grid_doc,
+        "grid_coarse": _grid_doc(grid.downsample(params.coarse_factor)),
+        "head": "head.usdc", "roots": "roots.npz", "coarse": "coarse.npz",
+        "examples": entries, "build_seconds": time.time() - start,
+    }
+    if params.contact_sheet:
+        ctx.progress(0.95, "contact sheet")
+        from .view import contact_sheet
+
+        contact_sheet([out / e["strands"] for e in entries], [e["name"] for e in entries],
+                      out / "contact_sheet.png",
+                      head={"points": head.vertices, "faces": head.faces})
+        manifest["contact_sheet"] = "contact_sheet.png"
+    atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1))
+    return Database(out)
+
+
+#: File names inside one example's memo piece.
+_PIECE_FILES = {"strands": "strands.usdc", "field": "field.npz",
+                "field_coarse": "field_coarse.npz"}
+
+
+def _grid_doc(grid) -> dict:
+    return {"origin": grid.origin.tolist(), "spacing": float(grid.spacing),
+            "dims": [int(d) for d in grid.dims]}
+
+
+def _head_inside(sdf, grid) -> np.ndarray:
+    """(Nx, Ny, Nz) bool: voxel centres of ``grid`` inside the head (SDF < 0)."""
+    centres = grid.voxel_centres().reshape(-1, 3)
+    inside = np.zeros(centres.shape[0], dtype=bool)
+    step = 2_000_000
+    for start in range(0, centres.shape[0], step):
+        d, _ = sdf.sample(centres[start:start + step])
+        inside[start:start + step] = d < 0.0
+    return inside.reshape(grid.shape)
+
+
+def _build_example(folder: Path, example_file: str, example_id: int, standard: str,
+                   spacing: float, samples: int, regrow: bool, coarse_factor: int) -> None:
+    """One example's database files (runs in a worker process).
+
+    The field lives on the example's own box of the database lattice (symmetric about
+    x = 0, corners on multiples of ``coarse_factor x spacing``), so short styles cost little
+    and every field can be pasted into the common grid without resampling.
+    """
+    from .hair.field import downsample_field, field_from_strands
+    from .hair.grid import Grid
+    from .hair.grow import grow_strands
+    from .hair.resample import resample_with_values
+    from .strands import Strands
+    from .usd_io import read_strands, write_strands
+
+    t0 = time.time()
+    from .standard import load_standard
+
+    head, roots, sdf = load_standard(standard)
+    positions, normals = roots.positions, roots.normals
+    hair = read_strands(example_file)
+    grid = Grid.around(np.concatenate([hair.points, head.vertices]), spacing, pad_mm=10.0,
+                       symmetric_x=True, align=coarse_factor)
+    inside = _head_inside(sdf, grid)
+    field = field_from_strands(hair.points, hair.counts, grid, head_inside=inside)
+    n_roots = positions.shape[0]
+    if regrow:
+        lengths = _lengths(hair)
+        grown = grow_strands(field, positions, normals, samples=samples, sdf=sdf.sample,
+                             max_length_mm=min(1000.0, 1.05 * float(lengths.max())))
+        x, valid = grown.points, grown.valid
+    else:
+        pts, _ = resample_with_values(hair.points, hair.counts, samples)
+        x = np.zeros((n_roots, samples, 3), np.float32)
+        valid = np.zeros(n_roots, bool)
+        index = hair.primvars.get("rootIndex", np.arange(hair.num_strands))
+        x[index], valid[index] = pts, True
+    out = Strands.from_fixed(x, valid, primvars={
+        "exampleId": np.full(n_roots, example_id, np.int32)})
+    write_strands(out, folder / _PIECE_FILES["strands"], provenance={"example": example_id})
+    np.savez_compressed(folder / _PIECE_FILES["field"], **field.to_arrays())
+    coarse = downsample_field(field, coarse_factor)
+    np.savez_compressed(folder / _PIECE_FILES["field_coarse"], **coarse.to_arrays())
+    stats = {"valid_strands": int(valid.sum()), "regrown": bool(regrow),
+             "occupied_voxels": int(field.occupancy.sum()), "seconds": time.time() - t0}
+    (folder / "stats.json").write_text(json.dumps(stats))
+
+
+def _lengths(hair) -> np.ndarray:
+    d = np.diff(hair.points.astype(np.float64), axis=0)
+    seg = np.sqrt(np.einsum("ij,ij->i", d, d))
+    starts = hair.offsets[:-1]
+    seg[starts[1:] - 1] = 0.0
+    return np.add.reduceat(np.concatenate([seg, [0.0]]), starts)
+
+
+def _write_coarse(out: Path, entries: list[dict], mirror: np.ndarray, params) -> None:
+    """Every COARSE_STEP-th strand and sample (tip kept) of every example, mirrors too."""
+    from .hair.grow import mirror_strands
+    from .usd_io import read_strands
+
+    strand_index = np.arange(0, params.root_count, COARSE_STEP)
+    sample_index = np.unique(np.r_[np.arange(0, params.samples, COARSE_STEP),
+                                   params.samples - 1])
+    n = len(entries)
+    total = n * (2 if params.mirror else 1)
+    points = np.zeros((total, strand_index.size, sample_index.size, 3), np.float16)
+    valid = np.zeros((total, strand_index.size), bool)
+    for i, e in enumerate(entries):
+        x, v = read_strands(out / e["strands"]).to_fixed(params.root_count)
+        points[i] = x[strand_index][:, sample_index]
+        valid[i] = v[strand_index]
+        if params.mirror:
+            xm, vm = mirror_strands(x, v, mirror)
+            points[n + i] = xm[strand_index][:, sample_index]
+            valid[n + i] = vm[strand_index]
+    np.savez(out / "coarse.npz", points=points, valid=valid, root_index=strand_index,
+             sample_index=sample_index)
+
+
+def open_database(path: str | os.PathLike) -> Database:
+    return Database(path)

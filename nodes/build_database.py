@@ -1,0 +1,54 @@
+"""BuildDatabase: example hairstyles -> the database (fields, regrown strands, coarse copy)."""
+
+from hairgraph.node import Context, Input, Node, Output
+from hairgraph.params import Param
+
+
+def database_params() -> list[Param]:
+    """The build params, shared by BuildDatabase and OpenDatabase's built-in database."""
+    return [
+        Param("grid", "float", default=2.0, minimum=0.5, maximum=16.0, unit="mm",
+              doc="voxel size of the orientation fields (the paper: 2 mm)"),
+        Param("preview_factor", "int", default=4, minimum=1, maximum=16,
+              doc="coarse preview grid = grid x this (the paper: 8 mm)"),
+        Param("roots", "int", default=10000, minimum=100, maximum=100000, unit="roots",
+              doc="standard roots every example is grown from (the paper: 10,000)"),
+        Param("root_seed", "int", default=0, minimum=0, doc="seed of the root distribution"),
+        Param("samples", "int", default=100, minimum=2, maximum=1000, unit="points",
+              doc="points per strand"),
+        Param("mirror", "bool", default=True,
+              doc="add the mirror image (x -> -x) of every example"),
+        Param("regrow", "enum", default="auto", choices=("auto", "always", "never"),
+              doc="regrow strands from the standard roots through the example's field: auto "
+                  "= only examples not already grown from them"),
+        Param("workers", "int", default=2, minimum=1, maximum=64, unit="processes",
+              doc="examples processed in parallel"),
+        Param("contact_sheet", "bool", default=True,
+              doc="render contact_sheet.png of every example"),
+    ]
+
+
+def build_params(p: dict):
+    from hairgraph.database import BuildParams
+
+    return BuildParams(grid_mm=p["grid"], coarse_factor=p["preview_factor"],
+                       root_count=p["roots"], root_seed=p["root_seed"], samples=p["samples"],
+                       mirror=p["mirror"], regrow=p["regrow"], workers=p["workers"],
+                       contact_sheet=p["contact_sheet"])
+
+
+class BuildDatabase(Node):
+    """Build the hairstyle database: 3D orientation fields (2 mm, 8 mm), strands on the
+    standard roots, mirrored copies and the coarse copy retrieval needs."""
+
+    version = 1
+    inputs = [Input("examples", "Examples", "the example hairstyles (frame H, mm)")]
+    outputs = [Output("database", "Database", "the database folder (database.json manifest)")]
+    params = database_params()
+
+    def compute(self, ctx: Context) -> dict:
+        from hairgraph.database import build_database
+
+        db = build_database(ctx.inputs["examples"], ctx.workdir / "database",
+                            build_params(ctx.params), ctx)
+        return {"database": db}

@@ -1,0 +1,82 @@
+"""LoadExample: real hairstyles from files, aligned to the standard head."""
+
+from hairgraph.node import Context, Node, Output
+from hairgraph.params import Param
+
+
+class LoadExample(Node):
+    """Read hairstyles from files (any supported format) and align them to the standard head."""
+
+    version = 1
+    outputs = [Output("examples", "Examples", "the hairstyles in frame H (mm), one per file")]
+    params = [
+        Param("path", "path", path_kind="glob",
+              doc="one hair file, a folder (every supported file in it) or a glob pattern"),
+        Param("up_axis", "enum", default="y", choices=("y", "z"),
+              doc="the file's up axis; z-up files are turned to hairgraph's y-up"),
+        Param("scale", "float", default=1.0, minimum=1e-6,
+              doc="multiply coordinates by this first (e.g. 1000 for metres); "
+                  "align auto refines it"),
+        Param("rotate", "floats", default=[0.0, 0.0, 0.0], length=3, unit="deg",
+              doc="rotation about x, then y, then z, after the scale"),
+        Param("translate", "floats", default=[0.0, 0.0, 0.0], length=3, unit="mm",
+              doc="translation after the rotation"),
+        Param("align", "enum", default="none", choices=("none", "auto"),
+              doc="auto: fit the example's roots onto the standard scalp (similarity ICP, "
+                  "starting from the explicit transform)"),
+        Param("align_rotation", "bool", default=False,
+              doc="align auto may also rotate (off: scale and translation only)"),
+    ]
+
+    def compute(self, ctx: Context) -> dict:
+        import numpy as np
+
+        from hairgraph.errors import NodeFailure
+        from hairgraph.examples import ExampleSetWriter
+        from hairgraph.formats import read_hair, supported_formats
+        from hairgraph.hair.align import Z_UP_TO_Y_UP, euler_xyz, fit_roots_to_scalp
+
+        p = ctx.params
+        files = _expand(p["path"], set(supported_formats()))
+        if not files:
+            raise NodeFailure(f"no supported hair file in {p['path']}", field="params.path")
+        base = euler_xyz(p["rotate"]) @ (Z_UP_TO_Y_UP if p["up_axis"] == "z" else np.eye(3))
+        scalp = None
+        if p["align"] == "auto":
+            from hairgraph.standard import load_standard, standard_geometry
+
+            _, roots, _ = load_standard(standard_geometry(ctx))
+            scalp = roots.positions
+        writer = ExampleSetWriter(ctx.workdir / "examples")
+        for k, path in enumerate(files):
+            ctx.progress(k / len(files), path.name)
+            hair = read_hair(path)
+            s, r, t = p["scale"], base, np.asarray(p["translate"], dtype=np.float64)
+            rms = None
+            if scalp is not None:
+                roots_here = hair.points[hair.offsets[:-1]]
+                s, r, t, rms = fit_roots_to_scalp(roots_here, scalp, rotation=p["align_rotation"],
+                                                  init=(s, r, t))
+            hair.points = (s * hair.points.astype(np.float64) @ r.T + t).astype(np.float32)
+            if hair.widths is not None:
+                hair.widths = hair.widths * np.float32(s)
+            source = {"file": str(path), "format": hair.metadata.get("source_format"),
+                      "scale": float(s), "rotation": r.tolist(), "translation": list(map(float, t)),
+                      "align_rms_mm": rms}
+            hair.metadata = {**hair.metadata, "alignment": source}
+            writer.add(path.stem, hair, source=source, on_standard_roots=False)
+        return {"examples": writer.close()}
+
+
+def _expand(value: str, extensions: set[str]):
+    """The hair files a path param names: a file, a folder's supported files, or a glob."""
+    import glob
+    from pathlib import Path
+
+    p = Path(value)
+    if p.is_file():
+        return [p]
+    if p.is_dir():
+        return sorted(f for f in p.iterdir() if f.suffix.lower() in extensions)
+    return sorted(Path(f) for f in glob.glob(value, recursive=True)
+                  if Path(f).suffix.lower() in extensions)

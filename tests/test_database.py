@@ -1,0 +1,105 @@
+"""Building and reading a (small) database: layout, mirroring, fields, coarse copy, resume."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hairgraph.cache import Cache
+from hairgraph.database import BuildParams, Database, build_database
+from hairgraph.examples import ExampleSetWriter
+from hairgraph.hair.field import mirror_field
+from hairgraph.hair.resample import resample_fixed
+from hairgraph.node import Context
+from hairgraph.standard import load_standard, standard_geometry
+from hairgraph.strands import Strands
+
+ROOTS = 1500
+
+
+def drooping(roots, side: float, length: float = 120.0, n: int = 40):
+    """Strands leaving each root along its normal, bending down and toward +x * side."""
+    t = np.linspace(0.0, 1.0, n)[None, :, None]
+    pos, nor = roots.positions[:, None, :], roots.normals[:, None, :]
+    drift = np.array([side, -1.0, 0.0]) / np.hypot(side, 1.0)
+    return (pos + length * (t * 0.3 * nor + t**2 * 0.7 * drift)
+            + 2.0 * t * nor).astype(np.float32)
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("db")
+    ctx = Context(node="db", inputs={}, params={}, workdir=tmp / "work",
+                  memo_store=Cache(tmp / "cache"))
+    ctx.workdir.mkdir()
+    ctx.memo_prefix = {"type": "test", "version": 1}
+    ctx.memo = lambda parts, build: ctx.memo_store.memo({**ctx.memo_prefix, **parts}, build)
+    _, roots, _ = load_standard(standard_geometry(ctx, ROOTS, 0))
+    writer = ExampleSetWriter(tmp / "examples")
+    for name, side in (("down", 0.0), ("swept_left", 0.8)):
+        x = drooping(roots, side)
+        writer.add(name, Strands.from_fixed(x), source={"test": name}, on_standard_roots=True)
+    examples = writer.close()
+    params = BuildParams(grid_mm=4.0, root_count=ROOTS, samples=40, workers=1,
+                         contact_sheet=False)
+    db = build_database(examples, tmp / "database", params, ctx)
+    return db, examples, roots, ctx, params, tmp
+
+
+def test_layout_and_manifest(built):
+    db, *_ = built
+    m = json.loads((db.path / "database.json").read_text())
+    assert m["hairgraph_database"] == 1 and len(m["examples"]) == 2
+    for e in m["examples"]:
+        for key in ("strands", "field", "field_coarse"):
+            assert (db.path / e[key]).is_file()
+    assert (db.path / "head.usdc").is_file() and (db.path / "roots.npz").is_file()
+    assert len(db) == 4 and db.names[2] == "down__mirror"
+    reopened = Database(db.path)
+    assert reopened.names == db.names
+    assert "2 originals + 2 mirrored" in db.summary()
+
+
+def test_strands_on_standard_roots_and_mirrors(built):
+    db, examples, roots, *_ = built
+    x, valid = db.strands(1)
+    source = resample_fixed(examples.strands(1).fixed_points(), 40)  # uniform in arc length
+    assert valid.all() and x.shape == (ROOTS, 40, 3)
+    assert np.allclose(x, source, atol=1e-3)
+    xm, vm = db.strands(3)  # mirror of swept_left
+    sigma = db.roots()["mirror"]
+    expected = source[sigma] * np.array([-1.0, 1.0, 1.0], np.float32)
+    assert vm.all() and np.allclose(xm, expected, atol=1e-3)
+    assert np.allclose(xm[:, 0], roots.positions, atol=1e-3)  # mirrored strands keep the roots
+
+
+def test_fields_mirror_and_follow_the_strands(built):
+    db, *_ = built
+    f, fm = db.field(1), db.field(3)
+    flipped = mirror_field(f)
+    assert np.array_equal(fm.occupancy, flipped.occupancy)
+    assert np.allclose(fm.direction, flipped.direction)
+    # The swept style flows toward +x on average where it has hair; its mirror toward -x.
+    occ = f.occupancy
+    assert f.direction[occ][:, 0].mean() > 0.1 and fm.direction[fm.occupancy][:, 0].mean() < -0.1
+    assert db.field(0, coarse=True).grid.spacing == 16.0
+
+
+def test_coarse_copy(built):
+    db, *_ = built
+    c = db.coarse()
+    assert c["points"].shape == (4, ROOTS // 4 if ROOTS % 4 == 0 else ROOTS // 4 + 1,
+                                 len(c["sample_index"]), 3)
+    assert c["sample_index"][-1] == 39  # the tip is always kept
+    x, _ = db.strands(2)
+    assert np.allclose(c["points"][2], x[c["root_index"]][:, c["sample_index"]], atol=0.1)
+
+
+def test_rebuild_reuses_every_piece(built):
+    db, examples, roots, ctx, params, tmp = built
+    pieces = sorted(p for p in (tmp / "cache" / "memo").glob("*/*"))
+    stamps = {p: p.stat().st_mtime_ns for p in pieces}
+    again = build_database(examples, tmp / "database2", params, ctx)
+    assert sorted((tmp / "cache" / "memo").glob("*/*")) == pieces
+    assert {p: p.stat().st_mtime_ns for p in pieces} == stamps
+    assert again.names == db.names
