@@ -21,9 +21,10 @@ class LoadExample(Node):
               doc="rotation about x, then y, then z, after the scale"),
         Param("translate", "floats", default=[0.0, 0.0, 0.0], length=3, unit="mm",
               doc="translation after the rotation"),
-        Param("align", "enum", default="none", choices=("none", "auto"),
-              doc="auto: fit the example's roots onto the standard scalp (similarity ICP, "
-                  "starting from the explicit transform)"),
+        Param("align", "enum", default="none", choices=("none", "auto", "auto_scale"),
+              doc="auto: move the example so its roots sit on the standard scalp (ICP from "
+                  "the explicit transform; scale kept); auto_scale: also fit the scale (full "
+                  "grooms only: a partial groom's scale cannot be told from its roots)"),
         Param("align_rotation", "bool", default=False,
               doc="align auto may also rotate (off: scale and translation only)"),
     ]
@@ -42,7 +43,7 @@ class LoadExample(Node):
             raise NodeFailure(f"no supported hair file in {p['path']}", field="params.path")
         base = euler_xyz(p["rotate"]) @ (Z_UP_TO_Y_UP if p["up_axis"] == "z" else np.eye(3))
         scalp = None
-        if p["align"] == "auto":
+        if p["align"] != "none":
             from hairgraph.standard import load_standard, standard_geometry
 
             _, roots, _ = load_standard(standard_geometry(ctx))
@@ -55,8 +56,15 @@ class LoadExample(Node):
             rms = None
             if scalp is not None:
                 roots_here = hair.points[hair.offsets[:-1]]
-                s, r, t, rms = fit_roots_to_scalp(roots_here, scalp, rotation=p["align_rotation"],
-                                                  init=(s, r, t))
+                s, r, t, rms = fit_roots_to_scalp(
+                    roots_here, scalp, rotation=p["align_rotation"],
+                    scale=p["align"] == "auto_scale",
+                    init=None if p["align"] == "auto_scale" else (s, r, t))
+                if p["align"] == "auto_scale" and not 0.02 < s / _spread_scale(
+                        roots_here, scalp) < 50:
+                    raise NodeFailure(f"{path.name}: could not fit the scale (the roots "
+                                      "collapse onto the scalp); give params.scale and use "
+                                      "align: auto", field="params.align")
             hair.points = (s * hair.points.astype(np.float64) @ r.T + t).astype(np.float32)
             if hair.widths is not None:
                 hair.widths = hair.widths * np.float32(s)
@@ -66,6 +74,14 @@ class LoadExample(Node):
             hair.metadata = {**hair.metadata, "alignment": source}
             writer.add(path.stem, hair, source=source, on_standard_roots=False)
         return {"examples": writer.close()}
+
+
+def _spread_scale(roots, scalp) -> float:
+    """Scale that matches the RMS spread of the example's roots to the scalp's."""
+    import numpy as np
+
+    spread = lambda x: float(np.sqrt(((x - x.mean(0)) ** 2).sum(1).mean()))  # noqa: E731
+    return spread(scalp) / max(spread(roots), 1e-9)
 
 
 def _expand(value: str, extensions: set[str]):

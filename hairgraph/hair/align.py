@@ -59,7 +59,7 @@ def umeyama(src: np.ndarray, dst: np.ndarray, scale: bool = True,
 
 
 def fit_roots_to_scalp(roots: np.ndarray, scalp: np.ndarray, iterations: int = 200,
-                       trim: float = 0.9, rotation: bool = True,
+                       trim: float = 0.9, rotation: bool = True, scale: bool = True,
                        init: tuple[float, np.ndarray, np.ndarray] | None = None):
     """Similarity that puts an example's roots on the standard scalp.
 
@@ -69,7 +69,9 @@ def fit_roots_to_scalp(roots: np.ndarray, scalp: np.ndarray, iterations: int = 2
     scalp : (M, 3) float, mm, dense points on the standard scalp (e.g. the standard roots).
     iterations : at most this many ICP iterations (stops when the RMS settles).
     trim : fraction of closest pairs used per iteration.
-    rotation : also fit a rotation (else scale and translation only).
+    rotation : also fit a rotation.
+    scale : also fit the scale (only well posed when the roots cover most of the scalp:
+        one-sided closest points let a partial groom shrink toward a point).
     init : starting (s, R, t); default: scale matching the RMS spread of both point sets
         and their centroids aligned.
 
@@ -95,7 +97,11 @@ def fit_roots_to_scalp(roots: np.ndarray, scalp: np.ndarray, iterations: int = 2
         moved = s * roots @ r.T + t
         dist, idx = tree.query(moved)
         order = np.argsort(dist)[:keep]
-        s, r, t = umeyama(roots[order], scalp[idx[order]], rotation=rotation)
+        s_fit, r, t = umeyama(roots[order], scalp[idx[order]], scale=scale, rotation=rotation)
+        if scale:
+            s = s_fit
+        else:  # keep the given scale: refit the translation for it
+            t = (scalp[idx[order]] - s * roots[order] @ r.T).mean(axis=0)
         new_rms = float(np.sqrt(np.mean(dist[order] ** 2)))
         if abs(rms - new_rms) < 1e-7:
             break
