@@ -1,0 +1,61 @@
+"""HeadPose: the camera that maps the standard head (frame H, mm) onto the photo."""
+
+from hairgraph_nodes.manual_camera import manual_pose, pose_params
+
+from hairgraph.node import Context, Input, Node, Output
+from hairgraph.params import Param
+
+
+class HeadPose(Node):
+    """Pose the standard head in the photo: auto (Haar face + eyes), landmarks (dlib), manual."""
+
+    version = 1
+    inputs = [Input("image", "Image", "the photo")]
+    outputs = [Output("camera", "Camera", "the photo camera: USD /Camera layer plus JSON "
+                      "(K, R, t, image size)")]
+    params = [
+        Param("method", "enum", default="auto", choices=("auto", "landmarks", "manual"),
+              doc="auto: OpenCV Haar face and eye boxes (frontal photos; scale, translation, "
+                  "roll); landmarks: 68 dlib landmarks + PnP (needs hairgraph[landmarks]); "
+                  "manual: the yaw/pitch/roll/scale/origin params (profile and back views)"),
+    ] + pose_params()
+
+    def compute(self, ctx: Context) -> dict:
+        import numpy as np
+
+        from hairgraph.errors import NodeFailure
+        from hairgraph.hair import pose
+        from hairgraph.image_io import to_display_rgb, write_png
+
+        image = ctx.inputs["image"]
+        p = ctx.params
+        size = (image.width, image.height)
+        from hairgraph.standard import load_standard, standard_geometry
+
+        head, _, _ = load_standard(standard_geometry(ctx))
+        rgb = to_display_rgb(image)
+        gray = np.round(rgb @ np.array([0.299, 0.587, 0.114])).astype(np.uint8)
+        detected = None
+        if p["method"] == "manual":
+            camera = manual_pose(p, image.width, image.height)
+        elif p["method"] == "auto":
+            face, eyes = pose.detect_face_and_eyes(gray)
+            if face is None:
+                raise NodeFailure("no frontal face found in the photo; use method: manual "
+                                  "(yaw, pitch, roll, scale, origin)", field="params.method")
+            from hairgraph.hair.landmarks import auto_pose_from_haar
+
+            camera = auto_pose_from_haar(size, face, eyes, head)
+        else:
+            from hairgraph.hair.landmarks import detect_landmarks, pose_from_landmarks
+
+            detected = detect_landmarks(gray)
+            if detected is None:
+                raise NodeFailure("no face landmarks found in the photo; use method: auto or "
+                                  "manual", field="params.method")
+            camera, _ = pose_from_landmarks(size, detected, head, model=p["model"])
+        from hairgraph.hair.pose_overlay import pose_overlay
+
+        write_png(ctx.extra_file("overlay.png"),
+                  pose_overlay(rgb, camera, head.vertices, head.faces, head.landmarks, detected))
+        return {"camera": camera}
