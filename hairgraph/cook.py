@@ -234,9 +234,12 @@ class Cooker:
             filename = f"{name}{kind.suffix}"
             kind.write(values[name], folder / filename, dict(provenance, output=name))
             outputs[name] = {"file": filename, "type": decl.type}
+            # Keep the value for downstream nodes unless it must be re-read: an override
+            # composes over it, or it is a folder that points into this (temporary) cook dir.
+            keep = not spec.override and kind.suffix != ""
             self._loaded[output_key(provenance["cacheKey"], name,
                                     self.override_digest(spec.name))] = (
-                None if spec.override else values[name])
+                values[name] if keep else None)
         return outputs
 
     def _load(self, node: str, output: str):
@@ -367,8 +370,28 @@ def _rss_high_water_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def _statm_pages(pid) -> int:
+    try:
+        with open(f"/proc/{pid}/statm") as f:
+            return int(f.read().split()[1])
+    except (FileNotFoundError, ProcessLookupError, IndexError, ValueError):
+        return 0  # a worker that just exited
+
+
+def _child_pids() -> list[str]:
+    """Direct children of this process (e.g. database workers), from /proc."""
+    pids: list[str] = []
+    for task in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{task}/children") as f:
+                pids += f.read().split()
+        except OSError:
+            continue
+    return pids
+
+
 class _PeakMemory:
-    """Samples the process's resident memory while a node computes (peak in MB)."""
+    """Samples resident memory (this process plus its workers) while a node computes."""
 
     def __init__(self, interval_s: float = 0.01) -> None:
         self.interval = interval_s
@@ -377,9 +400,12 @@ class _PeakMemory:
         self._page_mb = os.sysconf("SC_PAGE_SIZE") / 2**20
 
     def _rss(self) -> float:
+        """Resident memory of this process and its worker processes, MB."""
         try:
-            with open("/proc/self/statm") as f:
-                return int(f.read().split()[1]) * self._page_mb
+            total = _statm_pages("self")
+            for child in _child_pids():
+                total += _statm_pages(child)
+            return total * self._page_mb
         except OSError:
             return _rss_high_water_mb()
 

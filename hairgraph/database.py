@@ -52,6 +52,9 @@ class BuildParams:
     regrow: str = "auto"  # auto: only examples not already on the standard roots
     workers: int = 2
     contact_sheet: bool = True
+    #: The harmonic fill is solved within this distance of the known voxels (nearest known
+    #: value beyond): it covers the occupancy, the MRF sites (occupancy + 2 voxels) and growth.
+    diffusion_band_mm: float = 12.0
 
 
 # ----------------------------------------------------------------------------- reading
@@ -206,9 +209,10 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
         parts = {"piece": "example", "example": digest_file(examples.path(i)), "id": i,
                  "spacing": params.grid_mm, "roots": [params.root_count, params.root_seed],
                  "samples": params.samples, "regrow": regrow,
-                 "coarse_factor": params.coarse_factor, "standard": str(standard)}
+                 "coarse_factor": params.coarse_factor, "standard": str(standard),
+                 "band_mm": params.diffusion_band_mm}
         args = (str(examples.path(i)), i, str(standard), params.grid_mm, params.samples,
-                regrow, params.coarse_factor)
+                regrow, params.coarse_factor, params.diffusion_band_mm)
         pieces.append((parts, args))
     folders = ctx.memo_map(pieces, _build_example, workers=params.workers, label="example")
 
@@ -254,19 +258,27 @@ def _grid_doc(grid) -> dict:
             "dims": [int(d) for d in grid.dims]}
 
 
-def _head_inside(sdf, grid) -> np.ndarray:
-    """(Nx, Ny, Nz) bool: voxel centres of ``grid`` inside the head (SDF < 0)."""
-    centres = grid.voxel_centres().reshape(-1, 3)
-    inside = np.zeros(centres.shape[0], dtype=bool)
-    step = 2_000_000
-    for start in range(0, centres.shape[0], step):
-        d, _ = sdf.sample(centres[start:start + step])
-        inside[start:start + step] = d < 0.0
-    return inside.reshape(grid.shape)
+def _head_inside(sdf, grid, head_vertices: np.ndarray) -> np.ndarray:
+    """(Nx, Ny, Nz) bool: voxel centres of ``grid`` inside the head (SDF < 0).
+
+    Only the voxels within the head's bounding box are sampled: everything else is outside.
+    """
+    inside = np.zeros(grid.shape, dtype=bool)
+    lo = np.floor((head_vertices.min(axis=0) - grid.origin) / grid.spacing).astype(int) - 1
+    hi = np.ceil((head_vertices.max(axis=0) - grid.origin) / grid.spacing).astype(int) + 2
+    lo, hi = np.maximum(lo, 0), np.minimum(hi, grid.shape)
+    if np.any(hi <= lo):
+        return inside
+    axes = [grid.origin[a] + grid.spacing * np.arange(lo[a], hi[a]) for a in range(3)]
+    centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    d, _ = sdf.sample(centres)
+    inside[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]] = (d < 0.0).reshape(tuple(hi - lo))
+    return inside
 
 
 def _build_example(folder: Path, example_file: str, example_id: int, standard: str,
-                   spacing: float, samples: int, regrow: bool, coarse_factor: int) -> None:
+                   spacing: float, samples: int, regrow: bool, coarse_factor: int,
+                   band_mm: float) -> None:
     """One example's database files (runs in a worker process).
 
     The field lives on the example's own box of the database lattice (symmetric about
@@ -288,8 +300,9 @@ def _build_example(folder: Path, example_file: str, example_id: int, standard: s
     hair = read_strands(example_file)
     grid = Grid.around(np.concatenate([hair.points, head.vertices]), spacing, pad_mm=10.0,
                        symmetric_x=True, align=coarse_factor)
-    inside = _head_inside(sdf, grid)
-    field = field_from_strands(hair.points, hair.counts, grid, head_inside=inside)
+    inside = _head_inside(sdf, grid, head.vertices)
+    field = field_from_strands(hair.points, hair.counts, grid, head_inside=inside,
+                               band_mm=band_mm)
     n_roots = positions.shape[0]
     if regrow:
         lengths = _lengths(hair)

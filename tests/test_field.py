@@ -76,16 +76,20 @@ def test_occupancy_hugs_the_strands(helix_field):
 
 def test_splat_single_segment_known_weights():
     g = Grid(origin=[0.0, 0.0, 0.0], spacing=2.0, dims=[4, 4, 4])
-    # One 1 mm segment (one piece at h/2) whose midpoint is the centre of voxel (1, 2, 1).
+    # One 1 mm segment whose midpoint is the centre of voxel (1, 2, 1): weight length / h.
     seg = np.array([[[2.0, 3.5, 2.0], [2.0, 4.5, 2.0]]])
     V, W = splat_strands(seg, None, g)
-    assert W.sum() == pytest.approx(1.0)
-    assert W[1, 2, 1] == pytest.approx(1.0)
-    np.testing.assert_allclose(V[1, 2, 1], [0.0, 1.0, 0.0], atol=1e-6)
-    # A 3 mm segment is cut into 1 mm pieces: total weight = length / (h / 2).
+    assert W.sum() == pytest.approx(0.5)
+    assert W[1, 2, 1] == pytest.approx(0.5)
+    np.testing.assert_allclose(V[1, 2, 1], [0.0, 0.5, 0.0], atol=1e-6)
+    # A 3 mm segment is cut into pieces of at most h = 2 mm: total weight = length / h.
     V, W = splat_strands(np.array([[[1.0, 1.0, 1.0], [4.0, 1.0, 1.0]]]), None, g)
+    assert W.sum() == pytest.approx(1.5)
+    np.testing.assert_allclose(V.sum(axis=(0, 1, 2)), [1.5, 0.0, 0.0], atol=1e-5)
+    # Half-voxel pieces on request give the same density per mm, twice the weight per mm.
+    V, W = splat_strands(np.array([[[1.0, 1.0, 1.0], [4.0, 1.0, 1.0]]]), None, g,
+                         max_piece_mm=1.0)
     assert W.sum() == pytest.approx(3.0)
-    np.testing.assert_allclose(V.sum(axis=(0, 1, 2)), [3.0, 0.0, 0.0], atol=1e-5)
 
 
 def test_splat_ragged_matches_fixed_and_does_not_join_strands():
@@ -96,7 +100,7 @@ def test_splat_ragged_matches_fixed_and_does_not_join_strands():
     ragged = splat_strands(np.concatenate([a, b]), np.array([7, 7]), g)
     np.testing.assert_allclose(fixed[0], ragged[0], atol=1e-6)
     np.testing.assert_allclose(fixed[1], ragged[1], atol=1e-6)
-    assert ragged[1].sum() == pytest.approx(24.0)  # 2 strands x 12 mm, no bridge segment
+    assert ragged[1].sum() == pytest.approx(12.0)  # 2 strands x 12 mm / h, no bridge segment
     with pytest.raises(ValueError):
         splat_strands(np.concatenate([a, b]), np.array([7, 8]), g)
 

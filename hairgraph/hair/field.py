@@ -206,12 +206,14 @@ def splat_strands(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Directed trilinear splat of strand tangents (§1.3).
 
-    Every segment is cut into pieces of at most ``max_piece_mm`` (default ``spacing / 2``).
+    Every segment is cut into pieces of at most ``max_piece_mm`` (default: one voxel; each
+    piece spreads over the 8 corners of its cell, so pieces up to a voxel long lose nothing
+    but cost half as much as half-voxel pieces).
     Each piece deposits its unit tangent t at its midpoint c onto the 8 corners q of c's
     cell: ``V[q] += w_q * a * t`` and ``W[q] += w_q * a``, with the trilinear weights w_q and
-    ``a = piece length / max_piece_mm``; for strands sampled every 1 mm on a 2 mm grid this is
-    exactly one unit per segment, and in general it makes W a strand-length density that
-    does not depend on how densely strands are sampled. Pieces outside the grid are ignored.
+    ``a = piece length / max_piece_mm``, which makes W a strand-length density (one unit per
+    voxel length of strand) that does not depend on how densely strands are sampled. Pieces
+    outside the grid are ignored.
 
     Parameters
     ----------
@@ -225,7 +227,7 @@ def splat_strands(
     V : (Nx, Ny, Nz, 3) float32, summed weighted tangents.
     W : (Nx, Ny, Nz) float32, summed weights.
     """
-    piece = grid.spacing / 2 if max_piece_mm is None else float(max_piece_mm)
+    piece = grid.spacing if max_piece_mm is None else float(max_piece_mm)
     if piece <= 0:
         raise ValueError(f"splat_strands: max_piece_mm must be > 0, got {piece}")
     a, b = strand_segments(points, counts)
