@@ -288,7 +288,7 @@ def _build_example(folder: Path, example_file: str, example_id: int, standard: s
     from .hair.field import downsample_field, field_from_strands
     from .hair.grid import Grid
     from .hair.grow import grow_strands
-    from .hair.resample import resample_with_values
+    from .hair.resample import resample_with_values, strand_lengths
     from .strands import Strands
     from .usd_io import read_strands, write_strands
 
@@ -305,7 +305,7 @@ def _build_example(folder: Path, example_file: str, example_id: int, standard: s
                                band_mm=band_mm)
     n_roots = positions.shape[0]
     if regrow:
-        lengths = _lengths(hair)
+        lengths = strand_lengths(hair.points, hair.counts)
         grown = grow_strands(field, positions, normals, samples=samples, sdf=sdf.sample,
                              max_length_mm=min(1000.0, 1.05 * float(lengths.max())))
         x, valid = grown.points, grown.valid
@@ -324,14 +324,6 @@ def _build_example(folder: Path, example_file: str, example_id: int, standard: s
     stats = {"valid_strands": int(valid.sum()), "regrown": bool(regrow),
              "occupied_voxels": int(field.occupancy.sum()), "seconds": time.time() - t0}
     (folder / "stats.json").write_text(json.dumps(stats))
-
-
-def _lengths(hair) -> np.ndarray:
-    d = np.diff(hair.points.astype(np.float64), axis=0)
-    seg = np.sqrt(np.einsum("ij,ij->i", d, d))
-    starts = hair.offsets[:-1]
-    seg[starts[1:] - 1] = 0.0
-    return np.add.reduceat(np.concatenate([seg, [0.0]]), starts)
 
 
 def _write_coarse(out: Path, entries: list[dict], mirror: np.ndarray, params) -> None:

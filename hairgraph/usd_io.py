@@ -412,7 +412,7 @@ def open_composed_stage(
     return stage, base
 
 
-def _get(attr: Usd.Attribute):
+def attribute_value(attr: Usd.Attribute):
     """Attribute value at the default time, or its first time sample if it has only samples."""
     if not attr:
         return None
@@ -470,7 +470,7 @@ def _to_frame(points: np.ndarray, prim: Usd.Prim, scale: float, z_up: bool):
 
 def _read_widths(curves: UsdGeom.BasisCurves, counts, where: Path):
     """(P,) float32 widths expanded to per vertex, or None if absent / not a usable size."""
-    raw = _get(curves.GetWidthsAttr())
+    raw = attribute_value(curves.GetWidthsAttr())
     if raw is None:
         return None
     widths = np.asarray(raw, dtype=np.float32).reshape(-1)
@@ -527,8 +527,8 @@ def _read_primvars(prim: Usd.Prim, num: int, where: Path) -> dict[str, np.ndarra
 def _read_curves(prim: Usd.Prim, where: Path, scale: float, z_up: bool) -> Strands:
     """Strands from one BasisCurves prim (units converted to mm, Y-up, world space)."""
     curves = UsdGeom.BasisCurves(prim)
-    raw_points = _get(curves.GetPointsAttr())
-    raw_counts = _get(curves.GetCurveVertexCountsAttr())
+    raw_points = attribute_value(curves.GetPointsAttr())
+    raw_counts = attribute_value(curves.GetCurveVertexCountsAttr())
     ppath = prim.GetPath()
     if raw_points is None:
         raise LayerError(f"{where}: {ppath} has no points")
@@ -756,9 +756,9 @@ def read_mesh(path: str | os.PathLike) -> dict:
     prim = _find_mesh(stage, where)
     mesh = UsdGeom.Mesh(prim)
     ppath = prim.GetPath()
-    raw_points = _get(mesh.GetPointsAttr())
-    raw_counts = _get(mesh.GetFaceVertexCountsAttr())
-    raw_indices = _get(mesh.GetFaceVertexIndicesAttr())
+    raw_points = attribute_value(mesh.GetPointsAttr())
+    raw_counts = attribute_value(mesh.GetFaceVertexCountsAttr())
+    raw_indices = attribute_value(mesh.GetFaceVertexIndicesAttr())
     if raw_points is None or raw_counts is None or raw_indices is None:
         raise LayerError(f"{where}: {ppath} lacks points, faceVertexCounts or faceVertexIndices")
     points = np.asarray(raw_points, dtype=np.float32).reshape(-1, 3)
@@ -794,7 +794,7 @@ def read_mesh(path: str | os.PathLike) -> dict:
     for subset in UsdGeom.Subset.GetAllGeomSubsets(UsdGeom.Imageable(prim)):
         if subset.GetElementTypeAttr().Get() != UsdGeom.Tokens.face:
             continue
-        faces_in = np.asarray(_get(subset.GetIndicesAttr()) or [], dtype=np.int64)
+        faces_in = np.asarray(attribute_value(subset.GetIndicesAttr()) or [], dtype=np.int64)
         tri = np.flatnonzero(np.isin(poly, faces_in)).astype(np.int32)
         out["face_sets"][subset.GetPrim().GetName()] = tri
     for pv in UsdGeom.PrimvarsAPI(prim).GetPrimvarsWithValues():

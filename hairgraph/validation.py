@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Usd, UsdGeom, UsdValidation
 
-from hairgraph.usd_io import METERS_PER_UNIT, UP_AXIS, LayerError, _open_layer
+from hairgraph.usd_io import METERS_PER_UNIT, UP_AXIS, LayerError, _open_layer, attribute_value
 
 __all__ = ["Problem", "validate_layer", "register_validators", "HAIRGRAPH_VALIDATORS"]
 
@@ -56,19 +56,10 @@ class Problem:
 # hairgraph's checks (each returns a list of (error name, message))
 
 
-def _value(attr: Usd.Attribute):
-    if not attr:
-        return None
-    value = attr.Get()
-    if value is None and attr.GetNumTimeSamples():
-        value = attr.Get(Usd.TimeCode.EarliestTime())
-    return value
-
-
 def _check_counts(prim: Usd.Prim) -> list[tuple[str, str]]:
     curves = UsdGeom.BasisCurves(prim)
-    counts_v = _value(curves.GetCurveVertexCountsAttr())
-    points_v = _value(curves.GetPointsAttr())
+    counts_v = attribute_value(curves.GetCurveVertexCountsAttr())
+    points_v = attribute_value(curves.GetPointsAttr())
     if counts_v is None:
         return [("MissingCurveVertexCounts", "curveVertexCounts is not authored")]
     counts = np.asarray(counts_v, dtype=np.int64).reshape(-1)
@@ -108,7 +99,7 @@ def _check_counts(prim: Usd.Prim) -> list[tuple[str, str]]:
 
 def _check_widths(prim: Usd.Prim) -> list[tuple[str, str]]:
     curves = UsdGeom.BasisCurves(prim)
-    widths = _value(curves.GetWidthsAttr())
+    widths = attribute_value(curves.GetWidthsAttr())
     if widths is None:
         return []
     n = len(widths)
@@ -137,7 +128,7 @@ def _check_finite(prim: Usd.Prim) -> list[tuple[str, str]]:
     curves = UsdGeom.BasisCurves(prim)
     out = []
     for name, attr in (("points", curves.GetPointsAttr()), ("widths", curves.GetWidthsAttr())):
-        value = _value(attr)
+        value = attribute_value(attr)
         if value is None:
             continue
         arr = np.asarray(value, dtype=np.float64)

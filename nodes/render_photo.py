@@ -37,7 +37,7 @@ class RenderPhoto(Node):
 
         from hairgraph.hair.orientation2d import OrientationMap, orientation_to_rgb
         from hairgraph.hair.render_photo import linear_to_display, render_hair_photo, trace_strokes
-        from hairgraph.hair.strokes import strokes_overlay
+        from hairgraph.hair.strokes import strokes_overlay, strokes_to_svg
         from hairgraph.image_io import Image, write_png
 
         hair, camera = ctx.inputs["hair"], ctx.inputs["camera"]
@@ -65,6 +65,8 @@ class RenderPhoto(Node):
         write_png(ctx.extra_file("photo.png"), display)
         write_png(ctx.extra_file("map.png"), orientation_to_rgb(shot.theta, shot.mask * 1.0))
         write_png(ctx.extra_file("strokes.png"), strokes_overlay(display, strokes))
+        ctx.extra_file("strokes.svg").write_text(
+            strokes_to_svg(strokes, (camera.width, camera.height)))
         image = Image(pixels=shot.image.astype(np.float32), channel_names=("R", "G", "B"),
                       colorspace="linear", alpha=None, path="RenderPhoto", bit_depth=16,
                       sample_format="half")

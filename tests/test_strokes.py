@@ -399,3 +399,14 @@ def test_strokes_overlay_draws_stroke_arrow_and_number():
     assert np.all(out[100:, :] == 40)  # far from everything
     gray = strokes_overlay(np.zeros((50, 50), np.uint8), [])
     assert gray.shape == (50, 50, 3)
+
+
+def test_strokes_svg_round_trip():
+    from hairgraph.hair.strokes import strokes_to_svg
+
+    strokes = [np.array([[10.0, 20.0], [30.5, 40.25], [50.0, 45.0]]),
+               np.array([[100.0, 5.0], [90.0, 60.0]])]
+    back = parse_svg_strokes(strokes_to_svg(strokes, (128, 96)), source="x.svg")
+    assert len(back) == 2
+    for a, b in zip(strokes, back, strict=True):
+        np.testing.assert_allclose(b, a, atol=0.01)

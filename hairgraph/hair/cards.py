@@ -20,6 +20,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
+from hairgraph.hair.resample import strand_lengths
+
 #: Vertices within this fraction of a wisp's extent from its extreme are its end / side.
 _END_TOLERANCE = 0.02
 #: Barycentric slack so that samples on shared triangle edges are not lost.
@@ -368,17 +370,6 @@ def _drop_short(points, counts, min_length):
     lengths = strand_lengths(points, counts)
     keep = (counts >= 2) & (lengths >= min_length)
     return points[np.repeat(keep, counts)], counts[keep], lengths[keep]
-
-
-def strand_lengths(points: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """(S,) float64 arc length of each strand of ``points (P, 3)`` in CSR layout ``counts``."""
-    counts = np.asarray(counts, np.int64)
-    if counts.size == 0:
-        return np.zeros(0)
-    seg = np.linalg.norm(np.diff(np.asarray(points, np.float64), axis=0), axis=1)
-    owner = np.repeat(np.arange(counts.size), counts)
-    same = owner[1:] == owner[:-1]
-    return np.bincount(owner[1:][same], seg[same], minlength=counts.size)
 
 
 def resample_spacing(points, counts, lengths, spacing):

@@ -23,6 +23,18 @@ def arc_lengths(points: np.ndarray) -> np.ndarray:
     return out
 
 
+def strand_lengths(points: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """(S,) float64 arc length of each strand of ``points (P, 3)`` in CSR layout ``counts``."""
+    counts = np.asarray(counts, np.int64)
+    if counts.size == 0:
+        return np.zeros(0)
+    d = np.diff(np.asarray(points, np.float64).reshape(-1, 3), axis=0)
+    seg = np.sqrt(np.einsum("ij,ij->i", d, d))
+    owner = np.repeat(np.arange(counts.size), counts)
+    same = owner[1:] == owner[:-1]
+    return np.bincount(owner[1:][same], seg[same], minlength=counts.size)
+
+
 def resample_fixed(points: np.ndarray, samples: int) -> np.ndarray:
     """Resample strands of one vertex count to ``samples`` points uniform in arc length.
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .resample import strand_lengths
+
 
 def strand_statistics(points: np.ndarray, counts: np.ndarray) -> dict:
     """Counts, lengths and bounds of strands in CSR layout.
@@ -25,11 +27,7 @@ def strand_statistics(points: np.ndarray, counts: np.ndarray) -> dict:
                  "non_finite_points": int((~np.isfinite(points).all(axis=1)).sum())}
     if counts.size == 0:
         return out
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    d = np.diff(points, axis=0)
-    seg = np.sqrt(np.einsum("ij,ij->i", d, d))
-    seg[starts[1:] - 1] = 0.0  # no segment joins two strands
-    lengths = np.add.reduceat(np.concatenate([seg, [0.0]]), starts)
+    lengths = strand_lengths(points, counts)
     finite = points[np.isfinite(points).all(axis=1)]
     out["points_per_strand"] = {"min": int(counts.min()), "max": int(counts.max())}
     out["length_mm"] = {

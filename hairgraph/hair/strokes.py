@@ -673,3 +673,17 @@ def strokes_overlay(
         cv2.putText(out, str(k), org, cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
         cv2.putText(out, str(k), org, cv2.FONT_HERSHEY_SIMPLEX, 0.5, color, 1, cv2.LINE_AA)
     return out
+
+
+def strokes_to_svg(strokes: Any, image_size: Any) -> str:
+    """An SVG document with one ``path`` per stroke (root first), in pixel coordinates, that
+    :func:`parse_svg_strokes` reads back and a vector editor can open over the photo."""
+    width, height = (int(v) for v in image_size)
+    paths = []
+    for i, stroke in enumerate(strokes, 1):
+        pts = np.asarray(stroke, dtype=np.float64)
+        d = "M " + " L ".join(f"{u:.2f} {v:.2f}" for u, v in pts)
+        paths.append(f'  <path id="stroke{i}" d="{d}" fill="none" stroke="#ff4000" '
+                     f'stroke-width="2"/>')
+    return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
+            f'viewBox="0 0 {width} {height}">\n' + "\n".join(paths) + "\n</svg>\n")
