@@ -137,7 +137,11 @@ class Database:
     def coarse(self) -> dict:
         """Retrieval's coarse copy: ``points (E, S', n', 3) float32`` (every example, mirrors
         included) and ``root_index (S',)`` of the kept strands, ``valid (E, S')``."""
-        with np.load(self.path / self.manifest["coarse"]) as data:
+        return self.coarse_of(self.path / self.manifest["coarse"])
+
+    @staticmethod
+    def coarse_of(path: Path) -> dict:
+        with np.load(path) as data:
             return {"points": data["points"].astype(np.float32), "valid": data["valid"],
                     "root_index": data["root_index"], "sample_index": data["sample_index"]}
 
@@ -177,6 +181,7 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
     """
     from .hair.grid import Grid
     from .standard import load_standard, standard_geometry
+    from .strands import Strands
     from .usd_io import write_mesh
 
     start = time.time()
@@ -240,8 +245,10 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
         ctx.progress(0.95, "contact sheet")
         from .view import contact_sheet
 
-        contact_sheet([out / e["strands"] for e in entries], [e["name"] for e in entries],
-                      out / "contact_sheet.png",
+        coarse = Database.coarse_of(out / "coarse.npz")
+        previews = [Strands.from_fixed(coarse["points"][i], coarse["valid"][i])
+                    for i in range(len(entries))]  # the originals, every 4th strand
+        contact_sheet(previews, [e["name"] for e in entries], out / "contact_sheet.png",
                       head={"points": head.vertices, "faces": head.faces})
         manifest["contact_sheet"] = "contact_sheet.png"
     atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1))

@@ -182,7 +182,7 @@ def render(
 
 
 def contact_sheet(
-    layers: Sequence[str | os.PathLike],
+    hairstyles: Sequence[Strands | str | os.PathLike],
     names: Sequence[str],
     png_path: str | os.PathLike,
     head: dict | None = None,
@@ -190,8 +190,9 @@ def contact_sheet(
     columns: int = 8,
     views: Sequence[str] = ("front", "side"),
 ) -> Path:
-    """One PNG showing every strand layer on the head (``views`` side by side per example),
-    with its name under it, ``columns`` examples per row. Written atomically."""
+    """One PNG showing every hairstyle on the head (``views`` side by side per example), with
+    its name under it, ``columns`` examples per row. ``hairstyles`` are Strands or strand
+    layers; a few thousand strands per style are plenty at tile size. Written atomically."""
     import cv2
 
     tiles = []
@@ -203,12 +204,12 @@ def contact_sheet(
         plotter = pv.Plotter(off_screen=True, shape=(1, len(views)),
                              window_size=(tile * len(views), tile), border=False)
         try:
-            for layer in layers:
-                strands = read_strands(layer)
+            for item in hairstyles:
+                strands = item if isinstance(item, Strands) else read_strands(item)
                 lines = _polylines(strands, strand_colors(strands, "none"))
+                plotter.clear()  # every subplot's actors: the last example's views
                 for i, view in enumerate(views):
                     plotter.subplot(0, i)
-                    plotter.clear()
                     plotter.set_background(BACKGROUND)
                     if strands.num_points:
                         plotter.add_mesh(lines, scalars="rgb", rgb=True, lighting=False)
