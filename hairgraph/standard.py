@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 #: Bump when the standard head or root construction changes (it is part of memo keys).
-STANDARD_VERSION = 1
+STANDARD_VERSION = 2
 SDF_SPACING_MM = 2.0
 
 

@@ -210,4 +210,6 @@ def test_overlay_head_sits_on_the_face(astronaut, head, tmp_path, method):
     assert 15.0 < uv[:, 1].min() < 60.0
     chin, _ = cam.project(head.landmarks[8])
     lm = a["landmarks"]
-    assert np.linalg.norm(chin - lm[8]) < 0.08 * np.linalg.norm(lm[16] - lm[0])
+    # Only brows, nose and eyes are fitted: where the chin lands then depends on how long the
+    # subject's face is against the standard head's (the astronaut's is shorter).
+    assert np.linalg.norm(chin - lm[8]) < 0.15 * np.linalg.norm(lm[16] - lm[0])

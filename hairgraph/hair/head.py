@@ -726,19 +726,20 @@ for _a, _b in _MIRROR_PAIRS:
 LANDMARK_MIRROR.flags.writeable = False
 
 # Frontal landmarks on the subject's right (x <= 0) and the midline: (index, x, y), found by a
-# ray toward -z (what a frontal photograph sees). The nose points follow iBUG-300W's 2D
-# convention as dlib places them (27 at the eye line, 30 low on the tip), not the 3D tip.
+# ray toward -z (what a frontal photograph sees). Each is the mean of an anatomical placement
+# and of where dlib's 68-point predictor puts that landmark on frontal renders of this head
+# (its shallow eyes read higher than they are): a compromise that keeps both real photos and
+# renders within a few % of the face width.
 _FRONTAL = np.array(
     [
-        (17, -50.0, 31.0), (18, -42.0, 36.0), (19, -32.0, 38.5), (20, -22.0, 38.5),
-        (21, -12.0, 36.5), (27, 0.0, 16.0), (28, 0.0, 5.0), (29, 0.0, -7.0), (30, 0.0, -20.0),
-        (31, -13.0, -27.0), (32, -6.5, -30.0), (33, 0.0, -31.0),
-        (36, -43.5, 14.5), (37, -35.0, 19.0), (38, -27.0, 19.5), (39, -19.0, 15.0),
-        (40, -27.0, 11.0), (41, -35.0, 11.0),
-        (48, -24.0, -50.5), (49, -15.0, -46.0), (50, -6.0, -43.5), (51, 0.0, -44.0),
-        (57, 0.0, -60.0), (58, -7.0, -59.5), (59, -16.0, -56.5),
-        (60, -20.0, -50.5), (61, -7.0, -49.0), (62, 0.0, -49.0), (66, 0.0, -52.0),
-        (67, -7.0, -52.0),
+        (17, -51.5, 32.1), (18, -42.5, 36.1), (19, -32.2, 36.9), (20, -22.1, 35.6),
+        (21, -12.3, 32.2), (27, 0.0, 17.9), (28, 0.0, 6.5), (29, 0.0, -5.7),
+        (30, 0.0, -18.4), (31, -12.7, -27.2), (32, -6.5, -29.6), (33, 0.0, -30.7),
+        (36, -42.2, 18.6), (37, -34.2, 22.9), (38, -25.9, 22.8), (39, -18.4, 17.2),
+        (40, -26.6, 15.0), (41, -34.7, 15.3), (48, -25.4, -50.1), (49, -16.2, -46.1),
+        (50, -7.0, -44.1), (51, 0.0, -45.3), (57, 0.0, -61.1), (58, -7.8, -60.5),
+        (59, -17.0, -57.5), (60, -21.6, -50.6), (61, -7.5, -49.6), (62, 0.0, -50.1),
+        (66, 0.0, -52.3), (67, -7.6, -51.9),
     ]
 )  # fmt: skip
 # Jaw contour 0..8: rays in the plane z = z_k toward (0, -25, z_k) from the direction theta_k
