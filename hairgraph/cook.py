@@ -212,8 +212,9 @@ class Cooker:
             outputs = self._write_outputs(spec, values, folder, provenance)
         seconds = time.perf_counter() - start
         produced = {o["file"] for o in outputs.values()} | {ENTRY_FILE}
+        # Dot-files are a node's private working files (e.g. ".memo"), not results.
         extras = sorted(p.name for p in folder.iterdir() if p.name not in produced
-                        and not p.name.startswith(".tmp-"))
+                        and not p.name.startswith("."))
         manifest = {
             "key": key, "node": spec.name, "type": spec.type.name,
             "version": spec.type.version, "outputs": outputs, "extras": extras,

@@ -1,20 +1,54 @@
-# The built-in demo: procedural strands, resampled to the paper's 100 samples per strand,
-# with statistics and a preview picture. Grows toward the full single-view pipeline as the
-# hair nodes land.
+# The built-in demo, on data hairgraph makes for itself (nothing to download):
+#   - a small hairstyle database (a few catalogue styles, fields, mirrors, contact sheet);
+#   - a held-out style rendered as the demo photo, with its exact hair mask, ground-truth
+#     orientation map and strokes traced from visible strands;
+#   - the photo analysis a real photo gets: the 2D orientation map, the head pose (manual:
+#     a synthetic head has no face for the detector), and the user's strokes loaded from SVG.
+# It grows toward the full single-view pipeline as retrieval, combination and the
+# fine-scale stages land.
 hairgraph: 1
 name: demo
 params:
-  strands: {type: int, default: 10000, doc: number of demo strands}
+  style: {type: string, default: lob_wavy_side_part, doc: "held-out style rendered as the photo"}
+  database_styles:
+    type: string
+    default: bob_chin,shoulder_straight_centre,long_wavy_side_part,ponytail_high,afro,pixie
+    doc: catalogue styles of the demo database (the full one is pipelines/build_database.yaml)
+  yaw: {type: float, default: 20.0, doc: "head turn in the demo photo (degrees)"}
 nodes:
-  tuft:
-    type: GenerateCurves
-    params: {count: "${strands}", points: 60, length: 160.0, curl_radius: 6.0, seed: 7}
-  resample:
-    type: Resample
-    inputs: {hair: tuft.hair}
-    params: {samples: 100}
+  styles:
+    type: GenerateExamples
+    params: {styles: "${database_styles}"}
+  database:
+    type: BuildDatabase
+    inputs: {examples: styles.examples}
+  hair:
+    type: GenerateStyle
+    params: {style: "${style}"}
+  camera:
+    type: ManualCamera
+    params: {width: 768, height: 768, yaw: "${yaw}", scale: 2.0, origin: [383.5, 350.0]}
+  photo:
+    type: RenderPhoto
+    inputs: {hair: hair, camera: camera}
+    params: {strokes: 6, seed: 3, min_stroke_length: 60.0}
+  orient:
+    type: OrientationMap
+    inputs: {image: photo.image, mask: photo.mask}
+  pose:
+    type: HeadPose
+    inputs: {image: photo.image}
+    params: {method: manual, yaw: "${yaw}", scale: 2.0, origin: [383.5, 350.0]}
+  strokes:
+    type: Strokes
+    inputs: {image: photo.image}
+    params: {path: demo/strokes.svg}
   inspect:
     type: Inspect
-    inputs: {hair: resample.hair}
+    inputs: {hair: hair}
 outputs:
-  hair: resample.hair
+  hair: hair.hair
+  photo: photo.image
+  map: orient.map
+  camera: pose.camera
+  strokes: strokes.strokes

@@ -162,8 +162,9 @@ def test_progress_bar_on_request(tmp_path, capsys):
 def test_demo_graph_checks_and_documents(capsys):
     from helpers import REPO
 
-    code, out, _ = run(["check", REPO / "pipelines" / "demo.yaml"], capsys)
-    assert code == 0 and "tuft -> resample -> inspect" in out
+    for graph in ("demo.yaml", "build_database.yaml"):
+        code, out, _ = run(["check", REPO / "pipelines" / graph], capsys)
+        assert code == 0 and ": ok (" in out
 
 
 def test_convert_real_files(tmp_path, capsys, shared_data):

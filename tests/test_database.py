@@ -103,3 +103,13 @@ def test_rebuild_reuses_every_piece(built):
     assert sorted((tmp / "cache" / "memo").glob("*/*")) == pieces
     assert {p: p.stat().st_mtime_ns for p in pieces} == stamps
     assert again.names == db.names
+
+
+def test_every_layer_passes_validation(built):
+    from hairgraph.validation import validate_layer
+
+    db, *_ = built
+    layers = [db.path / e["strands"] for e in db.originals] + [db.path / "head.usdc"]
+    for layer in layers:
+        assert validate_layer(layer) == [], layer
+
