@@ -42,7 +42,6 @@ class HairMask(Node):
                 raise NodeFailure("method grabcut needs the strokes input (its seeds)",
                                   field="inputs.strokes")
             from hairgraph.hair.hair_mask import grabcut_hair_mask
-
             from hairgraph.hair.pose import detect_face_and_eyes
 
             rgb = to_display_rgb(image)

@@ -1,9 +1,8 @@
 """HeadPose: the camera that maps the standard head (frame H, mm) onto the photo."""
 
-from hairgraph_nodes.manual_camera import manual_pose, pose_params
-
 from hairgraph.node import Context, Input, Node, Output
 from hairgraph.params import Param
+from hairgraph_nodes.manual_camera import manual_pose, pose_params
 
 
 class HeadPose(Node):

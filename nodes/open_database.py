@@ -1,9 +1,8 @@
 """OpenDatabase: an existing database folder, or the built-in procedural one."""
 
-from hairgraph_nodes.build_database import build_params, database_params
-
 from hairgraph.node import Context, Node, Output
 from hairgraph.params import Param
+from hairgraph_nodes.build_database import build_params, database_params
 
 BUILTIN = "builtin:procedural"
 

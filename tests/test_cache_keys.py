@@ -1,12 +1,13 @@
 """Cache-key properties: what changes a key and what must not."""
 
-from helpers import CHAIN, fixture_registry, write
 from hypothesis import given
 from hypothesis import strategies as st
 
 from hairgraph.cache import canonical_json, node_key
 from hairgraph.cook import Cooker
 from hairgraph.graph import load_graph
+
+from helpers import CHAIN, fixture_registry, write
 
 REGISTRY = fixture_registry()
 

@@ -6,10 +6,11 @@ import subprocess
 import sys
 
 import pytest
-from helpers import CHAIN, FIXTURE_NODES, fixture_registry, write
 
 import hairgraph.registry
 from hairgraph.cli import main
+
+from helpers import CHAIN, FIXTURE_NODES, fixture_registry, write
 
 
 @pytest.fixture(autouse=True)

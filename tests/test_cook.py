@@ -4,12 +4,13 @@ import json
 
 import numpy as np
 import pytest
-from helpers import CHAIN, fixture_registry, write
 
 from hairgraph.cook import Cooker
 from hairgraph.errors import BadInput
 from hairgraph.graph import load_graph
 from hairgraph.usd_io import read_strands
+
+from helpers import CHAIN, fixture_registry, write
 
 
 @pytest.fixture(scope="module")

@@ -10,12 +10,13 @@ import time
 
 import numpy as np
 import pytest
-from helpers import FIXTURE_NODES, fixture_registry, write
 
 from hairgraph.cache import ENTRY_FILE, Cache
 from hairgraph.cook import Cooker
 from hairgraph.graph import load_graph
 from hairgraph.usd_io import read_strands
+
+from helpers import FIXTURE_NODES, fixture_registry, write
 
 SLOW = """
 hairgraph: 1

@@ -1,10 +1,11 @@
 """Every kind of graph error is a one-line BadInput naming file, line, node and field."""
 
 import pytest
-from helpers import CHAIN, fixture_registry, write
 
 from hairgraph.errors import BadInput
 from hairgraph.graph import load_graph
+
+from helpers import CHAIN, fixture_registry, write
 
 GOOD_NODE = "  make: {type: MakeStrands, params: {count: 3}}\n"
 

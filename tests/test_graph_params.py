@@ -3,10 +3,11 @@
 from pathlib import Path
 
 import pytest
-from helpers import fixture_registry, write
 
 from hairgraph.errors import BadInput
 from hairgraph.graph import load_graph, substitute
+
+from helpers import fixture_registry, write
 
 
 @pytest.fixture(scope="module")

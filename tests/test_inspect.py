@@ -1,11 +1,12 @@
 """The Inspect node's statistics and the strand statistics they come from."""
 
 import numpy as np
-from helpers import fixture_registry, write
 
 from hairgraph.cook import Cooker
 from hairgraph.graph import load_graph
 from hairgraph.hair.stats import strand_statistics
+
+from helpers import fixture_registry, write
 
 
 def test_statistics_of_known_strands():

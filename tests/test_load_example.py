@@ -3,12 +3,13 @@
 import json
 
 import numpy as np
-from helpers import fixture_registry, write
 
 from hairgraph.cook import Cooker
 from hairgraph.examples import ExampleSet
 from hairgraph.graph import load_graph
 from hairgraph.standard import load_standard, standard_geometry
+
+from helpers import fixture_registry, write
 
 
 def run(tmp_path, text):

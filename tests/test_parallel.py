@@ -3,10 +3,11 @@
 import os
 
 import pytest
-from helpers import square_piece
 
 from hairgraph.cache import Cache
 from hairgraph.node import Context
+
+from helpers import square_piece
 
 
 def make_ctx(tmp_path, store=True):

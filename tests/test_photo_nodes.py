@@ -5,10 +5,11 @@ import json
 import cv2
 import numpy as np
 import pytest
-from helpers import fixture_registry, write
 
 import hairgraph.registry
 from hairgraph.cli import main
+
+from helpers import fixture_registry, write
 
 SVG = ('<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512">{}</svg>')
 TWO_STROKES = ('<path d="M 200 40 C 180 60 160 100 150 180"/>'

@@ -4,11 +4,12 @@ import sys
 import textwrap
 
 import pytest
-from helpers import FIXTURE_NODES
 
 from hairgraph.errors import BadInput
 from hairgraph.registry import Registry, build_registry, node_path_folders
 from hairgraph.testing import check_node_type
+
+from helpers import FIXTURE_NODES
 
 PLUGIN = '''
 from hairgraph.node import Context, Node, Output
