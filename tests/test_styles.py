@@ -173,6 +173,17 @@ def test_no_point_inside_the_body(grown):
     assert not inside, f"points inside the body: {inside}"
 
 
+def test_strands_are_smooth_and_evenly_sampled(grown):
+    """No teleports or collision kinks: past the root segment, no segment is more than 5x a
+    strand's median spacing; the root segment itself is at most ~1 mm (a tiny lift-off)."""
+    for name, res in grown.items():
+        x = res.points[res.valid].astype(np.float64)
+        seg = np.linalg.norm(np.diff(x, axis=1), axis=2)
+        med = np.median(seg, axis=1)
+        assert (seg[:, 1:].max(axis=1) <= 5.0 * med + 1e-6).all(), name
+        assert (seg[:, 0] <= np.maximum(5.0 * med, 1.2)).all(), name
+
+
 def test_no_hair_in_front_of_the_eyes(grown):
     """Fringes stop above the brows and loose hair falls beside the face."""
     for name, res in grown.items():
@@ -280,7 +291,9 @@ def test_ponytail_strands_converge_at_the_tie(setup, grown):
     loose = grown["long_straight_centre"].points[grown["long_straight_centre"].valid, -1]
     assert np.std(tails[:, 0]) < 0.4 * np.std(loose[:, 0])
     two = tie_points(CATALOGUE["pigtails"], roots)
-    assert two.shape == (2, 3) and two[0, 0] * two[1, 0] < 0
+    assert two.shape == (2, 3) and two[0, 0] < 0 < two[1, 0]
+    np.testing.assert_allclose(two[0] * np.array([-1.0, 1.0, 1.0]), two[1], atol=1e-6)
+    assert tie_points(CATALOGUE["bob_chin"], roots).shape == (0, 3)
 
 
 def test_parting_combs_hair_away_from_the_part(setup, grown):

@@ -7,13 +7,19 @@ gravity, curl, clumping, gathers, fringe); :func:`generate_style` grows one stra
 Frame H, millimetres: +y up, +z out of the face, +x toward the subject's left, x = 0 the
 symmetry plane. "left"/"right" always mean the subject's left (+x) / right (-x).
 
-Growth (all strands march together, vectorised over roots, in steps of at most 1 mm):
-direction = normalise(lift(l) n + comb + gravity(l) (0, -1, 0) + gather pull - hug g), where l is
-the arc length grown (mm), n the root normal, comb a tangent direction at the root (away from
-the part, blended with a global flow and a crown whorl) and g the head SDF gradient. After each
-step the point is pushed out of the head (SDF grid), the body (:func:`body_sdf`) and a keep-out
-zone in front of the face. Then curl (a helix in the parallel-transport frame), clumping, a last
-collision pass, and arc-length resampling.
+Growth (HAIRSTYLES.md "Growing a strand"; all strands march together, vectorised over roots):
+each step goes along normalise(lift(l) n + comb(l) + gravity(l) (0, -1, 0) + gather pull), with
+l the arc length grown (mm), n the root normal, comb the root's comb direction (away from the
+part, blended with the global flow and a crown whorl) fading after ``comb_mm`` into the global
+flow, both kept tangent to the head where the strand touches it, and gravity growing as
+(l / stiffness)^2, partly held by friction (``hug``) where the scalp carries the hair. Steps are
+1 mm near the scalp (the first 20 mm and whenever a strand is within ~1 mm of its shell), 2 mm
+once clear of the head, 4 mm when far from it (tails of gathers are placed on their bundle
+curve). After each step the point is pushed out of the head (SDF grid, to a per-strand shell
+that gives the top layers volume), the body (a 4 mm grid of :func:`body_sdf`) and a keep-out
+zone in front of the face. Then curl (a helix in the parallel-transport frame), clumping, a
+last collision pass (head grid and the analytic body, >= 0.5 mm clearance) and resampling to
+``samples`` points uniform in arc length.
 """
 
 from __future__ import annotations
@@ -84,42 +90,53 @@ _CLUMP_REACH_MM = 25.0  # clumping fades for strands this far from their clump's
 
 @dataclass(frozen=True)
 class StyleParams:
-    """A hairstyle as a groomer's parameters (frame H, millimetres, degrees).
+    """A hairstyle as a groomer's parameters (frame H, millimetres; JSON-friendly values).
 
-    Length map: a strand's length is ``length_mm`` plus the region offsets blended smoothly
-    over the scalp (regions: fringe = front hairline, top, crown, sides/temples, back, nape),
-    times a small seeded noise. ``hem_*`` make a blunt cut: a strand stops where it crosses
-    the hem height ``hem_y_mm + hem_tilt * x - hem_front_mm * (at the face) - hem_v_mm * (at
-    the back centre)`` (after at least 4 mm). Hard regions grow nothing (``valid = False``).
+    Length map: a strand's length is ``length_mm`` plus the region offsets ``length_<region>_mm``
+    blended smoothly over the scalp (fringe = front hairline, top, crown, sides/temples, back,
+    nape; :func:`region_weights`), times a seeded noise of relative size ``length_noise``.
+    ``hem_*`` make a blunt cut: a strand stops where it crosses the height ``hem_y_mm + hem_tilt
+    * x - hem_front_mm * (at the face) - hem_v_mm * (at the back centre)`` (after >= 4 mm).
 
-    Parting / flow: ``parting`` is the part line on the top of the head (``left`` / ``right``:
-    a side part at ``part_x_mm`` from the midline on that side; ``slick_back``: no part, hair
-    combed back). Roots near the part are combed away from it; everywhere the comb blends
-    ``flow`` (weight ``flow_weight``) and a crown ``whorl`` (radial + ``whorl_swirl`` twist).
-    The flow acts where hair touches the head, and also off it by ``flow_hold`` (0..1, styling
+    Hard regions grow nothing (``valid = False``): ``undercut_y_mm`` (every root below that
+    height), ``shaved_side`` (that side below ``shave_y_mm``), ``receding_mm`` (scalp distance
+    above the front hairline, deeper at the temples), ``bald_crown_mm`` (radius around the
+    crown), ``mohawk_halfwidth_mm`` (only a strip |x| <= it keeps hair).
+
+    Parting / flow: ``parting`` is the part on top of the head (``left`` / ``right``: a side
+    part ``part_x_mm`` from the midline on that side, running back to z = ``part_end_z_mm``;
+    ``slick_back``: no part, hair combed back). Roots near the part are combed away from it;
+    everywhere the comb blends ``flow`` (weight ``flow_weight``) and a crown ``whorl`` (radial +
+    ``whorl_swirl`` twist). A strand keeps its root comb for about ``comb_mm``, then follows
+    the global flow where it touches the head, and also off it by ``flow_hold`` (0..1, styling
     product: a quiff keeps flowing back in the air).
 
-    Shape: ``lift_*_mm`` is how far strands rise along the scalp normal before turning,
-    ``volume_mm`` how far the top layers ride above the scalp, ``comb_mm`` how far a strand
-    keeps its root comb before following the global flow, ``hug`` (0..1) the friction that
-    holds hair lying on the upper head against gravity, ``gravity`` / ``stiffness_mm`` how
-    quickly strands turn down (at an
-    arc length of ``stiffness_mm`` gravity equals ``gravity`` times the comb), ``tip_in_mm``
-    how far the ends turn under toward the neck (a bevelled bob).
+    Shape: ``lift_mm`` (and ``lift_<region>_mm`` overrides) is how far strands rise along the
+    scalp normal before turning; ``volume_mm`` how far the top layers ride above the scalp;
+    ``hug`` (0..1) the friction holding hair that lies on the upper head against gravity;
+    ``gravity`` / ``stiffness_mm`` how quickly strands turn down (at an arc length of
+    ``stiffness_mm`` gravity weighs ``gravity`` times the comb); ``tip_in_mm`` how far the ends
+    turn under toward the neck (a bevelled bob).
 
     Curl: helix of radius ``curl_radius_mm`` and pitch ``curl_pitch_mm`` around the grown
-    centreline, starting after ``curl_start_mm``, radius growing by ``curl_growth`` toward the
-    tip; strands of one clump share a phase by ``curl_phase_shared`` (0..1).
+    centreline, ramping in over ``curl_start_mm`` (from the tie for gathered hair), radius
+    growing by the factor ``1 + curl_growth`` toward the tip; the strands of one clump share a
+    phase by ``curl_phase_shared`` (0..1), so curls read as locks.
 
-    Clumping: ``clump_count`` clumps (k-means of roots) pull their strands toward the clump
+    Clumping: ``clump_count`` clumps (k-means of the roots) pull their strands toward the clump
     mean by up to ``clump_strength``, reached at the fraction ``clump_ramp`` of the length.
 
-    Gathers: ``ponytail_high/low/side``, ``pigtails``, ``bun_top/low``, ``half_up``: strands
-    are steered over the scalp to a tie point ``tie_offset_mm`` off the scalp, then follow a
-    falling bundle (ponytails) or a coil (buns) of ``tail_length_mm``.
+    Gathers (``gather``): ``ponytail_high/low/side``, ``pigtails``, ``bun_top/low``,
+    ``half_up`` (only roots above ``gather_split_y_mm``): strands are steered over the scalp to
+    a tie point ``tie_offset_mm`` off the scalp, then follow a falling bundle (ponytails, spread
+    by ``tail_flare`` toward the ends) or a coil (buns) of about ``tail_length_mm``.
 
     Fringe: ``straight`` (blunt, cut at ``fringe_y_mm``), ``side_swept`` (toward
-    ``fringe_side``), ``curtain`` (parted in the middle, longer toward the temples).
+    ``fringe_side``), ``curtain`` (parted in the middle, longer toward the temples); the
+    fringe's roots lie within ``fringe_depth_mm`` of the front hairline, and any strand that
+    reaches the cut line in front of the face stops there.
+
+    ``noise`` (0..1) scales the seeded variation of directions, gravity and a gentle wobble.
     """
 
     name: str = "custom"
@@ -902,6 +919,8 @@ def _march(p: StyleParams, sc: _Scalp, length, comb, lift, fringe, gather, sampl
         shell_max[gathered] = 1.0 + 2.5 * sc.layer[gathered]
         hug[gathered] = 1.0
     hem_active = p.hem_y_mm is not None
+    if hem_active:  # no point above this height can be below the hem
+        hem_top = p.hem_y_mm + abs(p.hem_tilt) * 150.0 + 1.0
     flow_vec, flow_w = _flow_vector(p)
     flow_vec = flow_vec.astype(np.float32)
     comb_len = max(p.comb_mm, 1.0)
@@ -926,6 +945,7 @@ def _march(p: StyleParams, sc: _Scalp, length, comb, lift, fringe, gather, sampl
         "gathered": gathered[alive],
         "arc": np.zeros(len(alive)),
         "next_store": np.full(len(alive), gap),
+        "fin": np.zeros(len(alive), dtype=bool),  # finished, awaiting compaction
         "phase": np.zeros(len(alive), dtype=bool),  # True: following its gather's tail
         "t_tail": np.zeros(len(alive)),
         # Distance (mm) a strand can travel before it may come within its shell of the head
@@ -1011,7 +1031,7 @@ def _march(p: StyleParams, sc: _Scalp, length, comb, lift, fringe, gather, sampl
         st["pos"] = pos = new
         arc += hh
         if gather is not None:
-            gi = np.flatnonzero(st["gathered"] & ~st["phase"])
+            gi = np.flatnonzero(st["gathered"] & ~st["phase"] & ~st["fin"])
             if gi.size:
                 to_aim = st["aim"][gi] - pos[gi]
                 passed = gi[_dot(to_aim, to_aim) < 12.0**2]
@@ -1030,7 +1050,10 @@ def _march(p: StyleParams, sc: _Scalp, length, comb, lift, fringe, gather, sampl
         else:
             done = arc >= st["length"] - 1e-9
         if hem_active:
-            done |= (pos[:, 1] < _hem(p, pos)) & (arc >= 4.0) & ~st["phase"]
+            low_y = np.flatnonzero(pos[:, 1] < hem_top)
+            if low_y.size:
+                q = pos[low_y]
+                done[low_y] |= (q[:, 1] < _hem(p, q)) & (arc[low_y] >= 4.0) & ~st["phase"][low_y]
         if p.fringe != "none":
             # The fringe is cut along a line across the face: any strand reaching it there
             # stops, and so do the fringe's own strands wherever they fall.
@@ -1039,18 +1062,23 @@ def _march(p: StyleParams, sc: _Scalp, length, comb, lift, fringe, gather, sampl
             if fi.size:
                 done[fi] |= pos[fi, 1] < _fringe_cut(p, pos[fi])
         ids = st["ids"]
-        save = np.flatnonzero((arc >= st["next_store"]) | done)
+        fin = st["fin"]
+        done &= ~fin
+        save = np.flatnonzero(((arc >= st["next_store"]) & ~fin) | done)
         if save.size:
             si = ids[save]
             store[si, count[si]] = pos[save]
             count[si] += 1
             st["next_store"][save] = arc[save] + gap
-        if done.any():
-            keep_ = ~done
+        # Finished strands ride along (unsaved) until enough of them make compaction pay.
+        fin |= done
+        nfin = int(np.count_nonzero(fin))
+        if nfin and (nfin > 0.08 * len(fin) + 16 or nfin == len(fin)):
+            keep_ = ~fin
             st = {key: val[keep_] for key, val in st.items()}
-    ids = st["ids"]
+    ids = st["ids"][~st["fin"]]
     if ids.size:  # strands still growing at the step limit end where they are
-        store[ids, count[ids]] = st["pos"]
+        store[ids, count[ids]] = st["pos"][~st["fin"]]
         count[ids] += 1
     counts = np.where(valid, count, 1)
     mask = np.arange(store.shape[1])[None, :] < counts[:, None]
@@ -1486,16 +1514,17 @@ def _catalogue() -> dict[str, StyleParams]:
         length_sides_mm=-10.0, length_nape_mm=-12.0, lift_mm=10.0, lift_top_mm=14.0,
         gravity=0.2, volume_mm=6.0, curl_radius_mm=4.5, curl_pitch_mm=14.0, curl_start_mm=3.0,
         clump_count=500, clump_strength=0.45)
-    add("coily_short", crew, length_mm=22.0, length_top_mm=8.0, lift_mm=25.0, lift_top_mm=25.0,
-        gravity=0.05, volume_mm=3.0, curl_radius_mm=2.5, curl_pitch_mm=6.0, curl_start_mm=1.5,
-        clump_count=700, clump_strength=0.5, hug=0.0, whorl=0.2)
+    add("coily_short", crew, length_mm=16.0, length_top_mm=6.0, length_fringe_mm=0.0,
+        length_sides_mm=-4.0, length_nape_mm=-6.0, lift_mm=25.0, lift_top_mm=25.0,
+        gravity=0.02, volume_mm=2.0, curl_radius_mm=2.2, curl_pitch_mm=5.0, curl_start_mm=1.0,
+        curl_growth=0.2, clump_count=900, clump_strength=0.35, hug=0.0, whorl=0.1)
     afro = add("afro", crew, length_mm=80.0, length_top_mm=25.0, length_fringe_mm=-25.0,
                length_sides_mm=-5.0, length_nape_mm=-35.0, lift_mm=60.0, lift_top_mm=80.0,
                gravity=0.12, stiffness_mm=90, volume_mm=4.0, hug=0.0, whorl=0.0,
                curl_radius_mm=3.5, curl_pitch_mm=8.0, curl_start_mm=2.0, curl_growth=0.3,
                clump_count=900, clump_strength=0.35, noise=0.5)
-    add("afro_large", afro, length_mm=120.0, length_top_mm=30.0, length_fringe_mm=-30.0,
-        length_nape_mm=-55.0, curl_radius_mm=4.0, curl_pitch_mm=9.0)
+    add("afro_large", afro, length_mm=105.0, length_top_mm=30.0, length_fringe_mm=-30.0,
+        length_nape_mm=-50.0, curl_radius_mm=4.0, curl_pitch_mm=9.0)
     # --- ear length, bobs, lobs ------------------------------------------------------------
     ear = StyleParams(length_mm=160.0, length_nape_mm=-20.0, hem_y_mm=-15.0, gravity=1.0,
                       stiffness_mm=40.0, volume_mm=5.0, hug=0.6)
