@@ -18,18 +18,7 @@ from hairgraph.hair.grow import (
     mirror_strands,
 )
 
-RISE = 0.3
-
-
-def helix_strands(n: int, samples: int = 100, length: float = 100.0, seed: int = 0):
-    """Helices about the y axis (r in [30, 60] mm, rise RISE per unit of arc), root first."""
-    rng = np.random.default_rng(seed)
-    r = np.sqrt(rng.uniform(30.0**2, 60.0**2, n))[:, None]
-    phi0 = rng.uniform(0, 2 * np.pi, n)[:, None]
-    y0 = rng.uniform(-35.0, 5.0, n)[:, None]
-    dphi = np.linspace(0.0, length, samples)[None, :] / (r * np.sqrt(1 + RISE**2))
-    x, z = r * np.cos(phi0 + dphi), r * np.sin(phi0 + dphi)
-    return np.stack([x, y0 + RISE * r * dphi, z], axis=-1).astype(np.float32)
+from synthetic import helix_strands  # noqa: E402
 
 
 def make_field(grid: Grid, direction: np.ndarray, occupancy: np.ndarray | None = None):

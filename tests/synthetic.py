@@ -1,0 +1,23 @@
+"""Synthetic strand sets with known answers, shared by the field and growth tests."""
+
+import numpy as np
+
+RISE = 0.3  # helical flow: unit tangent of circles about the y axis plus a constant rise
+
+
+def helix_flow(p: np.ndarray) -> np.ndarray:
+    """Unit analytic flow (-z/r, RISE, x/r) / sqrt(1 + RISE^2) at points (..., 3)."""
+    r = np.hypot(p[..., 0], p[..., 2])
+    v = np.stack([-p[..., 2] / r, np.full_like(r, RISE), p[..., 0] / r], axis=-1)
+    return v / np.sqrt(1 + RISE**2)
+
+
+def helix_strands(n: int, samples: int = 100, length: float = 100.0, seed: int = 0):
+    """Strands that follow helix_flow exactly: helices about the y axis, r in [30, 60] mm."""
+    rng = np.random.default_rng(seed)
+    r = np.sqrt(rng.uniform(30.0**2, 60.0**2, n))[:, None]
+    phi0 = rng.uniform(0, 2 * np.pi, n)[:, None]
+    y0 = rng.uniform(-35.0, 5.0, n)[:, None]
+    dphi = np.linspace(0.0, length, samples)[None, :] / (r * np.sqrt(1 + RISE**2))
+    x, z = r * np.cos(phi0 + dphi), r * np.sin(phi0 + dphi)
+    return np.stack([x, y0 + RISE * r * dphi, z], axis=-1).astype(np.float32)
