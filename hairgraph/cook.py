@@ -192,8 +192,8 @@ class Cooker:
             def memo(parts: dict, build, _p=prefix):
                 return self.cache.memo({**_p, **parts}, build)
         ctx = Context(node=spec.name, inputs=inputs, params=dict(spec.params),
-                      workdir=folder, progress=report, memo=memo, memo_store=store)
-        ctx.memo_prefix = prefix
+                      workdir=folder, progress=report, memo=memo, memo_store=store,
+                      memo_prefix=prefix)
         provenance = {
             "node": spec.name, "type": spec.type.name, "version": spec.type.version,
             "params": spec.params, "inputs": self.input_keys(spec), "cacheKey": key,

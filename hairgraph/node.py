@@ -63,10 +63,28 @@ class Context:
     progress: Callable[..., None] = field(default=lambda fraction, status="": None)
     memo: Callable[[dict, Callable[[Path], None]], Path] | None = None
     memo_store: Any = None  # the engine's cache (None: pieces live in workdir only)
+    memo_prefix: dict = field(default_factory=dict)  # node type and version, for memo keys
 
     def __post_init__(self) -> None:
         if self.memo is None:
             self.memo = self._uncached_memo
+
+    def memo_folder(self, parts: dict) -> Path:
+        """Where the memo piece for ``parts`` lives (in the cache, or in ``workdir``)."""
+        from .cache import canonical_json, sha256
+
+        key = sha256(canonical_json({**self.memo_prefix, **parts}))
+        if self.memo_store is not None:
+            return self.memo_store.root / "memo" / key[:2] / key
+        return self.workdir / ".memo" / key[:16]
+
+    def _uncached_memo(self, parts: dict, build: Callable[[Path], None]) -> Path:
+        folder = self.memo_folder(parts)
+        if not (folder / "entry.json").exists():
+            folder.mkdir(parents=True, exist_ok=True)
+            build(folder)
+            (folder / "entry.json").write_text("{}")
+        return folder
 
     def memo_map(self, pieces: list[tuple[dict, tuple]], fn: Callable[..., None],
                  workers: int = 2, label: str = "") -> list[Path]:

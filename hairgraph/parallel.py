@@ -15,8 +15,6 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-from .cache import canonical_json, sha256
-
 
 def _run(fn: Callable[..., None], folder: str, args: tuple) -> str:
     fn(Path(folder), *args)
@@ -27,15 +25,10 @@ def memo_map(ctx, pieces: list[tuple[dict, tuple]], fn: Callable[..., None], wor
              label: str = "") -> list[Path]:
     """See :meth:`hairgraph.node.Context.memo_map`."""
     store = ctx.memo_store
-    type_parts = getattr(ctx, "memo_prefix", {})
     finals: list[Path] = []
     todo: list[int] = []
     for i, (parts, _) in enumerate(pieces):
-        key = sha256(canonical_json({**type_parts, **parts}))
-        if store is not None:
-            final = store.root / "memo" / key[:2] / key
-        else:
-            final = ctx.workdir / ".memo" / key[:16]
+        final = ctx.memo_folder(parts)
         finals.append(final)
         if not (final / "entry.json").exists():
             todo.append(i)
