@@ -85,6 +85,21 @@ def digest_path(value: str, kind: str) -> str:
     return sha256(canonical_json(["missing", value]))
 
 
+def digest_with_references(value: str) -> str:
+    """Digest of a JSON file and of every existing file its top-level string values name."""
+    path = Path(value)
+    files = [path]
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        doc = {}
+    if isinstance(doc, dict):
+        for item in doc.values():
+            if isinstance(item, str) and (path.parent / item).is_file():
+                files.append(path.parent / item)
+    return digest_tree(files, path.parent)
+
+
 def node_key(type_name: str, version: int, params: dict, inputs: dict[str, str]) -> str:
     """The cache key of one cook: type, version, key-ready params and input keys."""
     return sha256(canonical_json({"type": type_name, "version": version, "params": params,

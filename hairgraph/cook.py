@@ -29,6 +29,7 @@ from .cache import (
     canonical_json,
     digest_path,
     digest_tree,
+    digest_with_references,
     node_key,
     output_key,
     sha256,
@@ -115,7 +116,8 @@ class Cooker:
         for decl in spec.type.params:
             value = spec.params[decl.name]
             if decl.type == "path" and value is not None and not _SCHEME.match(value):
-                value = {"digest": digest_path(value, decl.path_kind)}
+                value = {"digest": digest_with_references(value) if decl.references
+                         else digest_path(value, decl.path_kind)}
             out[decl.name] = value
         return out
 

@@ -55,6 +55,8 @@ class BuildParams:
     #: The harmonic fill is solved within this distance of the known voxels (nearest known
     #: value beyond): it covers the occupancy, the MRF sites (occupancy + 2 voxels) and growth.
     diffusion_band_mm: float = 12.0
+    #: A custom head description (None: the standard head).
+    head: str | None = None
 
 
 # ----------------------------------------------------------------------------- reading
@@ -187,7 +189,7 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
     start = time.time()
     out.mkdir(parents=True, exist_ok=True)
     ctx.progress(0.0, "standard head and roots")
-    standard = standard_geometry(ctx, params.root_count, params.root_seed)
+    standard = standard_geometry(ctx, params.root_count, params.root_seed, params.head)
     head, roots, sdf = load_standard(standard)
     write_mesh(out / "head.usdc", head.vertices, head.faces, prim_name="Head",
                face_sets={"scalp": np.flatnonzero(head.scalp_faces)},

@@ -129,7 +129,8 @@ def _link_or_copy(src: Path, dest: Path) -> None:
 
 
 def generate_examples(ctx, folder: Path, names: list[str], root_count: int = 10000,
-                      root_seed: int = 0, samples: int = 100, workers: int = 2) -> ExampleSet:
+                      root_seed: int = 0, samples: int = 100, workers: int = 2,
+                      head: str | None = None) -> ExampleSet:
     """Grow the named catalogue styles from the standard roots into an example set.
 
     Each style is one stored piece (``ctx.memo_map``), grown in ``workers`` processes.
@@ -141,12 +142,12 @@ def generate_examples(ctx, folder: Path, names: list[str], root_count: int = 100
     if unknown:
         raise ExampleSetError(f"unknown styles {', '.join(unknown)} (the catalogue has: "
                               f"{', '.join(sorted(CATALOGUE))})")
-    standard = standard_geometry(ctx, root_count, root_seed)
+    standard = standard_geometry(ctx, root_count, root_seed, head)
     pieces = []
     for name in names:
         params = dataclasses.asdict(CATALOGUE[name])
         parts = {"piece": "style", "style": name, "params": params, "samples": samples,
-                 "standard": [STANDARD_VERSION, root_count, root_seed]}
+                 "standard": [STANDARD_VERSION, root_count, root_seed, str(standard)]}
         pieces.append((parts, (name, str(standard), samples)))
     folders = ctx.memo_map(pieces, _generate_style, workers=workers, label="style")
     writer = ExampleSetWriter(folder)

@@ -35,6 +35,8 @@ class Param:
     path_kind : for ``path``: ``file`` (must exist), ``dir``, ``glob`` (one or more matches)
         or ``any`` (not checked). Files named by path params are digested into cache keys.
     optional : the value may be null (``None``), e.g. an optional mask file.
+    references : the file is a JSON object whose string values may name other files
+        (relative to it); those files' contents enter the cache key too.
     """
 
     name: str
@@ -48,6 +50,7 @@ class Param:
     length: int | None = None
     path_kind: str = "file"
     optional: bool = False
+    references: bool = False
 
     def __post_init__(self) -> None:
         if self.type not in PARAM_TYPES:

@@ -17,18 +17,32 @@ STANDARD_VERSION = 2
 SDF_SPACING_MM = 2.0
 
 
-def standard_geometry(ctx, root_count: int = 10000, root_seed: int = 0) -> Path:
-    """The folder holding head.npz, roots.npz and sdf.npz (built on first use)."""
+def standard_geometry(ctx, root_count: int = 10000, root_seed: int = 0,
+                      head: str | None = None) -> Path:
+    """The folder holding head.npz, roots.npz and sdf.npz (built on first use).
+
+    ``head`` is a custom head description (see :mod:`hairgraph.custom_head`), or None for
+    hairgraph's standard head.
+    """
     parts = {"piece": "standard-geometry", "version": STANDARD_VERSION,
              "roots": [root_count, root_seed], "sdf_mm": SDF_SPACING_MM}
-    return ctx.memo(parts, lambda folder: _build(folder, root_count, root_seed))
+    if head is not None:
+        from .cache import digest_with_references
+
+        parts["head"] = digest_with_references(head)
+    return ctx.memo(parts, lambda folder: _build(folder, root_count, root_seed, head))
 
 
-def _build(folder: Path, root_count: int, root_seed: int) -> None:
+def _build(folder: Path, root_count: int, root_seed: int, head_file: str | None) -> None:
     from .hair.head import build_standard_head, head_sdf_grid
     from .hair.roots import scalp_roots
 
-    head = build_standard_head()
+    if head_file is None:
+        head = build_standard_head()
+    else:
+        from .custom_head import read_head_description
+
+        head = read_head_description(head_file)
     roots = scalp_roots(head, count=root_count, seed=root_seed)
     sdf = head_sdf_grid(head, spacing_mm=SDF_SPACING_MM, pad_mm=40.0)
     _save_dataclass(folder / "head.npz", head)

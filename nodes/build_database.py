@@ -2,6 +2,7 @@
 
 from hairgraph.node import Context, Input, Node, Output
 from hairgraph.params import Param
+from hairgraph_nodes._head import head_param
 
 
 def database_params() -> list[Param]:
@@ -25,6 +26,7 @@ def database_params() -> list[Param]:
               doc="examples processed in parallel"),
         Param("contact_sheet", "bool", default=True,
               doc="render contact_sheet.png of every example"),
+        head_param(),
     ]
 
 
@@ -34,7 +36,7 @@ def build_params(p: dict):
     return BuildParams(grid_mm=p["grid"], coarse_factor=p["preview_factor"],
                        root_count=p["roots"], root_seed=p["root_seed"], samples=p["samples"],
                        mirror=p["mirror"], regrow=p["regrow"], workers=p["workers"],
-                       contact_sheet=p["contact_sheet"])
+                       contact_sheet=p["contact_sheet"], head=p["head"])
 
 
 class BuildDatabase(Node):

@@ -2,6 +2,7 @@
 
 from hairgraph.node import Context, Node, Output
 from hairgraph.params import Param
+from hairgraph_nodes._head import head_param
 
 
 class GenerateExamples(Node):
@@ -20,6 +21,7 @@ class GenerateExamples(Node):
               doc="points per strand"),
         Param("workers", "int", default=2, minimum=1, maximum=64, unit="processes",
               doc="styles grown in parallel"),
+        head_param(),
     ]
 
     def compute(self, ctx: Context) -> dict:
@@ -30,5 +32,5 @@ class GenerateExamples(Node):
         names = (list(CATALOGUE) if p["styles"].strip() == "all"
                  else [n.strip() for n in p["styles"].split(",") if n.strip()])
         examples = generate_examples(ctx, ctx.workdir / "examples", names, p["roots"],
-                                     p["root_seed"], p["samples"], p["workers"])
+                                     p["root_seed"], p["samples"], p["workers"], p["head"])
         return {"examples": examples}

@@ -2,6 +2,7 @@
 
 from hairgraph.node import Context, Node, Output
 from hairgraph.params import Param
+from hairgraph_nodes._head import head_param
 
 
 class GenerateStyle(Node):
@@ -16,6 +17,7 @@ class GenerateStyle(Node):
         Param("root_seed", "int", default=0, minimum=0, doc="seed of the root distribution"),
         Param("samples", "int", default=100, minimum=2, maximum=1000, unit="points",
               doc="points per strand"),
+        head_param(),
     ]
 
     def compute(self, ctx: Context) -> dict:
@@ -23,5 +25,5 @@ class GenerateStyle(Node):
 
         p = ctx.params
         examples = generate_examples(ctx, ctx.workdir / ".style", [p["style"]], p["roots"],
-                                     p["root_seed"], p["samples"], workers=1)
+                                     p["root_seed"], p["samples"], workers=1, head=p["head"])
         return {"hair": examples.strands(0)}

@@ -2,6 +2,7 @@
 
 from hairgraph.node import Context, Input, Node, Output
 from hairgraph.params import Param
+from hairgraph_nodes._head import head_param
 from hairgraph_nodes.manual_camera import manual_pose, pose_params
 
 
@@ -17,7 +18,7 @@ class HeadPose(Node):
               doc="auto: OpenCV Haar face and eye boxes (frontal photos; scale, translation, "
                   "roll); landmarks: 68 dlib landmarks + PnP (needs hairgraph[landmarks]); "
                   "manual: the yaw/pitch/roll/scale/origin params (profile and back views)"),
-    ] + pose_params()
+    ] + pose_params() + [head_param()]
 
     def compute(self, ctx: Context) -> dict:
         import numpy as np
@@ -31,7 +32,7 @@ class HeadPose(Node):
         size = (image.width, image.height)
         from hairgraph.standard import load_standard, standard_geometry
 
-        head, _, _ = load_standard(standard_geometry(ctx))
+        head, _, _ = load_standard(standard_geometry(ctx, head=p["head"]))
         rgb = to_display_rgb(image)
         gray = np.round(rgb @ np.array([0.299, 0.587, 0.114])).astype(np.uint8)
         detected = None

@@ -2,6 +2,7 @@
 
 from hairgraph.node import Context, Node, Output
 from hairgraph.params import Param
+from hairgraph_nodes._head import head_param
 
 
 class LoadExample(Node):
@@ -27,6 +28,7 @@ class LoadExample(Node):
                   "grooms only: a partial groom's scale cannot be told from its roots)"),
         Param("align_rotation", "bool", default=False,
               doc="align auto may also rotate (off: scale and translation only)"),
+        head_param(),
     ]
 
     def compute(self, ctx: Context) -> dict:
@@ -46,7 +48,7 @@ class LoadExample(Node):
         if p["align"] != "none":
             from hairgraph.standard import load_standard, standard_geometry
 
-            _, roots, _ = load_standard(standard_geometry(ctx))
+            _, roots, _ = load_standard(standard_geometry(ctx, head=p["head"]))
             scalp = roots.positions
         writer = ExampleSetWriter(ctx.workdir / "examples")
         for k, path in enumerate(files):

@@ -32,6 +32,7 @@ class OpenDatabase(Node):
             return {"database": Database(p["path"])}
         ctx.progress(0.0, "building the built-in procedural database (first use)")
         examples = generate_examples(ctx, ctx.workdir / "examples", list(CATALOGUE),
-                                     p["roots"], p["root_seed"], p["samples"], p["workers"])
+                                     p["roots"], p["root_seed"], p["samples"], p["workers"],
+                                     p["head"])
         db = build_database(examples, ctx.workdir / "database", build_params(p), ctx)
         return {"database": db}

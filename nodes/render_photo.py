@@ -2,6 +2,7 @@
 
 from hairgraph.node import Context, Input, Node, Output
 from hairgraph.params import Param
+from hairgraph_nodes._head import head_param
 
 
 class RenderPhoto(Node):
@@ -29,7 +30,8 @@ class RenderPhoto(Node):
               doc="drawn strand width"),
         Param("noise", "float", default=0.02, minimum=0.0, maximum=0.5,
               doc="Gaussian noise sigma of the photo (linear units)"),
-        Param("head", "bool", default=True, doc="draw the standard head (it occludes hair)"),
+        Param("draw_head", "bool", default=True, doc="draw the head (it occludes hair)"),
+        head_param(),
     ]
 
     def compute(self, ctx: Context) -> dict:
@@ -44,10 +46,10 @@ class RenderPhoto(Node):
         p = ctx.params
         x, valid = hair.to_fixed()
         head_v = head_f = None
-        if p["head"]:
+        if p["draw_head"]:
             from hairgraph.standard import load_standard, standard_geometry
 
-            head, _, _ = load_standard(standard_geometry(ctx))
+            head, _, _ = load_standard(standard_geometry(ctx, head=p["head"]))
             head_v, head_f = head.vertices, head.faces
         ctx.progress(0.1, "rendering")
         shot = render_hair_photo(camera, x, valid, head_v, head_f, seed=p["seed"],

@@ -112,7 +112,7 @@ def test_render_photo_node(tmp_path, capsys):
           shot:
             type: RenderPhoto
             inputs: {hair: hair, camera: camera}
-            params: {strokes: 3, head: false, min_stroke_length: 40.0}
+            params: {strokes: 3, draw_head: false, min_stroke_length: 40.0}
           orient: {type: OrientationMap, inputs: {image: shot.image, mask: shot.mask}}
     """)
     out = tmp_path / "out"
