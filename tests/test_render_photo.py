@@ -16,6 +16,7 @@ from hairgraph.hair.render_photo import (
     render_hair_photo,
     trace_strokes,
 )
+from hairgraph.hair.tuft import uv_sphere, wavy_hair
 
 SIZE = 128
 
@@ -35,66 +36,6 @@ def line(start, angle_deg, length, z=0.0, n=30):
     d = np.array([np.cos(a), -np.sin(a), 0.0])  # +u = +x, +v = -y
     p0 = np.array([start[0], start[1], z])
     return p0[None] + np.linspace(0.0, length, n)[:, None] * d[None]
-
-
-def uv_sphere(radius=90.0, n_lat=24, n_lon=48, centre=(0.0, 0.0, 0.0)):
-    """Closed UV-sphere mesh: (V, 3) mm vertices, (F, 3) faces."""
-    th = np.linspace(0, np.pi, n_lat + 1)[1:-1]
-    ph = np.linspace(0, 2 * np.pi, n_lon, endpoint=False)
-    ring = np.stack(
-        [
-            np.outer(np.sin(th), np.cos(ph)),
-            np.outer(np.cos(th), np.ones_like(ph)),
-            np.outer(np.sin(th), np.sin(ph)),
-        ],
-        axis=-1,
-    ).reshape(-1, 3)
-    verts = np.vstack([[0, 1, 0], ring, [0, -1, 0]]) * radius + np.asarray(centre)
-    idx = 1 + np.arange(len(ring)).reshape(len(th), n_lon)
-    nxt = np.roll(idx, -1, axis=1)
-    faces = [np.stack([np.zeros(n_lon, int), nxt[0], idx[0]], 1)]
-    a, b, c, d = idx[:-1], nxt[:-1], nxt[1:], idx[1:]
-    faces += [np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)]
-    faces += [np.stack([np.full(n_lon, len(verts) - 1), idx[-1], nxt[-1]], 1)]
-    return verts, np.vstack(faces)
-
-
-def wavy_hair(count, radius=90.0, samples=100, seed=0, wave=5.0, period=80.0):
-    """Strands rooted on the upper sphere, combed back along great circles toward a point
-    behind and below the head, then hanging straight down; strands from higher roots lie
-    further out. The waves are a smooth function of position (neighbours wave together)."""
-    rng = np.random.default_rng(seed)
-    d = rng.normal(size=(count * 4, 3))
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    polar = np.degrees(np.arccos(d[:, 1]))
-    keep = (polar < 80) & ~((d[:, 2] > 0.0) & (polar > 45 - 25 * d[:, 2]))
-    dirs = d[keep][:count]
-    polar = np.degrees(np.arccos(dirs[:, 1]))
-    length = rng.uniform(200, 280, count)[:, None]
-    layer = radius + 1.5 + (10 * (1 - polar / 80) + rng.uniform(0, 2, count))[:, None]
-    t = np.linspace(0, 1, samples)[None] * length
-    sink = np.array([0.0, -0.6, -0.8])
-    axis = np.cross(dirs, sink)
-    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    perp = np.cross(axis, dirs)
-    ang = np.minimum(t / layer, np.arccos(np.clip(dirs @ sink, -1, 1))[:, None])
-    on_sphere = dirs[:, None] * np.cos(ang)[..., None] + perp[:, None] * np.sin(ang)[..., None]
-    p = on_sphere * (radius + (layer - radius) * np.clip(t / 15.0, 0, 1))[..., None]
-    below = on_sphere[..., 1] < -0.15
-    first = np.where(below.any(1), below.argmax(1), samples - 1)
-    rows = np.arange(count)
-    stop = p[rows, first]
-    hang = (t - t[rows, first][:, None])[..., None]
-    out = stop / np.linalg.norm(stop, axis=1, keepdims=True)
-    hanging = stop[:, None] + hang * (np.array([0.0, -1.0, 0.0]) + 0.15 * out[:, None])
-    p = np.where((np.arange(samples)[None] >= first[:, None])[..., None], hanging, p)
-    side = np.cross(np.gradient(p, axis=1), p)
-    side /= np.linalg.norm(side, axis=-1, keepdims=True) + 1e-9
-    az = np.arctan2(p[..., 2], p[..., 0])
-    amp = wave * rng.uniform(0.7, 1.3, (count, 1)) * np.clip(t / 40, 0, 1)
-    phase = rng.normal(0, 0.1, (count, 1))
-    p = p + side * (amp * np.sin(2 * np.pi * p[..., 1] / period + 2 * az + phase))[..., None]
-    return p.astype(np.float32)
 
 
 def distance_to_polyline(q, poly):
