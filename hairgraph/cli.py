@@ -132,6 +132,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--color-by", default="exampleId",
                    help="per-strand primvar choosing colours (default exampleId)")
     p.add_argument("--size", type=int, nargs=2, default=[1024, 1024], metavar=("W", "H"))
+    p.add_argument("--head", type=Path, default=None,
+                   help="a head mesh layer drawn under the strands (e.g. a database's head.usdc)")
+    p.add_argument("--views", default="front",
+                   help="comma-separated views side by side: front, side, back, right, top")
     p.set_defaults(func=_cmd_view)
 
     p = sub.add_parser("convert", parents=[common],
@@ -291,7 +295,8 @@ def _cmd_view(args) -> int:
     out = args.out or args.layer.with_suffix(".png")
     try:
         render_strands(args.layer, out, overrides=args.override, size=tuple(args.size),
-                       color_by=args.color_by)
+                       color_by=args.color_by, head_layer=args.head,
+                       views=tuple(v.strip() for v in args.views.split(",") if v.strip()))
     except ValueError as exc:
         raise BadInput(str(exc), file=str(args.layer)) from None
     print(out)

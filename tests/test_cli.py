@@ -130,6 +130,11 @@ def test_validate_and_view_commands(tmp_path, capsys):
     code, out, _ = run(["view", tmp_path / "o" / "again.hair.usdc", "-o", tmp_path / "v.png",
                         "--size", "200", "150"], capsys)
     assert code == 0 and (tmp_path / "v.png").stat().st_size > 0
+    code, out, _ = run(["view", tmp_path / "o" / "again.hair.usdc", "-o", tmp_path / "v2.png",
+                        "--size", "120", "100", "--views", "front,side"], capsys)
+    from PIL import Image
+
+    assert code == 0 and Image.open(tmp_path / "v2.png").size == (240, 100)
     code, _, err = run(["view", tmp_path / "missing.usdc"], capsys)
     assert code == 2 and "missing.usdc: file not found" in err
 
