@@ -496,17 +496,22 @@ def _read_widths(curves: UsdGeom.BasisCurves, counts, where: Path):
     return np.ascontiguousarray(widths)
 
 
-def _read_primvars(prim: Usd.Prim, num: int, where: Path) -> dict[str, np.ndarray]:
-    """Numeric ``uniform`` primvars with ``num`` values, names without ``hairgraph:``."""
-    out = {}
+def _numeric_primvars(prim: Usd.Prim):
+    """(primvar, interpolation, flattened numeric array) for each numeric primvar of ``prim``."""
     for pv in UsdGeom.PrimvarsAPI(prim).GetPrimvarsWithValues():
-        if pv.GetInterpolation() != UsdGeom.Tokens.uniform:
-            continue
         value = pv.ComputeFlattened()
         if value is None:
             continue
         arr = np.asarray(value)
-        if arr.dtype.kind not in "biuf":
+        if arr.dtype.kind in "biuf":
+            yield pv, pv.GetInterpolation(), arr
+
+
+def _read_primvars(prim: Usd.Prim, num: int, where: Path) -> dict[str, np.ndarray]:
+    """Numeric ``uniform`` primvars with ``num`` values, names without ``hairgraph:``."""
+    out = {}
+    for pv, interp, arr in _numeric_primvars(prim):
+        if interp != UsdGeom.Tokens.uniform:
             continue
         name = pv.GetPrimvarName()
         if name.startswith(PRIMVAR_NAMESPACE):
@@ -797,14 +802,8 @@ def read_mesh(path: str | os.PathLike) -> dict:
         faces_in = np.asarray(attribute_value(subset.GetIndicesAttr()) or [], dtype=np.int64)
         tri = np.flatnonzero(np.isin(poly, faces_in)).astype(np.int32)
         out["face_sets"][subset.GetPrim().GetName()] = tri
-    for pv in UsdGeom.PrimvarsAPI(prim).GetPrimvarsWithValues():
-        name, interp = pv.GetPrimvarName(), pv.GetInterpolation()
-        value = pv.ComputeFlattened()
-        if value is None:
-            continue
-        arr = np.asarray(value)
-        if arr.dtype.kind not in "biuf":
-            continue
+    for pv, interp, arr in _numeric_primvars(prim):
+        name = pv.GetPrimvarName()
         if name == "st":
             out["uv_interpolation"] = interp
             if interp in ("vertex", "varying") and arr.shape[0] == points.shape[0]:

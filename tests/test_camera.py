@@ -20,6 +20,7 @@ from hairgraph.hair.camera import (
     project_mesh_outline,
     visible_points,
 )
+from hairgraph.hair.tuft import uv_sphere
 
 
 def weak_camera(yaw=0.0, pitch=0.0, roll=0.0, s=2.5, tu=300.0, tv=200.0, size=(640, 480)):
@@ -31,29 +32,6 @@ def weak_camera(yaw=0.0, pitch=0.0, roll=0.0, s=2.5, tu=300.0, tv=200.0, size=(6
 def pinhole_camera(yaw=0.0, pitch=0.0, roll=0.0, t=(10.0, -20.0, 900.0), size=(640, 480)):
     K = [[1300.0, 0.0, 330.0], [0.0, 1250.0, 230.0], [0.0, 0.0, 1.0]]
     return PinholeCamera(K, camera_rotation(yaw, pitch, roll), t, *size)
-
-
-def uv_sphere(radius=100.0, n_lat=40, n_lon=80):
-    """Closed UV sphere centred at the origin, outward counter-clockwise winding."""
-    th = np.linspace(0, np.pi, n_lat + 1)[1:-1]
-    ph = np.linspace(0, 2 * np.pi, n_lon, endpoint=False)
-    ring = np.stack(
-        [np.outer(np.sin(th), np.cos(ph)), np.outer(np.cos(th), np.ones_like(ph)),
-         np.outer(np.sin(th), np.sin(ph))], axis=-1).reshape(-1, 3)
-    verts = np.vstack([[0, 1, 0], ring, [0, -1, 0]]) * radius
-    idx = 1 + np.arange(len(ring)).reshape(len(th), n_lon)
-    nxt = np.roll(idx, -1, axis=1)
-    faces = [np.stack([np.zeros(n_lon, int), nxt[0], idx[0]], 1)]
-    a, b, c, d = idx[:-1], nxt[:-1], nxt[1:], idx[1:]
-    faces += [np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)]
-    faces += [np.stack([np.full(n_lon, len(verts) - 1), idx[-1], nxt[-1]], 1)]
-    faces = np.vstack(faces)
-    # Make the winding outward-CCW everywhere (the construction above may be inward).
-    tri = verts[faces]
-    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    if np.mean(np.sum(normal * tri.mean(1), axis=1)) < 0:
-        faces = faces[:, ::-1]
-    return verts, faces
 
 
 CAMERAS = [
@@ -217,7 +195,7 @@ def test_usd_camera_params_match_gf_camera(cam):
 
 
 def test_head_depth_buffer_weak_sphere_matches_analytic():
-    verts, faces = uv_sphere(100.0)
+    verts, faces = uv_sphere(100.0, n_lat=40, n_lon=80)
     cam = weak_camera(s=2.0, tu=320, tv=240, size=(640, 480))
     z = head_depth_buffer(cam, verts, faces)
     assert z.shape == (480, 640) and z.dtype == np.float32
@@ -233,7 +211,7 @@ def test_head_depth_buffer_weak_sphere_matches_analytic():
 
 
 def test_head_depth_buffer_pinhole_sphere_matches_ray_cast():
-    verts, faces = uv_sphere(100.0)
+    verts, faces = uv_sphere(100.0, n_lat=40, n_lon=80)
     cam = pinhole_camera(t=(0.0, 0.0, 600.0))
     z = head_depth_buffer(cam, verts, faces)
     vv, uu = np.mgrid[0:480, 0:640]
@@ -250,7 +228,7 @@ def test_head_depth_buffer_pinhole_sphere_matches_ray_cast():
 
 
 def test_visible_points_front_back_and_outside():
-    verts, faces = uv_sphere(100.0)
+    verts, faces = uv_sphere(100.0, n_lat=40, n_lon=80)
     cam = weak_camera(yaw=40, s=2.0, tu=320, tv=240, size=(640, 480))
     zbuf = head_depth_buffer(cam, verts, faces)
     rng = np.random.default_rng(7)
@@ -268,7 +246,7 @@ def test_visible_points_front_back_and_outside():
 
 
 def test_project_mesh_outline_of_sphere_is_its_circle():
-    verts, faces = uv_sphere(100.0)
+    verts, faces = uv_sphere(100.0, n_lat=40, n_lon=80)
     cam = weak_camera(yaw=10, pitch=20, s=2.0, tu=320, tv=240, size=(640, 480))
     lines = project_mesh_outline(cam, verts, faces)
     assert len(lines) == 1

@@ -55,7 +55,8 @@ def curly_tuft(count: int, points: int, length_mm: float, curl_radius_mm: float,
 
 
 def uv_sphere(radius=90.0, n_lat=24, n_lon=48, centre=(0.0, 0.0, 0.0)):
-    """Closed UV-sphere mesh: (V, 3) mm vertices, (F, 3) faces."""
+    """Closed UV-sphere mesh: (V, 3) mm vertices, (F, 3) faces wound counter-clockwise seen
+    from outside (outward normals)."""
     th = np.linspace(0, np.pi, n_lat + 1)[1:-1]
     ph = np.linspace(0, 2 * np.pi, n_lon, endpoint=False)
     ring = np.stack(
@@ -73,7 +74,12 @@ def uv_sphere(radius=90.0, n_lat=24, n_lon=48, centre=(0.0, 0.0, 0.0)):
     a, b, c, d = idx[:-1], nxt[:-1], nxt[1:], idx[1:]
     faces += [np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)]
     faces += [np.stack([np.full(n_lon, len(verts) - 1), idx[-1], nxt[-1]], 1)]
-    return verts, np.vstack(faces)
+    faces = np.vstack(faces)
+    tri = verts[faces] - np.asarray(centre)
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    if np.mean(np.sum(normal * tri.mean(1), axis=1)) < 0:  # make the winding outward
+        faces = faces[:, ::-1]
+    return verts, np.ascontiguousarray(faces)
 
 
 def wavy_hair(count, radius=90.0, samples=100, seed=0, wave=5.0, period=80.0):
