@@ -13,7 +13,7 @@ import traceback
 from pathlib import Path
 
 from . import __version__
-from .errors import BadInput
+from .errors import DataError, UserPathError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         return args.func(args) or EXIT_OK
-    except BadInput as exc:
+    except DataError as exc:
         _fail(args, f"error: {exc}")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
@@ -166,7 +166,7 @@ def _parse_params(items: list[str]) -> dict[str, str]:
     for item in items:
         name, sep, value = item.partition("=")
         if not sep or not name.strip():
-            raise BadInput(f"expected NAME=VALUE, got {item!r}", field="-p")
+            raise DataError(f"expected NAME=VALUE, got {item!r}", field="-p")
         out[name.strip()] = value
     return out
 
@@ -183,7 +183,7 @@ def _cmd_run(args) -> int:
 
     graph = _load(args)
     if args.node is not None and args.node not in graph.nodes:
-        raise BadInput(f"no node named '{args.node}' (nodes: {', '.join(graph.nodes)})",
+        raise DataError(f"no node named '{args.node}' (nodes: {', '.join(graph.nodes)})",
                        file=str(args.graph), field="--node")
     cooker = Cooker(graph, cache_dir=args.cache, mode=args.cache_mode,
                     reporter=make_reporter(args.progress))
@@ -224,7 +224,7 @@ def _cmd_nodes(args) -> int:
     names = reg.names()
     if args.type:
         if args.type not in reg:
-            raise BadInput(f"unknown node type '{args.type}' (known: {', '.join(names)})")
+            raise DataError(f"unknown node type '{args.type}' (known: {', '.join(names)})")
         names = [args.type]
     if args.schema:
         schemas = {n: reg.get(n).params_schema() for n in names}
@@ -291,14 +291,14 @@ def _cmd_view(args) -> int:
     from .view import render_strands
 
     if not args.layer.is_file():
-        raise BadInput("file not found", file=str(args.layer))
+        raise DataError("file not found", file=str(args.layer))
     out = args.out or args.layer.with_suffix(".png")
     try:
         render_strands(args.layer, out, overrides=args.override, size=tuple(args.size),
                        color_by=args.color_by, head_layer=args.head,
                        views=tuple(v.strip() for v in args.views.split(",") if v.strip()))
-    except ValueError as exc:
-        raise BadInput(str(exc), file=str(args.layer)) from None
+    except DataError as exc:
+        raise exc.with_context(file=str(args.layer)) from None
     print(out)
     return EXIT_OK
 
@@ -308,7 +308,7 @@ def _cmd_convert(args) -> int:
     from .usd_io import write_strands
 
     if args.dest.suffix.lower() not in (".usdc", ".usda", ".usd"):
-        raise BadInput("the output must be a .usdc, .usda or .usd layer", file=str(args.dest))
+        raise DataError("the output must be a .usdc, .usda or .usd layer", file=str(args.dest))
     try:
         hair = read_hair(args.source)
         if args.scale != 1.0:
@@ -317,8 +317,8 @@ def _cmd_convert(args) -> int:
                 hair.widths *= args.scale
         write_strands(hair, args.dest, provenance={
             "type": "convert", "source": str(args.source), "scale": args.scale})
-    except ValueError as exc:
-        raise BadInput(str(exc)) from None
+    except OSError as exc:
+        raise UserPathError.from_os_error(exc, exc.filename or args.dest) from None
     print(f"{args.dest}: {hair.num_strands} strands, {hair.num_points} points "
           f"from {args.source}")
     return EXIT_OK
@@ -335,10 +335,7 @@ def _cmd_formats(args) -> int:
 def _cmd_db_info(args) -> int:
     from .database import Database
 
-    try:
-        print(Database(args.path).summary())
-    except ValueError as exc:
-        raise BadInput(str(exc)) from None
+    print(Database(args.path).summary())
     return EXIT_OK
 
 

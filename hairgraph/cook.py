@@ -34,7 +34,7 @@ from .cache import (
     output_key,
     sha256,
 )
-from .errors import BadInput, NodeFailure
+from .errors import DataError
 from .graph import _SCHEME, Graph, NodeSpec
 from .node import Context
 from .progress import Reporter
@@ -69,7 +69,7 @@ class Cooker:
     def __init__(self, graph: Graph, cache_dir: Path | None = None, mode: str = "auto",
                  reporter: Reporter | None = None) -> None:
         if mode not in CACHE_MODES:
-            raise BadInput(f"unknown cache mode {mode!r} (use {', '.join(CACHE_MODES)})",
+            raise DataError(f"unknown cache mode {mode!r} (use {', '.join(CACHE_MODES)})",
                            field="--cache-mode")
         self.graph = graph
         self.cache = Cache(cache_dir or default_cache_dir(graph.path))
@@ -105,8 +105,8 @@ class Cooker:
 
                 try:
                     deps = layer_dependencies(override)
-                except ValueError as exc:
-                    raise BadInput(str(exc), node=name, field="override") from None
+                except DataError as exc:
+                    raise exc.with_context(node=name, field="override") from None
                 self._override_digests[name] = digest_tree(deps)
         return self._override_digests[name]
 
@@ -205,12 +205,8 @@ class Cooker:
         with _PeakMemory() as peak:
             try:
                 values = spec.type().compute(ctx)
-            except BadInput as exc:
+            except DataError as exc:
                 raise exc.with_context(node=spec.name) from None
-            except ValueError as exc:
-                if not _is_data_error(exc):
-                    raise
-                raise NodeFailure(str(exc), node=spec.name) from None
             outputs = self._write_outputs(spec, values, folder, provenance)
         seconds = time.perf_counter() - start
         produced = {o["file"] for o in outputs.values()} | {ENTRY_FILE}
@@ -255,11 +251,9 @@ class Cooker:
             overrides = [spec.override] if spec.override and kind.composable else []
             try:
                 value = kind.read(path, overrides)
-            except ValueError as exc:
-                if not _is_data_error(exc):
-                    raise
-                raise NodeFailure(str(exc), node=node, field="override" if overrides
-                                  else f"outputs.{output}") from None
+            except DataError as exc:
+                raise exc.with_context(node=node, field="override" if overrides
+                                       else f"outputs.{output}") from None
             self._loaded[okey] = value
         return value
 
@@ -361,12 +355,6 @@ def _read_report(path: Path) -> dict:
     with contextlib.suppress(OSError, ValueError):
         return json.loads(path.read_text())
     return {}
-
-
-def _is_data_error(exc: ValueError) -> bool:
-    """A ValueError subclass of hairgraph's own (bad file, bad data), not a numpy bug."""
-    return type(exc) is not ValueError and type(exc).__module__.startswith(
-        ("hairgraph", "hairgraph_nodes"))
 
 
 def _rss_high_water_mb() -> float:

@@ -21,11 +21,13 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .errors import DataError
+
 #: Largest mirror mismatch accepted for a custom head, mm.
 SYMMETRY_TOLERANCE_MM = 1.0
 
 
-class HeadError(ValueError):
+class HeadError(DataError):
     """A head description, its mesh, scalp selection or landmarks is unusable."""
 
 

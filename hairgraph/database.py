@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_write_text
+from .errors import DataError
 from .examples import ExampleSet, _link_or_copy, safe_name
 
 MANIFEST = "database.json"
@@ -35,7 +36,7 @@ FORMAT = 1
 COARSE_STEP = 4
 
 
-class DatabaseError(ValueError):
+class DatabaseError(DataError):
     """A database folder is missing, incomplete, or of an unknown format version."""
 
 

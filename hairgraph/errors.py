@@ -1,13 +1,17 @@
 """Error types with the context a user needs: file, line, node and field.
 
-``BadInput`` covers everything the user can fix (graph, params, files, data) and maps to exit
-code 2. Anything else escaping a command is an internal failure (exit code 1).
+The error policy: :class:`DataError` is the base of every error the user can fix (graph,
+params, files, data). The CLI maps exactly those to exit code 2 and everything else escaping
+a command to exit code 1, an internal failure. Modules that detect bad data derive their own
+error class from :class:`DataError` (``ImageError``, ``StrokeError``, ...); a plain
+``ValueError`` is a bug, not bad input. ``DataError`` is a ``ValueError`` so that code which
+validates through numpy-style ``except ValueError`` keeps working.
 """
 
 from __future__ import annotations
 
 
-class BadInput(Exception):
+class DataError(ValueError):
     """A problem with user input, reported as one line: ``file:line: node 'n': field: message``."""
 
     def __init__(
@@ -26,7 +30,7 @@ class BadInput(Exception):
         self.node = node
         self.field = field
 
-    def with_context(self, **context) -> BadInput:
+    def with_context(self, **context) -> DataError:
         """Fill in context fields that are still unknown (innermost context wins)."""
         for name, value in context.items():
             if getattr(self, name) is None and value is not None:
@@ -45,13 +49,24 @@ class BadInput(Exception):
         return ": ".join(parts)
 
 
-class GraphError(BadInput):
+class GraphError(DataError):
     """The graph file is malformed or inconsistent."""
 
 
-class ParamError(BadInput):
+class ParamError(DataError):
     """A parameter value is of the wrong type, out of range or unknown."""
 
 
-class NodeFailure(BadInput):
+class NodeFailure(DataError):
     """A node rejected its inputs or data while cooking (bad data, not a bug)."""
+
+
+class UserPathError(DataError):
+    """An operating-system failure on a path the user chose (output or cache folder, an input
+    file): missing, not a folder, read-only, disk full, an invalid name."""
+
+    @classmethod
+    def from_os_error(cls, exc: OSError, path, what: str = "") -> UserPathError:
+        reason = exc.strerror or type(exc).__name__
+        prefix = f"{what}: " if what else ""
+        return cls(f"{prefix}{reason}", file=str(path))

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_write_text
+from .errors import DataError
 from .strands import Strands
 
 INDEX = "examples.json"
@@ -24,7 +25,7 @@ FORMAT = 1
 _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
 
-class ExampleSetError(ValueError):
+class ExampleSetError(DataError):
     """An example set folder is missing, incomplete or of an unknown version."""
 
 

@@ -17,7 +17,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .errors import BadInput, GraphError, ParamError
+from .errors import DataError, GraphError, ParamError
 from .node import Node
 from .params import parse_cli_value
 from .registry import Registry, default_registry
@@ -90,7 +90,7 @@ def load_graph(
 
     ``overrides`` are ``-p name=value`` strings (paths relative to the current folder);
     relative paths inside the file resolve against the file's folder. Raises
-    :class:`~hairgraph.errors.BadInput` (with file, line, node and field) on any problem.
+    :class:`~hairgraph.errors.DataError` (with file, line, node and field) on any problem.
     """
     path = Path(path)
     fname = str(path)
@@ -109,7 +109,7 @@ def load_graph(
     try:
         return _build(doc, path.resolve(), overrides or {}, registry or default_registry(),
                       os.environ if env is None else env)
-    except BadInput as exc:
+    except DataError as exc:
         raise exc.with_context(file=fname) from None
 
 
@@ -288,7 +288,7 @@ def _node(name, raw, registry: Registry, gparams, env, base: Path, line) -> Node
             if decl.type == "path" and value is not None:
                 value = _absolute(value, base)
                 _check_path(decl, value)
-        except BadInput as exc:
+        except DataError as exc:
             if exc.field and not exc.field.startswith("params."):
                 exc.field = f"params.{exc.field}"
             raise exc.with_context(node=name, line=pline) from None

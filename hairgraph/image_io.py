@@ -19,13 +19,15 @@ import OpenImageIO as oiio
 
 from hairgraph.atomic import atomic_path
 
+from .errors import DataError
+
 DEFAULT_MAX_PIXELS = 64_000_000
 
 # Rec. 709 / sRGB luma weights.
 _LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
 
 
-class ImageError(ValueError):
+class ImageError(DataError):
     """An image file is missing, unreadable, corrupt, truncated, too large or of the wrong size."""
 
 

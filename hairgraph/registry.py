@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-from .errors import BadInput
+from .errors import DataError
 from .node import Node
 
 ENTRY_POINT_GROUP = "hairgraph.nodes"
@@ -43,7 +43,7 @@ class Registry:
         """Register ``cls``; refuse a second type with the same name."""
         existing = self._types.get(cls.name)
         if existing is not None and existing is not cls:
-            raise BadInput(
+            raise DataError(
                 f"node type '{cls.name}' is defined twice: in {existing.origin} and in {origin}"
             )
         cls.origin = origin
@@ -64,7 +64,7 @@ class Registry:
     def add_folder(self, folder: Path) -> None:
         """Register node types from every ``*.py`` file in ``folder`` (not starting with _)."""
         if not folder.is_dir():
-            raise BadInput(f"node folder does not exist: {folder}", field="HAIRGRAPH_NODE_PATH")
+            raise DataError(f"node folder does not exist: {folder}", field="HAIRGRAPH_NODE_PATH")
         tag = hashlib.sha1(str(folder.resolve()).encode()).hexdigest()[:10]
         for path in sorted(folder.glob("*.py")):
             if path.name.startswith("_"):
@@ -82,7 +82,7 @@ class Registry:
             try:
                 obj = ep.load()
             except Exception as exc:  # a broken plug-in must not hide which one it is
-                raise BadInput(f"cannot load node plug-in {ep.name} ({ep.value}): {exc}",
+                raise DataError(f"cannot load node plug-in {ep.name} ({ep.value}): {exc}",
                                field=f"entry point {ENTRY_POINT_GROUP}") from exc
             origin = f"entry point {ep.name} = {ep.value}"
             if inspect.ismodule(obj):
@@ -90,7 +90,7 @@ class Registry:
             elif inspect.isclass(obj) and issubclass(obj, Node):
                 self.add(obj, origin)
             else:
-                raise BadInput(f"entry point {ep.name} ({ep.value}) is neither a module nor "
+                raise DataError(f"entry point {ep.name} ({ep.value}) is neither a module nor "
                                f"a Node subclass", field=f"entry point {ENTRY_POINT_GROUP}")
 
 
@@ -137,10 +137,10 @@ def _node_classes(module: ModuleType) -> list[type[Node]]:
 def _import(name: str) -> ModuleType:
     try:
         return importlib.import_module(name)
-    except BadInput:
+    except DataError:
         raise
     except Exception as exc:
-        raise BadInput(f"cannot import node module {name}: {type(exc).__name__}: {exc}") from exc
+        raise DataError(f"cannot import node module {name}: {type(exc).__name__}: {exc}") from exc
 
 
 def _import_file(name: str, path: Path) -> ModuleType:
@@ -156,6 +156,6 @@ def _import_file(name: str, path: Path) -> ModuleType:
         spec.loader.exec_module(module)
     except Exception as exc:
         del sys.modules[name]
-        raise BadInput(f"cannot load node file: {type(exc).__name__}: {exc}",
+        raise DataError(f"cannot load node file: {type(exc).__name__}: {exc}",
                        file=str(path)) from exc
     return module

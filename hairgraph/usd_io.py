@@ -28,6 +28,8 @@ from hairgraph.atomic import atomic_path
 from hairgraph.palette import HAIR_COLOR, label_colors
 from hairgraph.strands import Strands
 
+from .errors import DataError
+
 __all__ = [
     "LayerError",
     "METERS_PER_UNIT",
@@ -74,7 +76,7 @@ _INT_TYPES = {
 }
 
 
-class LayerError(ValueError):
+class LayerError(DataError):
     """A USD layer is missing, unreadable or holds data hairgraph cannot use."""
 
 

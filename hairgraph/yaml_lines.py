@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import yaml
 
+from .errors import DataError
+
 
 class LineMap(dict):
     """A dict from YAML with ``line`` (of the mapping) and ``key_lines`` (of each key)."""
@@ -19,7 +21,7 @@ class LineMap(dict):
         return getattr(self, "key_lines", {}).get(key, self.line)
 
 
-class YamlError(ValueError):
+class YamlError(DataError):
     """A YAML syntax or safety problem, with the 1-based line where known."""
 
     def __init__(self, message: str, line: int | None = None) -> None:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hairgraph.cook import Cooker
-from hairgraph.errors import BadInput
+from hairgraph.errors import DataError
 from hairgraph.graph import load_graph
 from hairgraph.usd_io import read_strands
 
@@ -119,7 +119,7 @@ def test_node_failure_is_bad_input_naming_the_node(tmp_path, registry):
         nodes:
           lines: {type: CountLines, params: {path: lines.txt}}
     """)
-    with pytest.raises(BadInput) as info:
+    with pytest.raises(DataError) as info:
         cook(g, registry, tmp_path / "c", tmp_path / "o")
     assert info.value.node == "lines" and "the file says bad" in str(info.value)
     assert not list((tmp_path / "c" / "tmp").iterdir())  # the failed cook left nothing
@@ -170,7 +170,7 @@ def test_memo_pieces_survive_a_failed_cook(tmp_path, registry, monkeypatch):
         nodes:
           p: {type: Pieces, params: {count: 4, fail_at: "${fail}"}}
     """)
-    with pytest.raises(BadInput, match="piece 2 failed"):
+    with pytest.raises(DataError, match="piece 2 failed"):
         cook(g, registry, tmp_path / "c", tmp_path / "o")
     assert counter.read_text().split("\n")[:-1] == ["built 0", "built 1"]
     assert cook(g, registry, tmp_path / "c", tmp_path / "o", overrides={"fail": "-1"}) == {

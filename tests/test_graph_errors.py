@@ -1,8 +1,8 @@
-"""Every kind of graph error is a one-line BadInput naming file, line, node and field."""
+"""Every kind of graph error is a one-line DataError naming file, line, node and field."""
 
 import pytest
 
-from hairgraph.errors import BadInput
+from hairgraph.errors import DataError
 from hairgraph.graph import load_graph
 
 from helpers import CHAIN, fixture_registry, write
@@ -15,10 +15,10 @@ def registry():
     return fixture_registry()
 
 
-def error_of(tmp_path, text, registry, name="g.yaml", **kwargs) -> BadInput:
+def error_of(tmp_path, text, registry, name="g.yaml", **kwargs) -> DataError:
     path = tmp_path / name
     path.write_text(text)
-    with pytest.raises(BadInput) as info:
+    with pytest.raises(DataError) as info:
         load_graph(path, registry=registry, **kwargs)
     message = str(info.value)
     assert "\n" not in message and "Traceback" not in message
@@ -118,7 +118,7 @@ def test_cli_param_wrong_type(tmp_path, registry):
 
 
 def test_missing_graph_file(tmp_path, registry):
-    with pytest.raises(BadInput, match="graph file not found"):
+    with pytest.raises(DataError, match="graph file not found"):
         load_graph(tmp_path / "nope.yaml", registry=registry)
 
 

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from hairgraph.errors import BadInput
+from hairgraph.errors import DataError
 from hairgraph.graph import load_graph, substitute
 
 from helpers import fixture_registry, write
@@ -22,13 +22,13 @@ def test_substitution_types_and_text():
     assert substitute("cost $$5 ${name}", params, {}, "f") == "cost $5 bob"
     assert substitute("${env:HOME_X}/a", params, {"HOME_X": "/h"}, "f") == "/h/a"
     assert substitute(["${n}", {"k": "${name}"}], params, {}, "f") == [3, {"k": "bob"}]
-    with pytest.raises(BadInput, match="undefined parameter"):
+    with pytest.raises(DataError, match="undefined parameter"):
         substitute("${nope}", params, {}, "f")
 
 
 def test_no_expression_is_evaluated():
     # Anything that is not a plain name is an unknown parameter, never evaluated.
-    with pytest.raises(BadInput, match="undefined parameter"):
+    with pytest.raises(DataError, match="undefined parameter"):
         substitute("${__import__('os').getcwd()}", {}, {}, "f")
 
 

@@ -5,7 +5,7 @@ import textwrap
 
 import pytest
 
-from hairgraph.errors import BadInput
+from hairgraph.errors import DataError
 from hairgraph.registry import Registry, build_registry, node_path_folders
 from hairgraph.testing import check_node_type
 
@@ -50,7 +50,7 @@ def test_node_path_folders_are_loaded(tmp_path, monkeypatch):
 def test_two_types_with_one_name_are_refused(tmp_path, monkeypatch):
     (tmp_path / "dup.py").write_text(PLUGIN.format(name="Resample"))
     monkeypatch.setenv("HAIRGRAPH_NODE_PATH", str(tmp_path))
-    with pytest.raises(BadInput, match="node type 'Resample' is defined twice: in .*resample.py "
+    with pytest.raises(DataError, match="node type 'Resample' is defined twice: in .*resample.py "
                                        "and in .*dup.py"):
         build_registry(entry_points=False)
 
@@ -58,7 +58,7 @@ def test_two_types_with_one_name_are_refused(tmp_path, monkeypatch):
 def test_broken_node_file_names_the_file(tmp_path, monkeypatch):
     (tmp_path / "broken.py").write_text("import no_such_module_anywhere\n")
     monkeypatch.setenv("HAIRGRAPH_NODE_PATH", str(tmp_path))
-    with pytest.raises(BadInput, match="broken.py: cannot load node file"):
+    with pytest.raises(DataError, match="broken.py: cannot load node file"):
         build_registry(entry_points=False)
 
 

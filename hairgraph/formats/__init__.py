@@ -20,14 +20,16 @@ import numpy as np
 
 from hairgraph.strands import Strands
 
+from ..errors import DataError
+
 Reader = Callable[[str | os.PathLike], Strands]
 
 
-class HairFileError(ValueError):
+class HairFileError(DataError):
     """A hair file is malformed: truncated, inconsistent counts, NaN, bad header."""
 
 
-class UnsupportedFormatError(ValueError):
+class UnsupportedFormatError(DataError):
     """No reader is registered for a file's extension."""
 
 

@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import DataError
+
 #: Frontal camera rotation: a 180 degree turn about x (frame H y-up/z-out -> OpenCV y-down/z-in).
 R0 = np.diag([1.0, -1.0, -1.0])
 R0.setflags(write=False)
@@ -41,7 +43,7 @@ _USD_LENS_UNIT = 0.1
 _CV_TO_USD = np.diag([1.0, -1.0, -1.0])
 
 
-class CameraError(ValueError):
+class CameraError(DataError):
     """A camera description is invalid (one-line message naming the source and field)."""
 
 

@@ -32,6 +32,8 @@ from hairgraph.hair.pose import (
     weak_pose_from_landmarks,
 )
 
+from ..errors import DataError
+
 INSTALL_HINT = 'pip install "hairgraph[landmarks]"'
 MODEL_FILE = "shape_predictor_68_face_landmarks.dat"
 
@@ -46,7 +48,7 @@ MIN_RELATIVE_SCORE = 0.5
 HAAR_TO_DLIB_DOWN = 0.1
 
 
-class LandmarksUnavailable(ValueError):
+class LandmarksUnavailable(DataError):
     """dlib or its 68-point model is not installed (the optional extra hairgraph[landmarks])."""
 
 

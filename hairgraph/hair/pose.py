@@ -24,6 +24,8 @@ from hairgraph.hair.camera import (
     camera_rotation,
 )
 
+from ..errors import DataError
+
 #: iBUG-300W 68-point groups (0-based indices).
 IBUG_JAW = tuple(range(0, 17))
 IBUG_BROWS = tuple(range(17, 27))
@@ -37,7 +39,7 @@ IBUG_RIGID = tuple(range(17, 68))
 IBUG_RIGID_NO_MOUTH = tuple(range(17, 48))
 
 
-class PoseError(ValueError):
+class PoseError(DataError):
     """Pose input is unusable (one-line message)."""
 
 

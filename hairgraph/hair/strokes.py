@@ -18,8 +18,10 @@ from xml.etree.ElementTree import Element, TreeBuilder
 import cv2
 import numpy as np
 
+from ..errors import DataError
 
-class StrokeError(ValueError):
+
+class StrokeError(DataError):
     """Unusable strokes; the one-line message names the file, the stroke (1-based) and why."""
 
 
