@@ -22,7 +22,7 @@ DIGESTS = Path(__file__).parent / "data" / "style_digests.json"
 
 
 def setup():
-    """The standard head, its SDF (2 mm grid, 40 mm pad) and ``ROOTS`` roots (seed ``ROOT_SEED``)."""
+    """Standard head, its SDF (2 mm grid, 40 mm pad), ``ROOTS`` roots (seed ``ROOT_SEED``)."""
     from hairgraph.hair.head import build_standard_head, head_sdf_grid
     from hairgraph.hair.roots import scalp_roots
 
