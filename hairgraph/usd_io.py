@@ -14,6 +14,7 @@ traffic goes through ``Vt.*Array.FromNumpy`` / ``numpy.asarray``.
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import warnings
@@ -21,7 +22,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-from pxr import Sdf, Tf, Usd, UsdGeom, UsdUtils, Vt
+from pxr import Ar, Sdf, Tf, Usd, UsdGeom, Vt
 
 import hairgraph
 from hairgraph.atomic import atomic_path
@@ -84,11 +85,19 @@ class LayerError(DataError):
 # small helpers
 
 
+_TF_ERROR = re.compile(
+    r"Error in '[^\n]*?' at line \d+ in file [^\n]*? : '(.*?)'\s*(?=Error in '|\Z)", re.DOTALL
+)
+_PXR_NAMESPACE = re.compile(r"pxrInternal_v\w+?__pxrReserved__::(\w+::)?")
+
+
 def _tf_message(exc: Exception) -> str:
-    """The human part of a ``Tf.ErrorException`` (drops the C++ function and line)."""
+    """The human part of a ``Tf.ErrorException``: the last error's commentary, without the
+    C++ function and source line but with the file:line:column a parser reports."""
     text = str(exc).strip()
-    found = re.findall(r": '(.*)'\s*$", text, flags=re.MULTILINE)
-    return found[-1] if found else (text.splitlines()[-1] if text else type(exc).__name__)
+    found = _TF_ERROR.findall(text)
+    message = found[-1] if found else (text.splitlines()[-1] if text else type(exc).__name__)
+    return " ".join(_PXR_NAMESPACE.sub("", message).split())
 
 
 def _check_file(path: str | os.PathLike, role: str = "layer") -> Path:
@@ -119,10 +128,18 @@ def _open_layer(path: str | os.PathLike, role: str = "layer") -> Sdf.Layer:
         else:
             layer = Sdf.Layer.FindOrOpen(str(p))
     except Tf.ErrorException as exc:
-        raise LayerError(f"{p}: not a readable USD {role}: {_tf_message(exc)}") from None
+        raise LayerError(_unreadable(p, role, _tf_message(exc))) from None
     if layer is None:
         raise LayerError(f"{p}: not a readable USD {role}")
     return layer
+
+
+def _unreadable(p: Path, role: str, message: str) -> str:
+    """``file:line:col: not a readable USD layer: reason`` when the parser gave a position."""
+    m = re.match(re.escape(str(p)) + r"(:\d+(?::\d+)?): (.*)$", message)
+    if m:
+        return f"{p}{m.group(1)}: not a readable USD {role}: {m.group(2)}"
+    return f"{p}: not a readable USD {role}: {message}"
 
 
 def _writable(path: str | os.PathLike) -> Path:
@@ -199,18 +216,42 @@ def _json_default(value):
     raise TypeError(f"{type(value).__name__} is not JSON serialisable")
 
 
+def _plain(value):
+    """numpy arrays/scalars and paths as the plain Python values they stand for."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    return value
+
+
+def _fits_int64(value: int) -> bool:
+    return -(2**63) <= value < 2**63
+
+
+def _encode_list(value: list | tuple):
+    """A homogeneous non-empty list of scalars as a Vt array, anything else as JSON."""
+    kinds = {type(v) for v in value}
+    if kinds == {bool}:
+        return Vt.BoolArray(list(value))
+    if kinds == {int} and all(_fits_int64(v) for v in value):
+        return Vt.Int64Array(list(value))
+    if kinds == {float}:
+        return Vt.DoubleArray(list(value))
+    if kinds == {str} and not any(v.startswith(_JSON_MARK) for v in value):
+        return Vt.StringArray(list(value))
+    return _fallback(value)
+
+
 def _encode(value):
     """A JSON-like value as something ``customLayerData`` stores (and :func:`_decode` inverts).
 
     Dicts, bools, ints (64-bit), floats, strings and homogeneous lists of those scalars are
     stored natively (readable in usdview); anything else becomes a ``json:`` string.
     """
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    elif isinstance(value, np.generic):
-        value = value.item()
-    elif isinstance(value, os.PathLike):
-        value = os.fspath(value)
+    value = _plain(value)
     if isinstance(value, Mapping):
         if all(isinstance(k, str) for k in value):
             return {k: _encode(v) for k, v in value.items()}
@@ -218,19 +259,11 @@ def _encode(value):
     if isinstance(value, bool | float):
         return value
     if isinstance(value, int):
-        return value if -(2**63) <= value < 2**63 else _fallback(value)
+        return value if _fits_int64(value) else _fallback(value)
     if isinstance(value, str):
         return _fallback(value) if value.startswith(_JSON_MARK) else value
     if isinstance(value, list | tuple) and value:
-        kinds = {type(v) for v in value}
-        if kinds == {bool}:
-            return Vt.BoolArray(list(value))
-        if kinds == {int} and all(-(2**63) <= v < 2**63 for v in value):
-            return Vt.Int64Array(list(value))
-        if kinds == {float}:
-            return Vt.DoubleArray(list(value))
-        if kinds == {str} and not any(v.startswith(_JSON_MARK) for v in value):
-            return Vt.StringArray(list(value))
+        return _encode_list(value)
     return _fallback(value)
 
 
@@ -410,8 +443,28 @@ def open_composed_stage(
             root.pseudoRoot.SetInfo(key, base.pseudoRoot.GetInfo(key))
     if base.HasDefaultPrim():
         root.defaultPrim = base.defaultPrim
-    stage = Usd.Stage.Open(root, Usd.Stage.LoadAll)
+    stage = open_stage(root, Path(base.realPath))
     return stage, base
+
+
+def open_stage(layer: Sdf.Layer, where: Path, strict: bool = True) -> Usd.Stage:
+    """``Usd.Stage.Open(layer)`` with every payload loaded and USD's composition warnings
+    (a missing sublayer, reference or payload, a sublayer cycle, ...) caught instead of
+    printed: ``strict`` turns them into one :class:`LayerError` naming ``where`` (and the
+    first problem); otherwise they are dropped (the caller reports them, e.g. validation)."""
+    with Tf.DiagnosticTrap() as trap:
+        try:
+            stage = Usd.Stage.Open(layer, Usd.Stage.LoadAll)
+        except Tf.ErrorException as exc:
+            trap.Clear()
+            raise LayerError(f"{where}: cannot compose the layer: {_tf_message(exc)}") from None
+        errors = stage.GetCompositionErrors() if strict else []
+        trap.Clear()
+    if errors:
+        more = f" (and {len(errors) - 1} more composition errors)" if len(errors) > 1 else ""
+        first = " ".join(_PXR_NAMESPACE.sub("", str(errors[0])).split())
+        raise LayerError(f"{where}: composition error: {first}{more}")
+    return stage
 
 
 def attribute_value(attr: Usd.Attribute):
@@ -431,10 +484,13 @@ def _is_guide(prim: Usd.Prim) -> bool:
 def _find_curves(stage: Usd.Stage, where: Path) -> Usd.Prim:
     """``/Hair/Strands``, else the first non-guide BasisCurves under the default prim, else in
     the whole stage (guides only if nothing else)."""
-    prim = stage.GetPrimAtPath(STRANDS_PRIM)
+    prim = _usable_prim(stage, STRANDS_PRIM, where)
     if prim and prim.IsA(UsdGeom.BasisCurves):
         return prim
-    roots = [stage.GetDefaultPrim(), stage.GetPseudoRoot()]
+    default = stage.GetDefaultPrim()
+    if default:
+        _usable_prim(stage, default.GetPath(), where)
+    roots = [default, stage.GetPseudoRoot()]
     guide = None
     for top in roots:
         if not top:
@@ -449,11 +505,55 @@ def _find_curves(stage: Usd.Stage, where: Path) -> Usd.Prim:
     raise LayerError(f"{where}: no BasisCurves prim (expected {STRANDS_PRIM})")
 
 
-def _stage_conversion(stage: Usd.Stage) -> tuple[float, bool]:
-    """(mm per stage unit, whether the stage is Z-up) from the stage metadata."""
-    return UsdGeom.GetStageMetersPerUnit(stage) / METERS_PER_UNIT, (
-        UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z
-    )
+def _opinion_layers(prim: Usd.Prim, key: str | None = None) -> str:
+    """The files holding ``prim``'s opinions (those authoring ``key`` if given), strongest
+    first, as text for a message."""
+    names = []
+    for spec in prim.GetPrimStack():
+        if key is None or spec.HasInfo(key):
+            name = spec.layer.realPath or spec.layer.identifier
+            if name not in names:
+                names.append(name)
+    return ", ".join(names) or "an anonymous layer"
+
+
+def _usable_prim(stage: Usd.Stage, path: str | Sdf.Path, where: Path) -> Usd.Prim | None:
+    """The prim at ``path`` if the stage has it, None if it has not; a :class:`LayerError`
+    if it (or an ancestor) is deactivated, unloaded or only ``over`` opinions: reading it
+    anyway would silently ignore what the layers say."""
+    path = Sdf.Path(str(path))
+    for prefix in path.GetPrefixes():
+        prim = stage.GetPrimAtPath(prefix)
+        if not prim:
+            return None
+        if not prim.IsActive():
+            raise LayerError(f"{where}: {prefix} is deactivated (active = false) in "
+                             f"{_opinion_layers(prim, 'active')}")
+        if not prim.IsLoaded():
+            raise LayerError(f"{where}: {prefix} is not loaded (an unloaded payload)")
+        if not prim.HasDefiningSpecifier():
+            raise LayerError(f"{where}: {prefix} is only an 'over' (no 'def') in "
+                             f"{_opinion_layers(prim)}: nothing defines it")
+    return stage.GetPrimAtPath(path)
+
+
+def _stage_conversion(stage: Usd.Stage, where: Path) -> tuple[float, bool]:
+    """(mm per stage unit, whether the stage is Z-up) from the stage metadata.
+
+    Raises :class:`LayerError` naming ``where`` for a ``metersPerUnit`` that is not a finite
+    positive number (0 would collapse every point, a negative one mirror them) or an
+    ``upAxis`` other than Y or Z.
+    """
+    mpu = UsdGeom.GetStageMetersPerUnit(stage)
+    if not (isinstance(mpu, int | float) and math.isfinite(mpu) and mpu > 0):
+        raise LayerError(
+            f"{where}: metersPerUnit is {mpu}: it must be a finite positive number "
+            f"(hairgraph layers use {METERS_PER_UNIT}, millimetres)"
+        )
+    up = UsdGeom.GetStageUpAxis(stage)
+    if up not in (UsdGeom.Tokens.y, UsdGeom.Tokens.z):
+        raise LayerError(f"{where}: upAxis is {up!r}: it must be \"Y\" or \"Z\"")
+    return mpu / METERS_PER_UNIT, up == UsdGeom.Tokens.z
 
 
 def _to_frame(points: np.ndarray, prim: Usd.Prim, scale: float, z_up: bool):
@@ -495,6 +595,11 @@ def _read_widths(curves: UsdGeom.BasisCurves, counts, where: Path):
         return None
     if not np.isfinite(widths).all():
         raise LayerError(f"{where}: {curves.GetPath()}.widths contains NaN or infinite values")
+    if widths.size and widths.min() < 0:
+        raise LayerError(
+            f"{where}: {curves.GetPath()}.widths has {int((widths < 0).sum())} negative values "
+            f"(smallest {float(widths.min()):g}); widths are diameters, >= 0"
+        )
     return np.ascontiguousarray(widths)
 
 
@@ -593,13 +698,15 @@ def read_strands(
     where = Path(path).absolute()
     stage, base = open_composed_stage(path, overrides)
     prim = _find_curves(stage, where)
-    scale, z_up = _stage_conversion(stage)
+    scale, z_up = _stage_conversion(stage, where)
     strands = _read_curves(prim, where, scale, z_up)
+    if strands.num_strands == 0:
+        raise LayerError(f"{where}: {prim.GetPath()} has no curves (0 strands)")
     strands.metadata = _hairgraph_data(base).get("metadata", {})
     if not isinstance(strands.metadata, dict):
         strands.metadata = {"value": strands.metadata}
     guides = prim.GetParent().GetChild("Guides")
-    if guides and guides != prim and guides.IsA(UsdGeom.BasisCurves):
+    if guides and guides != prim and guides.IsActive() and guides.IsA(UsdGeom.BasisCurves):
         strands.guides = _read_curves(guides, where, scale, z_up)
     return strands
 
@@ -609,23 +716,84 @@ def read_strands(
 
 
 def layer_dependencies(path: str | os.PathLike) -> list[Path]:
-    """Absolute paths of every file a layer pulls in: itself first, then (sorted) its
-    sublayers, references, payloads and other assets, recursively.
+    """Every file a layer composes: the layer itself first, then, sorted and each once, the
+    files named by its sublayers, references and payloads (variants included), recursively.
 
-    Uses ``UsdUtils.ComputeAllDependencies``. Raises :class:`LayerError` if the layer or any
-    dependency is missing or unreadable.
+    Asset paths are resolved relative to the layer that names them (USD's resolver, so
+    search paths work too); a package-relative path (``pkg.usdz[inner.usda]``) counts as the
+    package file. Cycles are harmless (each file is visited once). Other assets (textures,
+    value clips) are not followed. Paths are absolute, symlinks resolved.
+
+    Raises
+    ------
+    LayerError : ``path`` or a composed file is missing or not a readable USD layer; the
+        message names the missing file and the layer (and arc) that names it.
     """
-    layer = _open_layer(path)
-    root = Path(layer.realPath)
+    root_layer = _open_layer(path)
+    root = Path(root_layer.realPath).resolve()
+    seen = {root}
+    todo = [root_layer]
+    while todo:
+        layer = todo.pop()
+        for kind, asset in _composition_arcs(layer):
+            dep, package = _resolve_arc(layer, kind, asset)
+            if dep in seen:
+                continue
+            seen.add(dep)
+            if not package:
+                todo.append(_open_dependency(dep, layer, kind, asset))
+    seen.discard(root)
+    return [root, *sorted(seen)]
+
+
+_ARC_LISTS = (("reference", "referenceList"), ("payload", "payloadList"))
+
+
+def _list_op_items(list_op) -> list:
+    """The items a list op adds (explicit, prepended, appended, added; not deleted)."""
+    if list_op.isExplicit:
+        return list(list_op.explicitItems)
+    return [*list_op.prependedItems, *list_op.appendedItems, *list_op.addedItems]
+
+
+def _composition_arcs(layer: Sdf.Layer) -> list[tuple[str, str]]:
+    """(kind, authored asset path) of every sublayer, reference and payload of ``layer``,
+    including those inside variants; internal references (no asset path) are left out."""
+    arcs = [("sublayer", asset) for asset in layer.subLayerPaths]
+    spec_paths: list[Sdf.Path] = []
+    layer.Traverse(Sdf.Path.absoluteRootPath, spec_paths.append)
+    for spec_path in spec_paths:
+        if not (spec_path.IsPrimPath() or spec_path.IsPrimVariantSelectionPath()):
+            continue
+        spec = layer.GetPrimAtPath(spec_path)
+        if spec is None:
+            continue
+        for kind, attr in _ARC_LISTS:
+            items = _list_op_items(getattr(spec, attr))
+            arcs.extend((kind, item.assetPath) for item in items if item.assetPath)
+    return arcs
+
+
+def _resolve_arc(layer: Sdf.Layer, kind: str, asset: str) -> tuple[Path, bool]:
+    """(absolute file, whether it is a package) an arc of ``layer`` names; LayerError if none."""
+    identifier = Sdf.ComputeAssetPathRelativeToLayer(layer, asset)
+    package = Ar.IsPackageRelativePath(identifier)
+    if package:
+        identifier = Ar.SplitPackageRelativePathOuter(identifier)[0]
+    resolved = str(Ar.GetResolver().Resolve(identifier))
+    if not resolved or not Path(resolved).is_file():
+        raise LayerError(
+            f"{layer.realPath or layer.identifier}: {kind} @{asset}@ not found "
+            f"(looked for {identifier})"
+        )
+    return Path(resolved).resolve(), package
+
+
+def _open_dependency(dep: Path, layer: Sdf.Layer, kind: str, asset: str) -> Sdf.Layer:
     try:
-        layers, assets, unresolved = UsdUtils.ComputeAllDependencies(Sdf.AssetPath(str(root)))
-    except Tf.ErrorException as exc:
-        raise LayerError(f"{root}: cannot compute dependencies: {_tf_message(exc)}") from None
-    if unresolved:
-        raise LayerError(f"{root}: missing dependencies: {', '.join(map(str, unresolved))}")
-    files = {Path(x.realPath) for x in layers if x.realPath} | {Path(a) for a in assets}
-    files.discard(root)
-    return [root, *sorted(p.absolute() for p in files)]
+        return _open_layer(dep, role=kind)
+    except LayerError as exc:
+        raise LayerError(f"{exc} ({kind} @{asset}@ of {layer.realPath})") from None
 
 
 # --------------------------------------------------------------------------------------------
@@ -676,16 +844,8 @@ def write_mesh(
     provenance : stored in ``customLayerData["hairgraph"]``.
     """
     path = _writable(path)
-    points = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 3)
-    faces = np.asarray(faces)
-    if faces.ndim != 2 or faces.shape[1] < 3 or faces.dtype.kind not in "iu":
-        raise ValueError(f"{path}: faces must be an (F, k>=3) int array, got {faces.shape}")
-    faces = np.ascontiguousarray(faces, dtype=np.int32)
+    points, faces = _mesh_arrays(points, faces, path)
     num_v, (num_f, k) = points.shape[0], faces.shape
-    if faces.size and (faces.min() < 0 or faces.max() >= num_v):
-        raise ValueError(f"{path}: face vertex indices outside [0, {num_v})")
-    if not np.isfinite(points).all():
-        raise ValueError(f"{path}: mesh points contain NaN or infinite values")
     if not Sdf.Path.IsValidIdentifier(prim_name):
         raise ValueError(f"{path}: prim name {prim_name!r} is not a valid USD identifier")
 
@@ -705,7 +865,28 @@ def write_mesh(
         if not Sdf.Path.IsValidNamespacedIdentifier(name):
             raise ValueError(f"{path}: primvar name {name!r} is not a valid USD identifier")
         _attr(mesh, "primvars:" + name, type_name, vt_value, interpolation=interp)
-    for name, indices in (face_sets or {}).items():
+    _author_face_sets(mesh, face_sets or {}, num_f, path)
+    _export(layer, path)
+
+
+def _mesh_arrays(points, faces, path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(V, 3) float32 points and (F, k) int32 faces, checked (ValueError: our own bad data)."""
+    points = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 3)
+    faces = np.asarray(faces)
+    if faces.ndim != 2 or faces.shape[1] < 3 or faces.dtype.kind not in "iu":
+        raise ValueError(f"{path}: faces must be an (F, k>=3) int array, got {faces.shape}")
+    faces = np.ascontiguousarray(faces, dtype=np.int32)
+    num_v = points.shape[0]
+    if faces.size and (faces.min() < 0 or faces.max() >= num_v):
+        raise ValueError(f"{path}: face vertex indices outside [0, {num_v})")
+    if not np.isfinite(points).all():
+        raise ValueError(f"{path}: mesh points contain NaN or infinite values")
+    return points, faces
+
+
+def _author_face_sets(mesh: Sdf.PrimSpec, face_sets: Mapping, num_f: int, path: Path) -> None:
+    """``UsdGeom.Subset`` children (elementType face, family ``faceSets``) of ``mesh``."""
+    for name, indices in face_sets.items():
         idx = np.ascontiguousarray(indices, dtype=np.int32).reshape(-1)
         if idx.size and (idx.min() < 0 or idx.max() >= num_f):
             raise ValueError(f"{path}: face set {name} has face indices outside [0, {num_f})")
@@ -717,7 +898,6 @@ def write_mesh(
         _attr(subset, "indices", _T.IntArray, Vt.IntArray.FromNumpy(idx))
     if face_sets:
         _attr(mesh, "subsetFamily:faceSets:familyType", _T.Token, "unrestricted", uniform=True)
-    _export(layer, path)
 
 
 def _find_mesh(stage: Usd.Stage, where: Path) -> Usd.Prim:
@@ -762,7 +942,31 @@ def read_mesh(path: str | os.PathLike) -> dict:
     stage, base = open_composed_stage(path)
     prim = _find_mesh(stage, where)
     mesh = UsdGeom.Mesh(prim)
-    ppath = prim.GetPath()
+    points, counts, indices = _mesh_topology(mesh, where)
+    scale, z_up = _stage_conversion(stage, where)
+    points, _ = _to_frame(points, prim, scale, z_up)
+    corners, poly = _triangulate(counts, indices)
+    m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default()))
+    flip = (mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded) != (
+        np.linalg.det(m[:3, :3]) < 0
+    )
+    if flip:
+        corners = corners[:, ::-1]
+    out: dict = {
+        "points": points,
+        "faces": indices[corners].astype(np.int32),
+        "face_sets": _mesh_face_sets(prim, poly),
+        "primvars": {},
+        "metadata": _hairgraph_data(base),
+    }
+    _read_mesh_primvars(prim, out, (points.shape[0], counts.size, indices.size), corners, poly,
+                        where)
+    return out
+
+
+def _mesh_topology(mesh: UsdGeom.Mesh, where: Path):
+    """(V, 3) float32 points, (F,) face vertex counts, (C,) indices of a Mesh, checked."""
+    ppath = mesh.GetPath()
     raw_points = attribute_value(mesh.GetPointsAttr())
     raw_counts = attribute_value(mesh.GetFaceVertexCountsAttr())
     raw_indices = attribute_value(mesh.GetFaceVertexIndicesAttr())
@@ -782,45 +986,41 @@ def read_mesh(path: str | os.PathLike) -> dict:
         raise LayerError(f"{where}: {ppath}.faceVertexIndices outside [0, {points.shape[0]})")
     if not np.isfinite(points).all():
         raise LayerError(f"{where}: {ppath}.points contains NaN or infinite values")
-    scale, z_up = _stage_conversion(stage)
-    points, _ = _to_frame(points, prim, scale, z_up)
-    corners, poly = _triangulate(counts, indices)
-    m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default()))
-    flip = (mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded) != (
-        np.linalg.det(m[:3, :3]) < 0
-    )
-    if flip:
-        corners = corners[:, ::-1]
-    out: dict = {
-        "points": points,
-        "faces": indices[corners].astype(np.int32),
-        "face_sets": {},
-        "primvars": {},
-        "metadata": _hairgraph_data(base),
-    }
+    return points, counts, indices
+
+
+def _mesh_face_sets(prim: Usd.Prim, poly: np.ndarray) -> dict[str, np.ndarray]:
+    """Face subsets of a mesh as (n,) int32 indices into its triangles."""
+    out = {}
     for subset in UsdGeom.Subset.GetAllGeomSubsets(UsdGeom.Imageable(prim)):
         if subset.GetElementTypeAttr().Get() != UsdGeom.Tokens.face:
             continue
         faces_in = np.asarray(attribute_value(subset.GetIndicesAttr()) or [], dtype=np.int64)
-        tri = np.flatnonzero(np.isin(poly, faces_in)).astype(np.int32)
-        out["face_sets"][subset.GetPrim().GetName()] = tri
+        out[subset.GetPrim().GetName()] = np.flatnonzero(np.isin(poly, faces_in)).astype(np.int32)
+    return out
+
+
+def _read_mesh_primvars(prim, out: dict, sizes, corners, poly, where: Path) -> None:
+    """Fill ``out`` with ``uvs`` (+ ``uv_faces``, ``uv_interpolation``) and ``primvars``.
+
+    ``sizes`` is (points, faces, face corners) of the mesh."""
+    num_points, num_faces, num_corners = sizes
     for pv, interp, arr in _numeric_primvars(prim):
         name = pv.GetPrimvarName()
         if name == "st":
             out["uv_interpolation"] = interp
-            if interp in ("vertex", "varying") and arr.shape[0] == points.shape[0]:
+            if interp in ("vertex", "varying") and arr.shape[0] == num_points:
                 out["uvs"] = np.asarray(arr, dtype=np.float32)
-            elif interp == "faceVarying" and arr.shape[0] == indices.size:
+            elif interp == "faceVarying" and arr.shape[0] == num_corners:
                 out["uvs"] = np.asarray(arr, dtype=np.float32)
                 out["uv_faces"] = corners.astype(np.int32)
             else:
-                raise LayerError(f"{where}: {ppath} primvar st has {arr.shape[0]} values "
-                                 f"for {interp} interpolation")
-        elif interp in ("vertex", "varying") and arr.shape[0] == points.shape[0]:
+                raise LayerError(f"{where}: {prim.GetPath()} primvar st has {arr.shape[0]} "
+                                 f"values for {interp} interpolation")
+        elif interp in ("vertex", "varying") and arr.shape[0] == num_points:
             out["primvars"][name] = np.array(arr)
-        elif interp == "uniform" and arr.shape[0] == counts.size:
+        elif interp == "uniform" and arr.shape[0] == num_faces:
             out["primvars"][name] = np.array(arr)[poly]
-    return out
 
 
 def write_camera(
