@@ -1,7 +1,12 @@
 """Resample: arc-length resampling of every strand to a fixed number of points."""
 
+from hairgraph.limits import check_allocation
 from hairgraph.node import Context, Input, Node, Output
 from hairgraph.params import Param
+
+#: Bytes per output point beyond the resampling's working memory: the new Strands (points,
+#: widths) and its USD layer.
+OUTPUT_BYTES_PER_POINT = 32
 
 
 class Resample(Node):
@@ -11,16 +16,20 @@ class Resample(Node):
     inputs = [Input("hair", "Strands", "the strands to resample")]
     outputs = [Output("hair", "Strands", "the same strands with `samples` points each")]
     params = [
-        Param("samples", "int", default=100, minimum=2, unit="points",
-              doc="points per strand after resampling, root and tip included"),
+        Param("samples", "int", default=100, minimum=2, maximum=10_000, unit="points",
+              doc="points per strand after resampling, root and tip included; strands × "
+                  "samples must fit in memory (about 144 bytes a point)"),
     ]
 
     def compute(self, ctx: Context) -> dict:
-        from hairgraph.hair.resample import resample_with_values
+        from hairgraph.hair.resample import resample_bytes, resample_with_values
         from hairgraph.strands import Strands
 
         hair = ctx.inputs["hair"]
         n = ctx.params["samples"]
+        s = hair.num_strands
+        check_allocation(resample_bytes(s, len(hair.points), n) + s * n * OUTPUT_BYTES_PER_POINT,
+                         "Resample", "params.samples", detail=f"{s:,} strands × {n:,} samples")
         points, widths = resample_with_values(hair.points, hair.counts, n, hair.widths)
         return {"hair": Strands(
             points=points.reshape(-1, 3), counts=[n] * hair.num_strands,

@@ -4,6 +4,20 @@ from __future__ import annotations
 
 import numpy as np
 
+from hairgraph.limits import check_allocation
+
+#: Peak working bytes of :func:`resample_with_values`, per output point and per input point
+#: (measured with tracemalloc on 10,000 x 100 and 2,000 x 500 strands, rounded up).
+BYTES_PER_OUTPUT_POINT = 112
+BYTES_PER_INPUT_POINT = 96
+
+
+def resample_bytes(strands: int, input_points: int, samples: int) -> int:
+    """Estimated peak bytes to resample ``strands`` strands of ``input_points`` points in all
+    to ``samples`` points each (values such as widths included)."""
+    return (int(strands) * int(samples) * BYTES_PER_OUTPUT_POINT
+            + int(input_points) * BYTES_PER_INPUT_POINT)
+
 
 def arc_lengths(points: np.ndarray) -> np.ndarray:
     """Cumulative arc length along each strand.
@@ -75,7 +89,8 @@ def resample_with_values(
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """Like :func:`resample_ragged`, also interpolating per-vertex ``values`` (P, ...) at the
     same arc-length positions (e.g. widths). Returns ``(points (S, samples, 3) float32,
-    values (S, samples, ...) float32 or None)``."""
+    values (S, samples, ...) float32 or None)``. Raises
+    :class:`~hairgraph.limits.MemoryBudgetError` before allocating if the result cannot fit."""
     if samples < 2:
         raise ValueError(f"samples must be >= 2, got {samples}")
     counts = np.asarray(counts, dtype=np.int64)
@@ -85,6 +100,8 @@ def resample_with_values(
         return empty, None if values is None else np.zeros((0, samples), np.float32)
     if counts.min() < 2:
         raise ValueError("every strand needs at least 2 points to be resampled")
+    check_allocation(resample_bytes(s, int(counts.sum()), samples), "resampling",
+                     detail=f"{s:,} strands × {samples:,} samples")
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     d = np.diff(pts, axis=0)

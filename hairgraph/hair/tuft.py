@@ -4,6 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from hairgraph.limits import check_allocation
+
+#: Peak working bytes per generated point of :func:`curly_tuft` and :func:`wavy_hair`
+#: (measured with tracemalloc: about 205, rounded up).
+TUFT_BYTES_PER_POINT = 224
+
+
+def tuft_bytes(count: int, points: int) -> int:
+    """Estimated peak bytes of generating ``count`` strands of ``points`` points."""
+    return int(count) * int(points) * TUFT_BYTES_PER_POINT
+
 
 def curly_tuft(count: int, points: int, length_mm: float, curl_radius_mm: float,
                seed: int = 0, sphere_radius_mm: float = 90.0) -> tuple[np.ndarray, np.ndarray]:
@@ -22,7 +33,11 @@ def curly_tuft(count: int, points: int, length_mm: float, curl_radius_mm: float,
     -------
     points : (S, n, 3) float32, mm, y up.
     root_index : (S,) int32, 0..S-1.
+
+    Raises :class:`~hairgraph.limits.MemoryBudgetError` before allocating if it cannot fit.
     """
+    check_allocation(tuft_bytes(count, points), "generating curves",
+                     detail=f"{count:,} strands × {points:,} points")
     rng = np.random.default_rng(seed)
     # Roots uniform on the cap y > 0.2 R (area-uniform: y uniform on a sphere).
     y = rng.uniform(0.2, 1.0, count)
@@ -86,6 +101,8 @@ def wavy_hair(count, radius=90.0, samples=100, seed=0, wave=5.0, period=80.0):
     """Strands rooted on the upper sphere, combed back along great circles toward a point
     behind and below the head, then hanging straight down; strands from higher roots lie
     further out. The waves are a smooth function of position (neighbours wave together)."""
+    check_allocation(tuft_bytes(count, samples), "generating wavy hair",
+                     detail=f"{count:,} strands × {samples:,} points")
     rng = np.random.default_rng(seed)
     d = rng.normal(size=(count * 4, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
