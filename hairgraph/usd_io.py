@@ -597,8 +597,8 @@ def _read_widths(curves: UsdGeom.BasisCurves, counts, where: Path):
         raise LayerError(f"{where}: {curves.GetPath()}.widths contains NaN or infinite values")
     if widths.size and widths.min() < 0:
         raise LayerError(
-            f"{where}: {curves.GetPath()}.widths has {int((widths < 0).sum())} negative values "
-            f"(smallest {float(widths.min()):g}); widths are diameters, >= 0"
+            f"{where}: {curves.GetPath()}.widths: {int((widths < 0).sum())} of {widths.size} "
+            f"values are negative (smallest {float(widths.min()):g}); widths are diameters, >= 0"
         )
     return np.ascontiguousarray(widths)
 

@@ -13,7 +13,15 @@ all validators after :func:`register_validators` sees them too. Their names star
 - ``hairgraph:CurveFiniteValues`` -- no NaN/inf in ``points`` or ``widths``;
 - ``hairgraph:CurveTypeAuthored`` -- ``type`` is authored (else it falls back to cubic);
 - ``hairgraph:StageUnits`` -- authored ``metersPerUnit`` is 0.001 and ``upAxis`` is Y (the
-  stock ``StageMetadataChecker`` validators report missing metadata and ``defaultPrim``).
+  stock ``StageMetadataChecker`` validators report missing metadata and ``defaultPrim``);
+  a ``metersPerUnit`` that is not a finite positive number, or an ``upAxis`` other than Y/Z,
+  is reported as unusable (``InvalidMetersPerUnit``, ``InvalidUpAxis``): readers refuse it;
+- ``hairgraph:WidthsNonNegative`` (a layer validator, so it also sees ``over`` opinions in
+  override layers and every sublayer) -- no authored ``widths`` value is negative.
+
+Composition problems (a missing sublayer or reference, a cycle) are reported by the stock
+``usdValidation:CompositionErrorTest``; USD's own warnings while opening the stage are kept
+off stderr.
 """
 
 from __future__ import annotations
@@ -21,13 +29,22 @@ from __future__ import annotations
 import functools
 import math
 import os
+import re
 import threading
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
-from pxr import Usd, UsdGeom, UsdValidation
+from pxr import Sdf, Tf, Usd, UsdGeom, UsdValidation
 
-from hairgraph.usd_io import METERS_PER_UNIT, UP_AXIS, LayerError, _open_layer, attribute_value
+from hairgraph.usd_io import (
+    METERS_PER_UNIT,
+    UP_AXIS,
+    LayerError,
+    _open_layer,
+    attribute_value,
+    open_stage,
+)
 
 __all__ = ["Problem", "validate_layer", "register_validators", "HAIRGRAPH_VALIDATORS"]
 
@@ -156,7 +173,15 @@ def _check_stage(stage: Usd.Stage) -> list[tuple[str, str]]:
     out = []
     if stage.HasAuthoredMetadata("metersPerUnit"):
         mpu = float(stage.GetMetadata("metersPerUnit"))
-        if not math.isclose(mpu, METERS_PER_UNIT, rel_tol=1e-9):
+        if not (math.isfinite(mpu) and mpu > 0):
+            out.append(
+                (
+                    "InvalidMetersPerUnit",
+                    f"metersPerUnit is {mpu:g}: it must be a finite positive number "
+                    f"(hairgraph layers use {METERS_PER_UNIT}, millimetres); readers refuse it",
+                )
+            )
+        elif not math.isclose(mpu, METERS_PER_UNIT, rel_tol=1e-9):
             out.append(
                 (
                     "NotMillimetres",
@@ -166,8 +191,38 @@ def _check_stage(stage: Usd.Stage) -> list[tuple[str, str]]:
             )
     if stage.HasAuthoredMetadata("upAxis"):
         up = stage.GetMetadata("upAxis")
-        if up != UP_AXIS:
+        if up not in (UsdGeom.Tokens.y, UsdGeom.Tokens.z):
+            out.append(("InvalidUpAxis", f"upAxis is {up!r}: it must be Y or Z; readers "
+                                         "refuse it"))
+        elif up != UP_AXIS:
             out.append(("NotYUp", f"upAxis is {up}; hairgraph layers are {UP_AXIS}-up"))
+    return out
+
+
+def _negative_count(value) -> int:
+    arr = np.asarray(value, dtype=np.float64).reshape(-1)
+    return int((arr < 0).sum())
+
+
+def _check_layer_widths(layer: Sdf.Layer) -> list[tuple[Sdf.Path, str, str]]:
+    """(attribute path, error name, message) for every ``widths`` opinion with negative
+    values (default or time samples), in any prim spec of ``layer`` (``over`` included)."""
+    paths: list[Sdf.Path] = []
+    layer.Traverse(Sdf.Path.absoluteRootPath, paths.append)
+    out = []
+    for path in paths:
+        if not path.IsPropertyPath() or path.name != UsdGeom.Tokens.widths:
+            continue
+        spec = layer.GetAttributeAtPath(path)
+        if spec is None:
+            continue
+        values = [spec.default] if spec.default is not None else []
+        values += [layer.QueryTimeSample(path, t) for t in layer.ListTimeSamplesForPath(path)]
+        bad = sum(_negative_count(v) for v in values if v is not None)
+        if bad:
+            out.append((path, "NegativeWidths",
+                        f"{bad} widths values are negative; widths are diameters, >= 0 "
+                        "(readers refuse it)"))
     return out
 
 
@@ -203,6 +258,21 @@ def _stage_task(check):
     return task
 
 
+def _layer_task(check):
+    @functools.wraps(check)
+    def task(layer):
+        try:
+            found = check(layer)
+        except Exception as exc:
+            found = [(Sdf.Path.absoluteRootPath, "CheckFailed", f"check raised {exc!r}")]
+        return [
+            _V.ValidationError(name, _ERROR, [_V.ValidationErrorSite(layer, path)], message)
+            for path, name, message in found
+        ]
+
+    return task
+
+
 _PRIM_CHECKS = {
     "hairgraph:CurveVertexCounts": (_check_counts, "curve vertex counts sum to the points, >= 2"),
     "hairgraph:CurveWidthsSize": (_check_widths, "widths size matches its interpolation"),
@@ -212,8 +282,11 @@ _PRIM_CHECKS = {
 _STAGE_CHECKS = {
     "hairgraph:StageUnits": (_check_stage, "metersPerUnit 0.001 (mm) and upAxis Y"),
 }
+_LAYER_CHECKS = {
+    "hairgraph:WidthsNonNegative": (_check_layer_widths, "no authored widths value is negative"),
+}
 #: Names of the validators hairgraph registers.
-HAIRGRAPH_VALIDATORS = (*_PRIM_CHECKS, *_STAGE_CHECKS)
+HAIRGRAPH_VALIDATORS = (*_PRIM_CHECKS, *_STAGE_CHECKS, *_LAYER_CHECKS)
 
 
 def register_validators() -> None:
@@ -230,19 +303,44 @@ def register_validators() -> None:
             if not registry.HasValidator(name):
                 meta = _V.ValidatorMetadata(name=name, doc=doc, keywords=["hairgraph"])
                 registry.RegisterStageValidator(meta, _stage_task(check))
+        for name, (check, doc) in _LAYER_CHECKS.items():
+            if not registry.HasValidator(name):
+                meta = _V.ValidatorMetadata(name=name, doc=doc, keywords=["hairgraph"])
+                registry.RegisterLayerValidator(meta, _layer_task(check))
 
 
 # --------------------------------------------------------------------------------------------
 # running
 
 
-def _site_path(error: _V.ValidationError) -> str:
+def _site_path(error: _V.ValidationError, layer: Sdf.Layer) -> str:
+    """The prim or property an error is about; a spec in another layer than the validated
+    one (a sublayer) is named with its file: ``/Hair/Strands.widths in /x/sub.usda``."""
     for site in error.GetSites():
         if site.IsProperty():
             return str(site.GetProperty().GetPath())
         if site.IsPrim():
             return str(site.GetPrim().GetPath())
+        if site.IsValidSpecInLayer():
+            spec = site.GetPropertySpec() or site.GetPrimSpec()
+            where = site.GetLayer()
+            suffix = "" if where == layer else f" in {where.realPath or where.identifier}"
+            return f"{spec.path}{suffix}"
     return "/"
+
+
+def _open_problem(name: str, path, exc: LayerError) -> Problem:
+    """The one ``hairgraph:LayerOpen`` problem of an unreadable file, without repeating the
+    file name; a parser position becomes ``line L, column C``."""
+    message = str(exc)
+    absolute = str(Path(path).expanduser().absolute())
+    if message.startswith(absolute):
+        message = message[len(absolute):]
+    m = re.match(r":(\d+)(?::(\d+))?: (.*)$", message, flags=re.DOTALL)
+    if m:
+        column = f", column {m.group(2)}" if m.group(2) else ""
+        message = f"line {m.group(1)}{column}: {m.group(3)}"
+    return Problem(name, "/", "hairgraph:LayerOpen", message.lstrip(": "))
 
 
 def validate_layer(path: str | os.PathLike) -> list[Problem]:
@@ -255,20 +353,23 @@ def validate_layer(path: str | os.PathLike) -> list[Problem]:
     name = str(path)
     try:
         layer = _open_layer(path)
+        stage = open_stage(layer, Path(layer.realPath), strict=False)
     except LayerError as exc:
-        return [Problem(name, "/", "hairgraph:LayerOpen", str(exc).split(": ", 1)[-1])]
+        return [_open_problem(name, path, exc)]
     register_validators()
-    stage = Usd.Stage.Open(layer, Usd.Stage.LoadAll)
     context = _V.ValidationContext(list(_V.ValidationRegistry().GetOrLoadAllValidators()))
+    with Tf.DiagnosticTrap() as trap:  # stock validators also post Tf warnings: keep stderr clean
+        errors = context.Validate(stage)
+        trap.Clear()
     problems = []
-    for error in context.Validate(stage):
+    for error in errors:
         kind = error.GetType()
         if kind not in (_ERROR, _WARN):
             continue
         problems.append(
             Problem(
                 layer=name,
-                prim=_site_path(error),
+                prim=_site_path(error, layer),
                 check=error.GetIdentifier() or error.GetName(),
                 message=error.GetMessage(),
                 severity="error" if kind == _ERROR else "warning",
