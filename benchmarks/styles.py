@@ -16,7 +16,7 @@ import numpy as np
 
 from hairgraph.hair.head import build_standard_head, head_sdf_grid
 from hairgraph.hair.roots import scalp_roots
-from hairgraph.hair.styles import CATALOGUE, _body_sampler, _Sampler, generate_style
+from hairgraph.hair.styles import CATALOGUE, SdfSampler, body_sampler, generate_style
 
 
 def main() -> None:
@@ -32,8 +32,8 @@ def main() -> None:
     sdf = head_sdf_grid(head, spacing_mm=args.sdf_mm, pad_mm=40.0)
     roots = scalp_roots(head, count=args.roots, seed=0)
     t1 = time.perf_counter()
-    _Sampler(sdf)  # one-time per grid: gradient channels
-    _body_sampler()  # one-time per process: body SDF grid
+    SdfSampler(sdf)  # one-time per grid: gradient channels
+    body_sampler()  # one-time per process: body SDF grid
     t2 = time.perf_counter()
     print(f"setup: head + SDF + {len(roots.positions)} roots {t1 - t0:.2f} s, "
           f"one-time samplers {t2 - t1:.2f} s")
