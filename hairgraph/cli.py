@@ -47,15 +47,31 @@ def main(argv: list[str] | None = None) -> int:
     except DataError as exc:
         _fail(args, f"error: {exc}")
         return EXIT_BAD_INPUT
+    except OSError as exc:
+        if exc.filename is None:  # not about a path the user chose: ours
+            return _internal(args, exc)
+        _fail(args, f"error: {UserPathError.from_os_error(exc, exc.filename)}")
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("hairgraph: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return EXIT_OK
     except Exception as exc:  # anything else is our bug: say so, briefly
-        _fail(args, f"internal error: {type(exc).__name__}: {exc}"
-              + ("" if args.debug else " (run with --debug for the traceback)"))
-        return EXIT_INTERNAL
+        return _internal(args, exc)
+
+
+def _internal(args, exc: BaseException) -> int:
+    _fail(args, f"internal error: {type(exc).__name__}: {exc}"
+          + ("" if args.debug else " (run with --debug for the traceback)"))
+    return EXIT_INTERNAL
+
+
+def _user_path(text: str) -> Path:
+    """A path argument; refused here when no file system could take it."""
+    if "\0" in text:
+        raise argparse.ArgumentTypeError(f"{text!r}: a path cannot contain a NUL byte")
+    return Path(text)
 
 
 def _fail(args, message: str) -> None:
@@ -74,7 +90,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(title="commands", metavar="COMMAND")
 
     def graph_args(p):
-        p.add_argument("graph", type=Path, help="the graph file (YAML)")
+        p.add_argument("graph", type=_user_path, help="the graph file (YAML)")
         p.add_argument("-p", "--param", action="append", default=[], metavar="NAME=VALUE",
                        help="set a graph parameter (repeatable); paths are relative to "
                             "the current folder")
@@ -83,9 +99,9 @@ def _parser() -> argparse.ArgumentParser:
                        description="Cook a graph (or one node and what it needs), reusing "
                                    "cached results, and write the results to the output folder.")
     graph_args(p)
-    p.add_argument("-o", "--out", type=Path, default=Path("out"),
+    p.add_argument("-o", "--out", type=_user_path, default=Path("out"),
                    help="output folder (default: out)")
-    p.add_argument("--cache", type=Path, default=None,
+    p.add_argument("--cache", type=_user_path, default=None,
                    help="cache folder (default: $HAIRGRAPH_CACHE or .hairgraph/cache next "
                         "to the graph file)")
     p.add_argument("--cache-mode", default="auto", choices=["auto", "read", "write", "off"],
@@ -104,7 +120,7 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("summary", parents=[common],
                        help="cook order, and whether each node's result is cached")
     graph_args(p)
-    p.add_argument("--cache", type=Path, default=None, help="cache folder (as for run)")
+    p.add_argument("--cache", type=_user_path, default=None, help="cache folder (as for run)")
     p.set_defaults(func=_cmd_summary)
 
     p = sub.add_parser("nodes", parents=[common], help="list node types with ports and params")
@@ -120,19 +136,19 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("validate", parents=[common],
                        help="USD validation plus hairgraph's curve checks, one line per problem")
-    p.add_argument("layers", nargs="+", type=Path, metavar="LAYER")
+    p.add_argument("layers", nargs="+", type=_user_path, metavar="LAYER")
     p.set_defaults(func=_cmd_validate)
 
     p = sub.add_parser("view", parents=[common], help="render a curves layer to a PNG")
-    p.add_argument("layer", type=Path)
-    p.add_argument("-o", "--out", type=Path, default=None,
+    p.add_argument("layer", type=_user_path)
+    p.add_argument("-o", "--out", type=_user_path, default=None,
                    help="PNG to write (default: LAYER with .png)")
-    p.add_argument("--override", type=Path, action="append", default=[],
+    p.add_argument("--override", type=_user_path, action="append", default=[],
                    help="override layer composed over LAYER (repeatable, strongest first)")
     p.add_argument("--color-by", default="exampleId",
                    help="per-strand primvar choosing colours (default exampleId)")
     p.add_argument("--size", type=int, nargs=2, default=[1024, 1024], metavar=("W", "H"))
-    p.add_argument("--head", type=Path, default=None,
+    p.add_argument("--head", type=_user_path, default=None,
                    help="a head mesh layer drawn under the strands (e.g. a database's head.usdc)")
     p.add_argument("--views", default="front",
                    help="comma-separated views side by side: front, side, back, right, top")
@@ -140,8 +156,8 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("convert", parents=[common],
                        help="convert a hair file (any supported format) to a hairgraph USD layer")
-    p.add_argument("source", type=Path, help="hair file: see `hairgraph formats`")
-    p.add_argument("dest", type=Path, help="USD layer to write (.usdc or .usda)")
+    p.add_argument("source", type=_user_path, help="hair file: see `hairgraph formats`")
+    p.add_argument("dest", type=_user_path, help="USD layer to write (.usdc or .usda)")
     p.add_argument("--scale", type=float, default=1.0,
                    help="multiply coordinates by this (e.g. 1000 for metres to mm)")
     p.set_defaults(func=_cmd_convert)
@@ -152,7 +168,7 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("db", parents=[common], help="inspect a hairstyle database")
     dbsub = p.add_subparsers(title="db commands", metavar="DBCOMMAND")
     q = dbsub.add_parser("info", parents=[common], help="what a database holds")
-    q.add_argument("path", type=Path, help="database folder (with database.json)")
+    q.add_argument("path", type=_user_path, help="database folder (with database.json)")
     q.set_defaults(func=_cmd_db_info)
 
     p = sub.add_parser("styles", parents=[common],
@@ -288,15 +304,25 @@ def _cmd_validate(args) -> int:
 
 
 def _cmd_view(args) -> int:
-    from .view import render_strands
+    from .usd_io import LayerError
+    from .view import ViewError, check_image, render_strands
 
+    views = tuple(v.strip() for v in args.views.split(",") if v.strip())
+    try:  # before reading anything: a huge image would abort the process inside VTK
+        check_image(args.size, views)
+    except ViewError as exc:
+        exc.field = f"--{exc.field}"
+        raise
     if not args.layer.is_file():
         raise DataError("file not found", file=str(args.layer))
     out = args.out or args.layer.with_suffix(".png")
     try:
         render_strands(args.layer, out, overrides=args.override, size=tuple(args.size),
-                       color_by=args.color_by, head_layer=args.head,
-                       views=tuple(v.strip() for v in args.views.split(",") if v.strip()))
+                       color_by=args.color_by, head_layer=args.head, views=views)
+    except LayerError:
+        raise  # its message names the file (the layer, an override or the head)
+    except OSError as exc:
+        raise UserPathError.from_os_error(exc, exc.filename or out) from None
     except DataError as exc:
         raise exc.with_context(file=str(args.layer)) from None
     print(out)

@@ -3,6 +3,11 @@
 Strands are drawn as unlit polylines, one flat colour per label of a primvar (the palette of
 :func:`hairgraph.palette.label_colors`, the same as the layers' ``displayColor``), optionally
 over the head mesh. pyvista is imported lazily: importing it costs ~1.5 s.
+
+Images are at most :data:`MAX_IMAGE_SIDE` pixels on each side (the views tiled side by side
+count together): a larger request is refused before anything is read or rendered, since VTK
+aborts the whole process when it cannot allocate the frame buffer. The picture is rendered to
+memory and only then written (atomically), so a failed render leaves no file behind.
 """
 
 from __future__ import annotations
@@ -14,12 +19,20 @@ from pathlib import Path
 
 import numpy as np
 
-from hairgraph.atomic import atomic_path
+from hairgraph.errors import DataError
 from hairgraph.palette import HAIR_COLOR, label_colors
 from hairgraph.strands import Strands
 from hairgraph.usd_io import read_mesh, read_strands
 
-__all__ = ["render", "render_strands", "strand_colors", "VIEWS"]
+__all__ = ["render", "render_strands", "strand_colors", "check_image", "VIEWS",
+           "MAX_IMAGE_SIDE", "ViewError"]
+
+#: Largest width and height, in pixels, of a rendered image (all views side by side).
+MAX_IMAGE_SIDE = 8192
+
+
+class ViewError(DataError):
+    """A preview cannot be made as asked (unknown view, image size out of range)."""
 
 #: View name -> (direction from the focus to the camera, view-up), frame H (+z out of the face).
 VIEWS = {
@@ -32,6 +45,26 @@ VIEWS = {
 }
 BACKGROUND = (0.93, 0.93, 0.93)
 SKIN_COLOR = (0.86, 0.70, 0.60)
+
+
+def check_image(size: Sequence[int], views: Sequence[str]) -> tuple[int, int]:
+    """(width, height) of each view after checking the request; :class:`ViewError` for an
+    unknown or empty list of views, or an image (``width * len(views)`` by ``height``) with a
+    side below 1 or above :data:`MAX_IMAGE_SIDE` pixels."""
+    unknown = [v for v in views if v not in VIEWS]
+    if unknown or not views:
+        raise ViewError(f"unknown views {unknown or list(views)}; choose from {sorted(VIEWS)}",
+                        field="views")
+    width, height = int(size[0]), int(size[1])
+    total = width * len(views)
+    if width < 1 or height < 1 or total > MAX_IMAGE_SIDE or height > MAX_IMAGE_SIDE:
+        tiled = f" ({len(views)} views side by side: {total} x {height})" if len(views) > 1 else ""
+        raise ViewError(
+            f"image size {width} x {height}{tiled} is out of range: each side must be "
+            f"1..{MAX_IMAGE_SIDE} pixels",
+            field="size",
+        )
+    return width, height
 
 
 def strand_colors(strands: Strands, color_by: str = "exampleId") -> np.ndarray:
@@ -123,8 +156,10 @@ def render_strands(
     views : names from :data:`VIEWS`: ``front`` looks at the face (camera on +z), ``side``
         from +x, also ``back``, ``right``, ``top``.
 
-    Returns the PNG path. Raises ValueError for an unknown view, LayerError for bad layers.
+    Returns the PNG path. Raises :class:`ViewError` for an unknown view or an image size
+    outside 1..:data:`MAX_IMAGE_SIDE` (checked before reading), LayerError for bad layers.
     """
+    check_image(size, views)
     strands = read_strands(layer_path, overrides)
     head = read_mesh(head_layer) if head_layer is not None else None
     return render(strands, png_path, size=size, color_by=color_by, head=head, views=views,
@@ -143,12 +178,7 @@ def render(
     """Render ``strands`` (and an optional head mesh dict with ``points (V,3)`` and
     ``faces (F,3)``, as :func:`hairgraph.usd_io.read_mesh` returns) to a PNG, off screen.
     Parameters as :func:`render_strands`."""
-    unknown = [v for v in views if v not in VIEWS]
-    if unknown or not views:
-        raise ValueError(f"unknown views {unknown or list(views)}; choose from {sorted(VIEWS)}")
-    width, height = int(size[0]), int(size[1])
-    if width < 1 or height < 1:
-        raise ValueError(f"image size must be positive, got {size}")
+    width, height = check_image(size, views)
     head = _head_polydata(head) if head is not None else None
 
     import pyvista as pv
@@ -174,10 +204,12 @@ def render(
                 direction, up = VIEWS[view]
                 plotter.view_vector(direction, viewup=up)
                 plotter.reset_camera()
-            with atomic_path(png_path) as tmp:
-                plotter.screenshot(str(tmp))
+            image = np.asarray(plotter.screenshot(return_img=True))[..., :3]
         finally:
             plotter.close()
+    from hairgraph.image_io import write_png
+
+    write_png(png_path, np.ascontiguousarray(image, dtype=np.uint8))
     return png_path
 
 
