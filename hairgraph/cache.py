@@ -21,7 +21,10 @@ import time
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .memo import MemoStore
 
 CACHE_MODES = ("auto", "read", "write", "off")
 ENTRY_FILE = "entry.json"
@@ -64,25 +67,42 @@ def digest_tree(paths: list[Path], root: Path | None = None) -> str:
     return sha256(canonical_json(items))
 
 
-def digest_path(value: str, kind: str) -> str:
-    """Digest of what a path param names: a file, a folder's files, or a glob's matches.
-
-    A hairgraph database or example-set folder is identified by its manifest, which records
-    everything the folder holds, so a gigabyte of fields is not re-read on every cook.
-    """
+def expand_path(value: str, suffixes: tuple[str, ...] = ()) -> list[Path]:
+    """The files a path param names, exactly as a node reads them: the file itself; a
+    folder's files (top level); or a glob's matching files; sorted. ``suffixes`` (lower
+    case, e.g. ``(".hair", ".usdc")``) keeps only files a node can read; empty keeps all."""
     p = Path(value)
     if p.is_file():
-        return digest_file(p)
-    for manifest in ("database.json", "examples.json"):
-        if (p / manifest).is_file():  # a built hairgraph folder is named by its manifest
-            return digest_file(p / manifest)
+        return [p]
     if p.is_dir():
-        files = [f for f in p.rglob("*") if f.is_file()]
-        return digest_tree(files, p)
-    if kind == "glob":
-        return digest_tree([Path(f) for f in globlib.glob(value, recursive=True)
-                            if Path(f).is_file()])
-    return sha256(canonical_json(["missing", value]))
+        found = [f for f in p.iterdir() if f.is_file()]
+    else:
+        found = [Path(f) for f in globlib.glob(value, recursive=True) if Path(f).is_file()]
+    return sorted(f for f in found if not suffixes or f.suffix.lower() in suffixes)
+
+
+def digest_path(value: str, kind: str, suffixes: tuple[str, ...] = ()) -> str:
+    """Digest of what a path param names: exactly the files the node reads.
+
+    A file or folder that a registered artifact type knows (a USD layer and every layer it
+    composes, a built database and the files its manifest lists) is digested by that type's
+    ``digest`` hook; anything else by content, file by file (see :func:`expand_path`).
+    """
+    from .artifacts import digest_user_path
+
+    p = Path(value)
+    if p.exists():
+        known = digest_user_path(p)
+        if known is not None:
+            return known
+    if p.is_file():
+        return digest_file(p)  # the content alone: the same file elsewhere, the same key
+    files = expand_path(value, suffixes)
+    if not files:
+        return sha256(canonical_json(["missing", kind, value]))
+    root = p if p.is_dir() else None
+    return sha256(canonical_json([[str(f.relative_to(root)) if root else f.name,
+                                   digest_user_path(f) or digest_file(f)] for f in files]))
 
 
 def digest_with_references(value: str) -> str:
@@ -100,10 +120,14 @@ def digest_with_references(value: str) -> str:
     return digest_tree(files, path.parent)
 
 
-def node_key(type_name: str, version: int, params: dict, inputs: dict[str, str]) -> str:
-    """The cache key of one cook: type, version, key-ready params and input keys."""
-    return sha256(canonical_json({"type": type_name, "version": version, "params": params,
-                                  "inputs": inputs}))
+def node_key(type_name: str, version: int, params: dict, inputs: dict[str, str],
+             data: str | None = None) -> str:
+    """The cache key of one cook: type, version, key-ready params, input keys and the digest
+    of the node's model/data files (None when it reads none)."""
+    doc = {"type": type_name, "version": version, "params": params, "inputs": inputs}
+    if data is not None:
+        doc["data"] = data
+    return sha256(canonical_json(doc))
 
 
 def output_key(key: str, output: str, override_digest: str | None) -> str:
@@ -120,6 +144,12 @@ class Cache:
 
     def __init__(self, root: str | os.PathLike) -> None:
         self.root = Path(root)
+
+    def memo_store(self) -> MemoStore:
+        """The store of memoised pieces of long cooks, ``<root>/memo``."""
+        from .memo import MemoStore
+
+        return MemoStore(self.root / "memo", tmp=self.root / "tmp", locks=self.root / "locks")
 
     def entry_dir(self, key: str) -> Path:
         return self.root / "entries" / key[:2] / key
@@ -171,24 +201,6 @@ class Cache:
         self.commit_folder(tmp, final, manifest)
         return final
 
-    def memo(self, parts: dict, build) -> Path:
-        """A stored piece of a computation (see :attr:`hairgraph.node.Context.memo`)."""
-        key = sha256(canonical_json(parts))
-        final = self.root / "memo" / key[:2] / key
-        if (final / ENTRY_FILE).exists():
-            return final
-        with self.lock(f"memo-{key}"):
-            if (final / ENTRY_FILE).exists():
-                return final
-            tmp = self.begin(f"memo-{key}")
-            try:
-                build(tmp)
-                self.commit_folder(tmp, final, {"memo": parts})
-            except BaseException:
-                self.discard(tmp)
-                raise
-        return final
-
     def commit_folder(self, tmp: Path, final: Path, manifest: dict) -> None:
         """Write ``manifest`` into ``tmp`` last, then rename ``tmp`` onto ``final``."""
         with open(tmp / ENTRY_FILE, "w") as f:
@@ -196,15 +208,12 @@ class Cache:
             f.flush()
             os.fsync(f.fileno())
         final.parent.mkdir(parents=True, exist_ok=True)
-        if final.exists() and "memo" in manifest:  # a memo piece is the same whoever built it
-            shutil.rmtree(tmp, ignore_errors=True)
-            return
         if final.exists():
             trash = self.root / "tmp" / f"{final.name}.old.{uuid.uuid4().hex[:8]}"
             final.rename(trash)
             shutil.rmtree(trash, ignore_errors=True)
         tmp.rename(final)
-        _fsync_dir(final.parent)
+        fsync_dir(final.parent)
 
     def discard(self, tmp: Path) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -221,7 +230,7 @@ class Cache:
                     shutil.rmtree(d, ignore_errors=True)
 
 
-def _fsync_dir(path: Path) -> None:
+def fsync_dir(path: Path) -> None:
     with contextlib.suppress(OSError):
         fd = os.open(path, os.O_RDONLY)
         try:

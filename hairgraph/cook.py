@@ -19,6 +19,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import psutil
+
 from . import __version__
 from .artifacts import artifact_type, copy_export
 from .atomic import atomic_write_text
@@ -36,7 +38,7 @@ from .cache import (
 )
 from .errors import DataError
 from .graph import _SCHEME, Graph, NodeSpec
-from .node import Context
+from .node import Context, Node
 from .progress import Reporter
 
 REVIEW_STAGE = "hair.usda"
@@ -86,8 +88,7 @@ class Cooker:
         """The cook key of node ``name`` (digesting the files it reads, once per run)."""
         if name not in self._keys:
             spec = self.graph.nodes[name]
-            self._keys[name] = node_key(spec.type.name, spec.type.version,
-                                        self._key_params(spec), self.input_keys(spec))
+            self._keys[name] = cook_key(spec.type, spec.params, self.input_keys(spec))
         return self._keys[name]
 
     def input_keys(self, spec: NodeSpec) -> dict[str, str]:
@@ -110,49 +111,64 @@ class Cooker:
                 self._override_digests[name] = digest_tree(deps)
         return self._override_digests[name]
 
-    @staticmethod
-    def _key_params(spec: NodeSpec) -> dict:
-        out = {}
-        for decl in spec.type.params:
-            value = spec.params[decl.name]
-            if decl.type == "path" and value is not None and not _SCHEME.match(value):
-                value = {"digest": digest_with_references(value) if decl.references
-                         else digest_path(value, decl.path_kind)}
-            out[decl.name] = value
-        return out
-
     def is_cached(self, name: str) -> bool:
         return self.mode in ("auto", "read") and self.cache.lookup(self.key(name)) is not None
 
     # Cooking ------------------------------------------------------------------------------
     def run(self, out_dir: Path, target: str | None = None) -> list[NodeResult]:
-        """Cook ``target`` and what it needs (default: every node); fill ``out_dir``."""
+        """Cook ``target`` and what it needs (default: every node); fill ``out_dir``.
+
+        Every node is cooked (into the cache) before anything is placed in ``out_dir``, so a
+        node that fails leaves the folder as the previous run left it: all old or all new.
+        """
         names = self.graph.needed_for(target) if target else list(self.graph.order)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        previous = _read_report(out_dir / REPORT)
+        self._refuse_overrides_in(out_dir)
         self.cache.clean_stale_tmp()
         results: list[NodeResult] = []
         try:
             for i, name in enumerate(names):
-                spec = self.graph.nodes[name]
-                self.reporter.status(f"{name} ({spec.type.name}) [{i + 1}/{len(names)}]")
-                base, span = i / len(names), 1.0 / len(names)
-
-                def report(fraction: float, text: str = "", _b=base, _s=span, _n=name) -> None:
-                    self.reporter.progress(_b + _s * min(max(fraction, 0.0), 1.0),
-                                           f"{_n}: {text}" if text else _n)
-
-                result = self._cook_one(spec, report)
-                self._export(spec, result, out_dir, previous)
-                results.append(result)
-                self.reporter.progress((i + 1) / len(names), f"{name}: {result.status}")
-            self._write_review(out_dir, results, previous)
-            self._write_report(out_dir, results, target)
+                results.append(self._cook_reporting(name, i, len(names)))
+            self._fill_run_folder(out_dir, results, target)
         finally:
             self.reporter.done()
             if self._scratch is not None:
                 shutil.rmtree(self._scratch, ignore_errors=True)
         return results
+
+    def _cook_reporting(self, name: str, i: int, total: int) -> NodeResult:
+        spec = self.graph.nodes[name]
+        self.reporter.status(f"{name} ({spec.type.name}) [{i + 1}/{total}]")
+        base, span = i / total, 1.0 / total
+
+        def report(fraction: float, text: str = "") -> None:
+            self.reporter.progress(base + span * min(max(fraction, 0.0), 1.0),
+                                   f"{name}: {text}" if text else name)
+
+        result = self._cook_one(spec, report)
+        self.reporter.progress((i + 1) / total, f"{name}: {result.status}")
+        return result
+
+    def _fill_run_folder(self, out_dir: Path, results: list[NodeResult], target) -> None:
+        """Place every output, the review stage and, last, ``cook.json`` in ``out_dir``;
+        remove what an earlier run placed there that this run does not produce."""
+        out_dir.mkdir(parents=True, exist_ok=True)
+        previous = _read_report(out_dir / REPORT)
+        for result in results:
+            self._export(self.graph.nodes[result.node], result, out_dir, previous)
+        self._write_review(out_dir, results, previous)
+        _remove_stale(out_dir, previous, results)
+        self._write_report(out_dir, results, target)
+
+    def _refuse_overrides_in(self, out_dir: Path) -> None:
+        """hairgraph never writes an override layer: refuse an output folder holding one."""
+        folder = out_dir.resolve()
+        for spec in self.graph.nodes.values():
+            if spec.override is not None and spec.override.resolve().is_relative_to(folder):
+                raise DataError(
+                    f"the output folder {out_dir} holds this node's override layer "
+                    f"{spec.override}; a run rewrites its output folder, so keep override "
+                    "layers outside it (copy the layer elsewhere and name that copy)",
+                    node=spec.name, field="override", line=spec.line)
 
     def _cook_one(self, spec: NodeSpec, report) -> NodeResult:
         key = self.key(spec.name)
@@ -186,16 +202,11 @@ class Cooker:
 
     def _compute(self, spec: NodeSpec, key: str, folder: Path, report):
         inputs = {port: self._load(up, out) for port, (up, out) in spec.inputs.items()}
-        memo, store = None, None
-        prefix = {"type": spec.type.name, "version": spec.type.version}
-        if self.mode in ("auto", "write"):
-            store = self.cache
-
-            def memo(parts: dict, build, _p=prefix):
-                return self.cache.memo({**_p, **parts}, build)
+        store = self.cache.memo_store() if self.mode in ("auto", "write") else None
         ctx = Context(node=spec.name, inputs=inputs, params=dict(spec.params),
-                      workdir=folder, progress=report, memo=memo, memo_store=store,
-                      memo_prefix=prefix)
+                      workdir=folder, progress=report, input_keys=self.input_keys(spec),
+                      memo_store=store,
+                      memo_prefix={"type": spec.type.name, "version": spec.type.version})
         provenance = {
             "node": spec.name, "type": spec.type.name, "version": spec.type.version,
             "params": spec.params, "inputs": self.input_keys(spec), "cacheKey": key,
@@ -281,18 +292,23 @@ class Cooker:
         (export or copy_export)(src, dest)
 
     def _write_review(self, out_dir: Path, results: list[NodeResult], previous: dict) -> None:
-        variants, keys, camera = [], [], None
+        """The review stage: every output's ``review`` hook says which slot it fills."""
+        variants, slots, keys = [], {}, []
         for r in results:
             spec = self.graph.nodes[r.node]
             for name, dest in r.outputs.items():
-                if spec.type.output(name).type == "Camera" and camera is None:
-                    camera = out_dir / dest
-                    keys.append(["camera", dest, r.key])
-                if spec.type.output(name).type == "Strands":
-                    overrides = [spec.override] if spec.override else []
+                kind = artifact_type(spec.type.output(name).type)
+                part = kind.review(out_dir / dest) if kind.review else None
+                if part is None:
+                    continue
+                if part.role == "variant":
+                    overrides = [spec.override] if spec.override and kind.composable else []
                     label = r.node if len(r.outputs) == 1 else f"{r.node}_{name}"
-                    variants.append((label, out_dir / dest, overrides))
+                    variants.append((label, part.layer, overrides))
                     keys.append([label, dest, [str(o) for o in overrides], r.key])
+                elif part.role not in slots:  # the first camera, the first head
+                    slots[part.role] = part.layer
+                    keys.append([part.role, str(part.layer.relative_to(out_dir)), r.key])
         if not variants:
             return
         path = out_dir / REVIEW_STAGE
@@ -302,7 +318,8 @@ class Cooker:
             return
         from .review import write_review_stage
 
-        write_review_stage(path, variants, selected=selected, camera_layer=camera)
+        write_review_stage(path, variants, selected=selected, camera_layer=slots.get("camera"),
+                           head_layer=slots.get("head"))
 
     def _final_variant(self, variants) -> str:
         names = [v[0] for v in variants]
@@ -328,6 +345,25 @@ class Cooker:
         atomic_write_text(out_dir / REPORT, json.dumps(report, indent=1))
 
 
+def cook_key(node_type: type[Node], params: dict[str, Any], input_keys: dict[str, str]) -> str:
+    """The cache key of one cook of ``node_type`` (Gaffer's hash contract): its type and
+    version, every param that affects the result (files named by path params as digests of
+    exactly the files the node reads), the keys of its inputs and the digest of the model
+    and data files it declares (``Node.data_files``). Scheduling params stay out."""
+    key_params = {}
+    for decl in node_type.params:
+        if not decl.affects_result:
+            continue
+        value = params[decl.name]
+        if decl.type == "path" and value is not None and not _SCHEME.match(value):
+            value = {"digest": digest_with_references(value) if decl.references
+                     else digest_path(value, decl.path_kind, decl.suffixes)}
+        key_params[decl.name] = value
+    files = node_type.data_files(params)
+    data = digest_tree([Path(f) for f in files], root=None) if files else None
+    return node_key(node_type.name, node_type.version, key_params, input_keys, data)
+
+
 def _link_folder(src: Path, dest: Path) -> None:
     """Point ``dest`` at the cached folder ``src`` with a symlink, replacing what was there."""
     tmp = dest.with_name(f".tmp-{dest.name}")
@@ -349,6 +385,21 @@ def _result(spec: NodeSpec, status: str, seconds: float, peak: float, key: str,
     )
 
 
+def _remove_stale(out_dir: Path, previous: dict, results: list[NodeResult]) -> None:
+    """Delete files an earlier run placed in ``out_dir`` that this run did not produce."""
+    placed = {name for r in results for name in [*r.outputs.values(), *r.extras]}
+    for node in previous.get("nodes", {}).values():
+        for name in [*node.get("outputs", {}).values(), *node.get("extras", [])]:
+            stale = out_dir / name
+            if name in placed or Path(name).name != name:
+                continue  # still ours, or not a plain file name (never leave out_dir)
+            with contextlib.suppress(FileNotFoundError):
+                if stale.is_dir() and not stale.is_symlink():
+                    shutil.rmtree(stale)
+                else:
+                    stale.unlink()
+
+
 def _read_report(path: Path) -> dict:
     import json
 
@@ -361,24 +412,17 @@ def _rss_high_water_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _statm_pages(pid) -> int:
+def _resident_mb() -> float:
+    """Resident memory of this process and every process it started (workers), MB."""
     try:
-        with open(f"/proc/{pid}/statm") as f:
-            return int(f.read().split()[1])
-    except (FileNotFoundError, ProcessLookupError, IndexError, ValueError):
-        return 0  # a worker that just exited
-
-
-def _child_pids() -> list[str]:
-    """Direct children of this process (e.g. database workers), from /proc."""
-    pids: list[str] = []
-    for task in os.listdir("/proc/self/task"):
-        try:
-            with open(f"/proc/self/task/{task}/children") as f:
-                pids += f.read().split()
-        except OSError:
-            continue
-    return pids
+        me = psutil.Process()
+        total = me.memory_info().rss
+        for child in me.children(recursive=True):
+            with contextlib.suppress(psutil.Error):
+                total += child.memory_info().rss
+        return total / 2**20
+    except psutil.Error:
+        return _rss_high_water_mb()
 
 
 class _PeakMemory:
@@ -388,17 +432,10 @@ class _PeakMemory:
         self.interval = interval_s
         self.mb = 0.0
         self._stop = threading.Event()
-        self._page_mb = os.sysconf("SC_PAGE_SIZE") / 2**20
 
-    def _rss(self) -> float:
-        """Resident memory of this process and its worker processes, MB."""
-        try:
-            total = _statm_pages("self")
-            for child in _child_pids():
-                total += _statm_pages(child)
-            return total * self._page_mb
-        except OSError:
-            return _rss_high_water_mb()
+    @staticmethod
+    def _rss() -> float:
+        return _resident_mb()
 
     def _watch(self) -> None:
         while not self._stop.wait(self.interval):

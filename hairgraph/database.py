@@ -23,6 +23,7 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
@@ -42,7 +43,7 @@ class DatabaseError(DataError):
 
 @dataclass(frozen=True)
 class BuildParams:
-    """Parameters of a database build (all recorded in the manifest)."""
+    """Parameters of a database build (recorded in the manifest, but for ``workers``)."""
 
     grid_mm: float = 2.0
     coarse_factor: int = 4  # 8 mm preview grid
@@ -59,8 +60,50 @@ class BuildParams:
     #: A custom head description (None: the standard head).
     head: str | None = None
 
+    def recorded(self) -> dict:
+        """What the manifest records: every param that shapes the result (not ``workers``)."""
+        return {k: v for k, v in self.__dict__.items() if k != "workers"}
+
 
 # ----------------------------------------------------------------------------- reading
+
+
+@dataclass(frozen=True, eq=False)
+class StandardRoots:
+    """The standard root set of a database, R roots on the scalp (frame H, mm).
+
+    Attributes
+    ----------
+    positions : (R, 3) float, mm.
+    normals : (R, 3) float, unit scalp normals.
+    uv : (R, 2) float, scalp (azimuth, elevation) coordinates.
+    mirror : (R,) int, index of each root's mirror image about x = 0 (an involution).
+    """
+
+    FIELDS: ClassVar[tuple[str, ...]] = ("positions", "normals", "uv", "mirror")
+
+    positions: np.ndarray
+    normals: np.ndarray
+    uv: np.ndarray
+    mirror: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class CoarseCopy:
+    """Retrieval's coarse copy (ALGORITHMS §3.4): E examples, S' kept strands, n' samples.
+
+    Attributes
+    ----------
+    points : (E, S', n', 3) float32, mm; every example, mirrors included.
+    valid : (E, S') bool, the strand exists in that example.
+    root_index : (S',) int, the standard root of each kept strand.
+    sample_index : (n',) int, which of the full strands' samples were kept.
+    """
+
+    points: np.ndarray
+    valid: np.ndarray
+    root_index: np.ndarray
+    sample_index: np.ndarray
 
 
 class Database:
@@ -103,11 +146,11 @@ class Database:
             raise IndexError(f"example {i} out of range (database has {len(self)})")
         return (i - n, True) if i >= n else (i, False)
 
-    def roots(self) -> dict:
-        """Standard roots: ``positions (R,3)``, ``normals (R,3)``, ``uv (R,2)``, ``mirror (R,)``."""
+    def roots(self) -> StandardRoots:
+        """The standard roots the examples grow from."""
         if self._roots is None:
             with np.load(self.path / self.manifest["roots"]) as data:
-                self._roots = {k: data[k] for k in data.files}
+                self._roots = StandardRoots(**{k: data[k] for k in StandardRoots.FIELDS})
         return self._roots
 
     def head_mesh(self) -> dict:
@@ -124,7 +167,7 @@ class Database:
         hair = read_strands(self.path / self.originals[src]["strands"])
         x, valid = hair.to_fixed(self.manifest["build"]["root_count"])
         if mirrored:
-            x, valid = mirror_strands(x, valid, self.roots()["mirror"])
+            x, valid = mirror_strands(x, valid, self.roots().mirror)
         return x, valid
 
     def field(self, i: int, coarse: bool = False):
@@ -137,16 +180,15 @@ class Database:
             field = OrientationField.from_arrays(data)
         return mirror_field(field) if mirrored else field
 
-    def coarse(self) -> dict:
-        """Retrieval's coarse copy: ``points (E, S', n', 3) float32`` (every example, mirrors
-        included) and ``root_index (S',)`` of the kept strands, ``valid (E, S')``."""
+    def coarse(self) -> CoarseCopy:
+        """Retrieval's coarse copy of every example (mirrors included)."""
         return self.coarse_of(self.path / self.manifest["coarse"])
 
     @staticmethod
-    def coarse_of(path: Path) -> dict:
+    def coarse_of(path: Path) -> CoarseCopy:
         with np.load(path) as data:
-            return {"points": data["points"].astype(np.float32), "valid": data["valid"],
-                    "root_index": data["root_index"], "sample_index": data["sample_index"]}
+            return CoarseCopy(points=data["points"].astype(np.float32), valid=data["valid"],
+                              root_index=data["root_index"], sample_index=data["sample_index"])
 
     def summary(self) -> str:
         """A few lines describing the database (``hairgraph db info``)."""
@@ -239,7 +281,7 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
     _write_coarse(out, entries, roots.mirror, params)
     manifest = {
         "hairgraph_database": FORMAT, "created": time.strftime("%Y-%m-%d %H:%M:%S"),
-        "build": params.__dict__, "grid": grid_doc,
+        "build": params.recorded(), "grid": grid_doc,
         "grid_coarse": _grid_doc(grid.downsample(params.coarse_factor)),
         "head": "head.usdc", "roots": "roots.npz", "coarse": "coarse.npz",
         "examples": entries, "build_seconds": time.time() - start,
@@ -249,7 +291,7 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
         from .view import contact_sheet
 
         coarse = Database.coarse_of(out / "coarse.npz")
-        previews = [Strands.from_fixed(coarse["points"][i], coarse["valid"][i])
+        previews = [Strands.from_fixed(coarse.points[i], coarse.valid[i])
                     for i in range(len(entries))]  # the originals, every 4th strand
         contact_sheet(previews, [e["name"] for e in entries], out / "contact_sheet.png",
                       head={"points": head.vertices, "faces": head.faces})

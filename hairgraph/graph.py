@@ -17,6 +17,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from .artifacts import artifact_type
 from .errors import DataError, GraphError, ParamError
 from .node import Node
 from .params import parse_cli_value
@@ -133,6 +134,8 @@ def _build(doc, path: Path, cli: dict[str, str], registry: Registry, env) -> Gra
     for spec in nodes.values():
         _check_inputs(spec, nodes, raw_nodes[spec.name])
     order = _topological(nodes)
+    for name in order:
+        _validate(nodes[name], nodes)
     outputs = {}
     raw_out = doc.get("outputs") or LineMap()
     for key, ref in raw_out.items():
@@ -269,43 +272,67 @@ def _node(name, raw, registry: Registry, gparams, env, base: Path, line) -> Node
                          f"{', '.join(registry.names())})", node=name, field="type",
                          line=_line(raw, "type"))
     raw_params = raw.get("params") or LineMap()
-    params: dict[str, Any] = {}
     for key in raw_params:
         if cls.param(key) is None:
             known = ", ".join(p.name for p in cls.params) or "none"
             raise ParamError(f"unknown param of {cls.name} (params: {known})",
                              node=name, field=f"params.{key}", line=_line(raw_params, key))
-    for decl in cls.params:
-        pline = _line(raw_params, decl.name) or line
-        try:
-            if decl.name in raw_params:
-                value = substitute(raw_params[decl.name], gparams, env, f"params.{decl.name}")
-            elif decl.required:
-                raise ParamError("this param is required", field=decl.name)
-            else:
-                value = decl.default
-            value = decl.coerce(value)
-            if decl.type == "path" and value is not None:
-                value = _absolute(value, base)
-                _check_path(decl, value)
-        except DataError as exc:
-            if exc.field and not exc.field.startswith("params."):
-                exc.field = f"params.{exc.field}"
-            raise exc.with_context(node=name, line=pline) from None
-        params[decl.name] = value
-    override = None
-    if raw.get("override"):
-        text = substitute(raw["override"], gparams, env, "override")
-        override = Path(_absolute(str(text), base))
-        if not override.is_file():
-            raise GraphError(f"override layer not found: {override}", node=name,
-                             field="override", line=_line(raw, "override"))
-        if not any(o.type == "Strands" for o in cls.outputs):
-            raise GraphError(f"{cls.name} has no curve output for an override layer to "
-                             "compose over", node=name, field="override",
-                             line=_line(raw, "override"))
+    params = {decl.name: _param_value(decl, raw_params, gparams, env, base,
+                                      where=dict(node=name, line=_line(raw_params, decl.name)
+                                                 or line))
+              for decl in cls.params}
+    override = _override(cls, name, raw, gparams, env, base)
     return NodeSpec(name=name, type=cls, params=params, inputs={}, override=override,
                     line=line, param_lines=dict(getattr(raw_params, "key_lines", {})))
+
+
+def _param_value(decl, raw_params, gparams, env, base: Path, where: dict):
+    """One param's checked value: from the graph (substituted) or its default."""
+    try:
+        if decl.name in raw_params:
+            value = substitute(raw_params[decl.name], gparams, env, f"params.{decl.name}")
+        elif decl.required:
+            raise ParamError("this param is required", field=decl.name)
+        else:
+            value = decl.default
+        value = decl.coerce(value)
+        if decl.type == "path" and value is not None:
+            value = _absolute(value, base)
+            _check_path(decl, value)
+    except DataError as exc:
+        if exc.field and not exc.field.startswith("params."):
+            exc.field = f"params.{exc.field}"
+        raise exc.with_context(**where) from None
+    return value
+
+
+def _override(cls, name: str, raw, gparams, env, base: Path) -> Path | None:
+    """The node's artist override layer (checked to exist and to have something to compose
+    over), or None."""
+    if not raw.get("override"):
+        return None
+    where = dict(node=name, field="override", line=_line(raw, "override"))
+    text = substitute(raw["override"], gparams, env, "override")
+    override = Path(_absolute(str(text), base))
+    if not override.is_file():
+        raise GraphError(f"override layer not found: {override}", **where)
+    if not any(artifact_type(o.type).composable for o in cls.outputs):
+        raise GraphError(f"{cls.name} has no curve output for an override layer to "
+                         "compose over", **where)
+    return override
+
+
+def _validate(spec: NodeSpec, nodes: dict[str, NodeSpec]) -> None:
+    """The node type's own checks across params and inputs (``Node.validate``)."""
+    connected = {decl.name: None for decl in spec.type.inputs}
+    for port, (up, out) in spec.inputs.items():
+        connected[port] = nodes[up].type.output(out).type
+    try:
+        spec.type.validate(dict(spec.params), connected)
+    except DataError as exc:
+        field = exc.field or ""
+        line = spec.param_lines.get(field.removeprefix("params.")) or spec.line
+        raise exc.with_context(node=spec.name, line=line) from None
 
 
 def _check_path(decl, value: str) -> None:

@@ -10,6 +10,7 @@ and visualisations.
 
 from __future__ import annotations
 
+import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +26,10 @@ DEFAULT_MAX_PIXELS = 64_000_000
 
 # Rec. 709 / sRGB luma weights.
 _LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
+
+
+#: EXR header attribute holding the original file of a cached image (see write_exr).
+SOURCE_ATTRIBUTE = "hairgraph:source"
 
 
 class ImageError(DataError):
@@ -234,6 +239,7 @@ def read_image(path: str | os.PathLike, max_pixels: int = DEFAULT_MAX_PIXELS) ->
         alpha = spec.alpha_channel if 0 <= spec.alpha_channel < nc else None
         colorspace = _colorspace(spec, is_float)
         orientation = spec.get_int_attribute("Orientation", 1)
+        source = _stored_source(spec)
     finally:
         inp.close()
     px = np.asarray(px, dtype=np.float32).reshape(h, w, nc)
@@ -244,10 +250,20 @@ def read_image(path: str | os.PathLike, max_pixels: int = DEFAULT_MAX_PIXELS) ->
         channel_names=names,
         colorspace=colorspace,
         alpha=alpha,
-        path=str(path),
-        bit_depth=bits,
-        sample_format=fmt,
+        path=source.get("path", str(path)),
+        bit_depth=int(source.get("bit_depth", bits)),
+        sample_format=str(source.get("sample_format", fmt)),
     )
+
+
+def _stored_source(spec) -> dict:
+    """The original file's description stored by :func:`write_exr` (``source``), or {}."""
+    text = spec.get_string_attribute(SOURCE_ATTRIBUTE, "")
+    try:
+        doc = json.loads(text) if text else {}
+    except ValueError:
+        return {}
+    return doc if isinstance(doc, dict) else {}
 
 
 def read_exr_channels(
@@ -329,6 +345,7 @@ def write_exr(
     channels: dict[str, np.ndarray],
     pixel_type: str = "float",
     colorspace: str | None = None,
+    source: dict | None = None,
 ) -> None:
     """Atomically write named (H, W) float channels to an OpenEXR file (zip compression).
 
@@ -338,6 +355,9 @@ def write_exr(
     pixel_type : "float" (32-bit) or "half" (16-bit).
     colorspace : recorded as ``oiio:ColorSpace`` (e.g. "sRGB" for photo pixels kept encoded),
         so :func:`read_image` reports it back; None leaves EXR's default (linear).
+    source : the original file's ``path``, ``bit_depth`` and ``sample_format``, stored in the
+        header so that :func:`read_image` of this file reports the user's file (errors name
+        it) and its true depth, not the cached copy's.
     """
     path = Path(path)
     if not channels:
@@ -355,6 +375,8 @@ def write_exr(
     attrs = {"compression": "zip"}
     if colorspace is not None:
         attrs["oiio:ColorSpace"] = colorspace
+    if source is not None:
+        attrs[SOURCE_ATTRIBUTE] = json.dumps(source)
     _write(path, np.stack(arrays, axis=-1), pixel_type, names, attrs)
 
 

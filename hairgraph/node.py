@@ -12,9 +12,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from .params import Param, params_schema
+
+if TYPE_CHECKING:
+    from .memo import MemoStore
 
 
 @dataclass(frozen=True)
@@ -49,11 +52,11 @@ class Context:
         are kept in the cache entry and copied to the run's output folder as
         ``<node>.<filename>``.
     progress : ``progress(fraction in [0, 1], status="")`` reports progress of this node.
-    memo : ``memo(parts: dict, build: (folder: Path) -> None) -> Path`` caches one piece of a
-        long computation (e.g. one example of a database build) under a key made of
-        ``parts`` plus the node type and version: ``build`` runs only if that piece is not
-        stored yet, into a temporary folder renamed into place when it returns. A cook that
-        is killed part-way resumes from the pieces already stored.
+    input_keys : the cache key of each connected input (what the node would read), so a
+        memoised piece can be keyed on some inputs only (e.g. a projection of the database
+        that must not be rebuilt when only the strokes change).
+    memo_store : where memoised pieces live (the cache's store, or one inside ``workdir``).
+    memo_prefix : the node type and version, part of every piece's name.
     """
 
     node: str
@@ -61,34 +64,36 @@ class Context:
     params: dict[str, Any]
     workdir: Path
     progress: Callable[..., None] = field(default=lambda fraction, status="": None)
-    memo: Callable[[dict, Callable[[Path], None]], Path] | None = None
-    memo_store: Any = None  # the engine's cache (None: pieces live in workdir only)
-    memo_prefix: dict = field(default_factory=dict)  # node type and version, for memo keys
+    input_keys: dict[str, str] = field(default_factory=dict)
+    memo_store: MemoStore | None = None
+    memo_prefix: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.memo is None:
-            self.memo = self._uncached_memo
+        if self.memo_store is None:
+            from .memo import MemoStore
+
+            self.memo_store = MemoStore(self.workdir / ".memo")
+
+    def memo_parts(self, parts: dict) -> dict:
+        """The full name of a piece: ``parts`` plus the node type and version."""
+        return {**self.memo_prefix, **parts}
 
     def memo_folder(self, parts: dict) -> Path:
-        """Where the memo piece for ``parts`` lives (in the cache, or in ``workdir``)."""
-        from .cache import canonical_json, sha256
+        """Where the memo piece for ``parts`` lives (built or not)."""
+        return self.memo_store.folder(self.memo_parts(parts))
 
-        key = sha256(canonical_json({**self.memo_prefix, **parts}))
-        if self.memo_store is not None:
-            return self.memo_store.root / "memo" / key[:2] / key
-        return self.workdir / ".memo" / key[:16]
+    def memo(self, parts: dict, build: Callable[[Path], None]) -> Path:
+        """Cache one piece of a long computation (e.g. one example of a database build).
 
-    def _uncached_memo(self, parts: dict, build: Callable[[Path], None]) -> Path:
-        folder = self.memo_folder(parts)
-        if not (folder / "entry.json").exists():
-            folder.mkdir(parents=True, exist_ok=True)
-            build(folder)
-            (folder / "entry.json").write_text("{}")
-        return folder
+        ``build(folder)`` runs only if the piece named by ``parts`` (plus the node type and
+        version) is not stored yet, into a temporary folder committed when it returns. A cook
+        that is killed part-way resumes from the pieces already stored. Returns the folder.
+        """
+        return self.memo_store.get(self.memo_parts(parts), build)
 
     def memo_map(self, pieces: list[tuple[dict, tuple]], fn: Callable[..., None],
                  workers: int = 2, label: str = "") -> list[Path]:
-        """Like :attr:`memo` for many pieces at once, built in parallel worker processes.
+        """Like :meth:`memo` for many pieces at once, built in parallel worker processes.
 
         ``pieces`` are ``(parts, args)``: piece i is built by ``fn(folder, *args_i)`` (``fn``
         a module-level function, ``args`` picklable) unless stored already. Progress is
@@ -97,18 +102,6 @@ class Context:
         from .parallel import memo_map
 
         return memo_map(self, pieces, fn, workers=workers, label=label)
-
-    def _uncached_memo(self, parts: dict, build: Callable[[Path], None]) -> Path:
-        import hashlib
-        import json
-
-        name = hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode())
-        folder = self.workdir / ".memo" / name.hexdigest()[:16]
-        if not (folder / ".done").exists():
-            folder.mkdir(parents=True, exist_ok=True)
-            build(folder)
-            (folder / ".done").write_text("")
-        return folder
 
     def extra_file(self, name: str) -> Path:
         """Path for an extra output file named ``name`` inside ``workdir``."""
@@ -140,6 +133,24 @@ class Node:
 
     def compute(self, ctx: Context) -> dict[str, Any]:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    @classmethod
+    def validate(cls, params: dict[str, Any], inputs: dict[str, str | None]) -> None:
+        """Checks across params and inputs, run by ``hairgraph check`` before anything cooks.
+
+        ``params`` are the resolved values; ``inputs`` maps every input port to the type of
+        what is connected to it, or None. Raise :class:`~hairgraph.errors.DataError` with
+        ``field="params.<name>"`` (or ``inputs.<port>``) for a combination that cannot cook,
+        e.g. a method that needs an input that is not connected. Each param alone is already
+        checked against its declaration.
+        """
+
+    @classmethod
+    def data_files(cls, params: dict[str, Any]) -> list[Path]:
+        """Model and data files the node reads beyond its path params (a landmark model,
+        a detector's cascades, a catalogue's source) for these params. Their contents enter
+        the cache key, so replacing one re-cooks the node."""
+        return []
 
     # Declarations, looked up by name -------------------------------------------------------
     @classmethod

@@ -11,7 +11,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing
 import shutil
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -23,54 +22,48 @@ def _run(fn: Callable[..., None], folder: str, args: tuple) -> str:
 
 def memo_map(ctx, pieces: list[tuple[dict, tuple]], fn: Callable[..., None], workers: int = 2,
              label: str = "") -> list[Path]:
-    """See :meth:`hairgraph.node.Context.memo_map`."""
+    """See :meth:`hairgraph.node.Context.memo_map`. Pieces commit through the same
+    :meth:`~hairgraph.memo.MemoStore.commit` as :meth:`~hairgraph.node.Context.memo`."""
     store = ctx.memo_store
-    finals: list[Path] = []
-    todo: list[int] = []
-    for i, (parts, _) in enumerate(pieces):
-        final = ctx.memo_folder(parts)
-        finals.append(final)
-        if not (final / "entry.json").exists():
-            todo.append(i)
-    done = len(pieces) - len(todo)
-    if todo:
-        scratch_root = (store.root / "tmp") if store is not None else ctx.workdir / ".memo"
-        scratch_root.mkdir(parents=True, exist_ok=True)
-        workers = max(1, min(workers, len(todo)))
-        folders = {i: Path(tempfile.mkdtemp(prefix="memo-", dir=scratch_root)) for i in todo}
-        try:
-            if workers == 1:
-                results = ((i, _run(fn, str(folders[i]), pieces[i][1])) for i in todo)
-                for i, _ in results:
-                    done = _commit(ctx, store, folders[i], finals[i], pieces[i][0], done,
-                                   len(pieces), label)
-            else:
-                context = multiprocessing.get_context("spawn")
-                with cf.ProcessPoolExecutor(workers, mp_context=context) as pool:
-                    futures = {pool.submit(_run, fn, str(folders[i]), pieces[i][1]): i
-                               for i in todo}
-                    for future in cf.as_completed(futures):
-                        i = futures[future]
-                        future.result()
-                        done = _commit(ctx, store, folders[i], finals[i], pieces[i][0], done,
-                                       len(pieces), label)
-        finally:
-            for folder in folders.values():
-                shutil.rmtree(folder, ignore_errors=True)
+    names = [ctx.memo_parts(parts) for parts, _ in pieces]
+    finals = [store.folder(name) for name in names]
+    todo = [i for i, name in enumerate(names) if not store.is_complete(name)]
+    progress = _Progress(ctx, len(pieces) - len(todo), len(pieces), label)
+    if not todo:
+        return finals
+    folders = {i: store.scratch() for i in todo}
+    try:
+        for i in _built(fn, folders, pieces, todo, workers):
+            if not store.is_complete(names[i]):
+                store.commit(folders[i], names[i])
+            progress.step()
+    finally:
+        for folder in folders.values():
+            shutil.rmtree(folder, ignore_errors=True)
     return finals
 
 
-def _commit(ctx, store, folder: Path, final: Path, parts: dict, done: int, total: int,
-            label: str) -> int:
-    import json
+def _built(fn, folders: dict[int, Path], pieces, todo: list[int], workers: int):
+    """Build the pieces ``todo``; yield each index as its folder is complete."""
+    workers = max(1, min(workers, len(todo)))
+    if workers == 1:
+        for i in todo:
+            _run(fn, str(folders[i]), pieces[i][1])
+            yield i
+        return
+    context = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(workers, mp_context=context) as pool:
+        futures = {pool.submit(_run, fn, str(folders[i]), pieces[i][1]): i for i in todo}
+        for future in cf.as_completed(futures):
+            future.result()
+            yield futures[future]
 
-    if not (final / "entry.json").exists():
-        (folder / "entry.json").write_text(json.dumps({"memo": parts}, default=str))
-        final.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            folder.rename(final)
-        except OSError:  # another cook committed the same piece meanwhile: keep theirs
-            pass
-    done += 1
-    ctx.progress(done / total, f"{label} {done}/{total}".strip())
-    return done
+
+class _Progress:
+    def __init__(self, ctx, done: int, total: int, label: str) -> None:
+        self.ctx, self.done, self.total, self.label = ctx, done, total, label
+
+    def step(self) -> None:
+        self.done += 1
+        self.ctx.progress(self.done / self.total,
+                          f"{self.label} {self.done}/{self.total}".strip())

@@ -37,6 +37,10 @@ class Param:
     optional : the value may be null (``None``), e.g. an optional mask file.
     references : the file is a JSON object whose string values may name other files
         (relative to it); those files' contents enter the cache key too.
+    suffixes : for ``dir``/``glob`` paths, the file suffixes the node reads (lower case,
+        with the dot); the cache key covers exactly those files. Empty: every file.
+    affects_result : False for params that only schedule work (worker processes, chunk
+        sizes): they stay out of the cache key, so changing them re-cooks nothing.
     """
 
     name: str
@@ -51,6 +55,8 @@ class Param:
     path_kind: str = "file"
     optional: bool = False
     references: bool = False
+    suffixes: tuple[str, ...] = ()
+    affects_result: bool = True
 
     def __post_init__(self) -> None:
         if self.type not in PARAM_TYPES:
@@ -66,13 +72,9 @@ class Param:
 
     def json_schema(self) -> dict:
         """The JSON Schema of this param's value (as written in a graph file)."""
-        number = {"int": "integer", "float": "number"}
-        if self.type in number:
-            schema: dict = {"type": number[self.type]}
-            if self.minimum is not None:
-                schema["minimum"] = self.minimum
-            if self.maximum is not None:
-                schema["maximum"] = self.maximum
+        if self.type in ("int", "float"):
+            schema: dict = {"type": "integer" if self.type == "int" else "number",
+                            **self._bounds()}
         elif self.type == "bool":
             schema = {"type": "boolean"}
         elif self.type in ("string", "path"):
@@ -80,19 +82,27 @@ class Param:
         elif self.type == "enum":
             schema = {"enum": list(self.choices)}
         else:
-            item: dict = {"type": "integer" if self.type == "ints" else "number"}
-            if self.minimum is not None:
-                item["minimum"] = self.minimum
-            if self.maximum is not None:
-                item["maximum"] = self.maximum
-            schema = {"type": "array", "items": item}
-            if self.length is not None:
-                schema["minItems"] = schema["maxItems"] = self.length
+            schema = self._list_schema()
         if self.optional:
             schema = {"anyOf": [schema, {"type": "null"}]}
         schema["description"] = self.doc + (f" [{self.unit}]" if self.unit else "")
         if not self.required:
             schema["default"] = self.default
+        return schema
+
+    def _bounds(self) -> dict:
+        bounds = {}
+        if self.minimum is not None:
+            bounds["minimum"] = self.minimum
+        if self.maximum is not None:
+            bounds["maximum"] = self.maximum
+        return bounds
+
+    def _list_schema(self) -> dict:
+        item = {"type": "integer" if self.type == "ints" else "number", **self._bounds()}
+        schema = {"type": "array", "items": item}
+        if self.length is not None:
+            schema["minItems"] = schema["maxItems"] = self.length
         return schema
 
     def describe(self) -> str:
@@ -125,18 +135,14 @@ class Param:
                 return None
             raise ParamError("a value is required (got null)", field=self.name)
         kind = self.type
-        if kind == "int":
-            value = _as_int(value, self.name)
-            self._check_range(value)
-        elif kind == "float":
-            value = _as_float(value, self.name)
+        if kind in ("int", "float"):
+            value = (_as_int if kind == "int" else _as_float)(value, self.name)
             self._check_range(value)
         elif kind == "bool":
             if not isinstance(value, bool):
                 raise ParamError(f"expected true or false, got {value!r}", field=self.name)
         elif kind in ("string", "path"):
-            if not isinstance(value, str) or not value:
-                raise ParamError(f"expected a non-empty string, got {value!r}", field=self.name)
+            self._check_string(value)
         elif kind == "enum":
             if value not in self.choices:
                 raise ParamError(
@@ -144,16 +150,25 @@ class Param:
                     field=self.name,
                 )
         else:
-            if not isinstance(value, list | tuple):
-                raise ParamError(f"expected a list of numbers, got {value!r}", field=self.name)
-            conv = _as_int if kind == "ints" else _as_float
-            value = [conv(v, self.name) for v in value]
-            if self.length is not None and len(value) != self.length:
-                raise ParamError(
-                    f"expected {self.length} numbers, got {len(value)}", field=self.name
-                )
-            for v in value:
-                self._check_range(v)
+            value = self._coerce_list(value)
+        return value
+
+    def _check_string(self, value: Any) -> None:
+        if not isinstance(value, str) or not value:
+            raise ParamError(f"expected a non-empty string, got {value!r}", field=self.name)
+        if "\0" in value:
+            raise ParamError("a string cannot contain a NUL byte", field=self.name)
+
+    def _coerce_list(self, value: Any) -> list:
+        if not isinstance(value, list | tuple):
+            raise ParamError(f"expected a list of numbers, got {value!r}", field=self.name)
+        conv = _as_int if self.type == "ints" else _as_float
+        value = [conv(v, self.name) for v in value]
+        if self.length is not None and len(value) != self.length:
+            raise ParamError(f"expected {self.length} numbers, got {len(value)}",
+                             field=self.name)
+        for v in value:
+            self._check_range(v)
         return value
 
     def _check_range(self, value: float) -> None:

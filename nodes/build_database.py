@@ -23,7 +23,8 @@ def database_params() -> list[Param]:
               doc="regrow strands from the standard roots through the example's field: auto "
                   "= only examples not already grown from them"),
         Param("workers", "int", default=2, minimum=1, maximum=64, unit="processes",
-              doc="examples processed in parallel"),
+              doc="examples processed in parallel (scheduling only: not in the cache key)",
+              affects_result=False),
         Param("contact_sheet", "bool", default=True,
               doc="render contact_sheet.png of every example"),
         head_param(),

@@ -20,7 +20,8 @@ class GenerateExamples(Node):
         Param("samples", "int", default=100, minimum=2, maximum=1000, unit="points",
               doc="points per strand"),
         Param("workers", "int", default=2, minimum=1, maximum=64, unit="processes",
-              doc="styles grown in parallel"),
+              doc="styles grown in parallel (scheduling only: not in the cache key)",
+              affects_result=False),
         head_param(),
     ]
 

@@ -37,6 +37,7 @@ class RenderPhoto(Node):
     def compute(self, ctx: Context) -> dict:
         import numpy as np
 
+        from hairgraph.artifacts.strokes import Strokes
         from hairgraph.hair.orientation2d import OrientationMap, orientation_to_rgb
         from hairgraph.hair.render_photo import linear_to_display, render_hair_photo, trace_strokes
         from hairgraph.hair.strokes import strokes_overlay, strokes_to_svg
@@ -76,4 +77,4 @@ class RenderPhoto(Node):
                                mask=shot.mask)
         size = (camera.width, camera.height)
         return {"image": image, "mask": shot.mask, "map": truth,
-                "strokes": {"image_size": size, "strokes": strokes}}
+                "strokes": Strokes(strokes=strokes, image_size=size)}

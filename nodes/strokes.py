@@ -60,4 +60,6 @@ class Strokes(Node):
         write_png(ctx.extra_file("overlay.png"), strokes_overlay(canvas, strokes))
         if warnings:
             (ctx.extra_file("warnings.txt")).write_text("\n".join(warnings) + "\n")
-        return {"strokes": {"image_size": size, "strokes": strokes}}
+        from hairgraph.artifacts.strokes import Strokes as StrokesValue
+
+        return {"strokes": StrokesValue(strokes=strokes, image_size=size)}

@@ -30,10 +30,9 @@ def drooping(roots, side: float, length: float = 120.0, n: int = 40):
 def built(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("db")
     ctx = Context(node="db", inputs={}, params={}, workdir=tmp / "work",
-                  memo_store=Cache(tmp / "cache"))
+                  memo_store=Cache(tmp / "cache").memo_store(),
+                  memo_prefix={"type": "test", "version": 1})
     ctx.workdir.mkdir()
-    ctx.memo_prefix = {"type": "test", "version": 1}
-    ctx.memo = lambda parts, build: ctx.memo_store.memo({**ctx.memo_prefix, **parts}, build)
     _, roots, _ = load_standard(standard_geometry(ctx, ROOTS, 0))
     writer = ExampleSetWriter(tmp / "examples")
     for name, side in (("down", 0.0), ("swept_left", 0.8)):
@@ -67,7 +66,7 @@ def test_strands_on_standard_roots_and_mirrors(built):
     assert valid.all() and x.shape == (ROOTS, 40, 3)
     assert np.allclose(x, source, atol=1e-3)
     xm, vm = db.strands(3)  # mirror of swept_left
-    sigma = db.roots()["mirror"]
+    sigma = db.roots().mirror
     expected = source[sigma] * np.array([-1.0, 1.0, 1.0], np.float32)
     assert vm.all() and np.allclose(xm, expected, atol=1e-3)
     assert np.allclose(xm[:, 0], roots.positions, atol=1e-3)  # mirrored strands keep the roots
@@ -88,11 +87,11 @@ def test_fields_mirror_and_follow_the_strands(built):
 def test_coarse_copy(built):
     db, *_ = built
     c = db.coarse()
-    assert c["points"].shape == (4, ROOTS // 4 if ROOTS % 4 == 0 else ROOTS // 4 + 1,
-                                 len(c["sample_index"]), 3)
-    assert c["sample_index"][-1] == 39  # the tip is always kept
+    assert c.points.shape == (4, ROOTS // 4 if ROOTS % 4 == 0 else ROOTS // 4 + 1,
+                                 len(c.sample_index), 3)
+    assert c.sample_index[-1] == 39  # the tip is always kept
     x, _ = db.strands(2)
-    assert np.allclose(c["points"][2], x[c["root_index"]][:, c["sample_index"]], atol=0.1)
+    assert np.allclose(c.points[2], x[c.root_index][:, c.sample_index], atol=0.1)
 
 
 def test_rebuild_reuses_every_piece(built):

@@ -12,7 +12,7 @@ from helpers import square_piece
 
 def make_ctx(tmp_path, store=True):
     ctx = Context(node="n", inputs={}, params={}, workdir=tmp_path / "work",
-                  memo_store=Cache(tmp_path / "cache") if store else None)
+                  memo_store=Cache(tmp_path / "cache").memo_store() if store else None)
     ctx.workdir.mkdir()
     ctx.memo_prefix = {"type": "T", "version": 1}
     return ctx
@@ -45,3 +45,35 @@ def test_without_a_cache_pieces_live_in_the_workdir(tmp_path):
     ctx = make_ctx(tmp_path, store=False)
     folders = ctx.memo_map([({"i": 2}, (2,))], square_piece, workers=1)
     assert folders[0].is_relative_to(ctx.workdir) and (folders[0] / "value.txt").read_text() == "4"
+
+
+@pytest.mark.parametrize("store", [True, False])
+def test_memo_and_memo_map_share_one_store(tmp_path, store):
+    """The same parts name the same piece whether built by memo or by memo_map: one key
+    scheme, one completion marker, one commit."""
+    ctx = make_ctx(tmp_path, store=store)
+    built = []
+
+    def build(folder):
+        built.append(folder)
+        square_piece(folder, 3)
+
+    by_memo = ctx.memo({"i": 3}, build)
+    (by_map,) = ctx.memo_map([({"i": 3}, (3,))], square_piece, workers=1)
+    assert by_map == by_memo and len(built) == 1  # memo_map found memo's piece
+    (other,) = ctx.memo_map([({"i": 4}, (4,))], square_piece, workers=1)
+    assert ctx.memo({"i": 4}, build) == other and len(built) == 1  # and the reverse
+    assert (other / "entry.json").is_file() and (other / "value.txt").read_text() == "16"
+
+
+def test_a_killed_build_leaves_no_piece(tmp_path):
+    ctx = make_ctx(tmp_path)
+
+    def dies(folder):
+        (folder / "half.txt").write_text("x")
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        ctx.memo({"i": 9}, dies)
+    assert not ctx.memo_folder({"i": 9}).exists()
+    assert not list((tmp_path / "cache" / "tmp").iterdir())

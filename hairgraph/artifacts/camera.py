@@ -1,0 +1,40 @@
+"""The ``Camera`` artifact: the photo's camera as a USD layer (``/Camera``) plus a JSON of
+K, R, t and the image size (beside it as ``<name>.json``).
+
+The value is a :class:`hairgraph.hair.camera.Camera` (weak perspective or pinhole).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..atomic import atomic_write_text
+from ..hair.camera import Camera
+from . import ArtifactType, ReviewPart
+
+__all__ = ["ARTIFACT", "Camera"]
+
+
+def _write(value: Camera, path: Path, provenance: dict) -> None:
+    from ..usd_io import write_camera
+
+    description = value.to_dict()
+    write_camera(path, value.usd_camera_params(), description, provenance)
+    atomic_write_text(path.with_suffix(".json"), json.dumps(description, indent=1))
+
+
+def _read(path: Path, overrides: list[Path]) -> Camera:
+    from ..hair.camera import camera_from_dict
+    from ..usd_io import read_camera_json
+
+    return camera_from_dict(read_camera_json(path), source=str(path))
+
+
+def _review(path: Path) -> ReviewPart:
+    return ReviewPart("camera", path)
+
+
+ARTIFACT = ArtifactType(
+    "Camera", 1, ".usda", _write, _read, review=_review,
+    doc="the photo's camera: USD layer with /Camera, plus <name>.json (K, R, t, image size)")
