@@ -1,4 +1,8 @@
-"""The catalogue: named base styles (a salon menu), one function per style family."""
+"""The catalogue: named base styles (a salon menu), one function per style family.
+
+Seeds are assigned in catalogue order, so a new style goes at the end of its family and the
+order of the families is fixed.
+"""
 
 from __future__ import annotations
 
@@ -7,16 +11,21 @@ from dataclasses import replace
 from .params import StyleParams
 
 
-def _catalogue() -> dict[str, StyleParams]:
-    """The named base styles (a salon menu); seeds are assigned in order."""
-    styles: list[StyleParams] = []
+class _Menu:
+    """The styles added so far, in order."""
 
-    def add(name: str, base: StyleParams | None = None, **kw) -> StyleParams:
+    def __init__(self) -> None:
+        self.styles: list[StyleParams] = []
+
+    def add(self, name: str, base: StyleParams | None = None, **kw) -> StyleParams:
         s = replace(base, name=name, **kw) if base is not None else StyleParams(name=name, **kw)
-        styles.append(s)
+        self.styles.append(s)
         return s
 
-    # --- very short and short ---------------------------------------------------------------
+
+def _short(menu: _Menu) -> tuple[StyleParams, StyleParams]:
+    """Very short and short cuts (buzz, crew, crops, quiff, ...); returns crew cut, slick back."""
+    add = menu.add
     buzz = add("buzz_cut", length_mm=5.0, lift_mm=2.0, gravity=0.0, stiffness_mm=200,
                volume_mm=0.3, hug=0.8, noise=0.2, length_noise=0.1)
     add("buzz_receding", buzz, receding_mm=28.0, bald_crown_mm=0.0)
@@ -59,6 +68,12 @@ def _catalogue() -> dict[str, StyleParams]:
         length_sides_mm=-10.0, length_nape_mm=-10.0, parting="slick_back", flow_weight=0.6,
         lift_mm=3.0, lift_fringe_mm=45.0, lift_top_mm=18.0, gravity=0.2, volume_mm=18.0,
         stiffness_mm=110, hug=0.8, comb_mm=30.0, flow_hold=1.0)
+    return crew, slick
+
+
+def _undercuts(menu: _Menu, crew: StyleParams, slick: StyleParams) -> None:
+    """Undercuts, mohawks, receding and shaved-side cuts."""
+    add = menu.add
     add("undercut_long_top", crew, length_mm=90.0, length_top_mm=50.0, length_fringe_mm=60.0,
         undercut_y_mm=80.0, parting="left", part_x_mm=26.0, gravity=0.9, stiffness_mm=45,
         volume_mm=5.0, lift_top_mm=5.0, hem_y_mm=None)
@@ -87,7 +102,11 @@ def _catalogue() -> dict[str, StyleParams]:
         shaved_side="right", shave_y_mm=118.0, parting="none", flow="left", flow_weight=2.5,
         whorl=0.2,
         gravity=1.1, stiffness_mm=40, volume_mm=5.0, hem_y_mm=-110.0)
-    # --- curly / coily short ----------------------------------------------------------------
+
+
+def _curly_short(menu: _Menu, crew: StyleParams) -> None:
+    """Short curls and coils (afros)."""
+    add = menu.add
     add("short_curly", crew, length_mm=30.0, length_top_mm=20.0, length_fringe_mm=10.0,
         length_sides_mm=-10.0, length_nape_mm=-12.0, lift_mm=10.0, lift_top_mm=14.0,
         gravity=0.2, volume_mm=6.0, curl_radius_mm=4.5, curl_pitch_mm=14.0, curl_start_mm=3.0,
@@ -103,7 +122,11 @@ def _catalogue() -> dict[str, StyleParams]:
                clump_count=900, clump_strength=0.35, noise=0.5)
     add("afro_large", afro, length_mm=105.0, length_top_mm=30.0, length_fringe_mm=-30.0,
         length_nape_mm=-50.0, curl_radius_mm=4.0, curl_pitch_mm=9.0)
-    # --- ear length, bobs, lobs ------------------------------------------------------------
+
+
+def _bobs(menu: _Menu, crew: StyleParams) -> None:
+    """Ear length, pixies, bobs and lobs."""
+    add = menu.add
     ear = StyleParams(length_mm=160.0, length_nape_mm=-20.0, hem_y_mm=-15.0, gravity=1.0,
                       stiffness_mm=40.0, volume_mm=5.0, hug=0.6)
     add("bowl_cut", ear, fringe="straight", fringe_y_mm=55.0, parting="none", whorl=0.8)
@@ -138,7 +161,11 @@ def _catalogue() -> dict[str, StyleParams]:
     add("lob_wavy_side_part", lob, parting="left", curl_radius_mm=6.0, curl_pitch_mm=55.0,
         volume_mm=8.0, clump_strength=0.3)
     add("lob_curtain_fringe", lob, fringe="curtain", fringe_y_mm=52.0)
-    # --- shoulder length --------------------------------------------------------------------
+
+
+def _shoulder(menu: _Menu) -> None:
+    """Shoulder length."""
+    add = menu.add
     sh = StyleParams(length_mm=360.0, length_nape_mm=-30.0, hem_y_mm=-215.0, gravity=1.2,
                      stiffness_mm=36.0, volume_mm=7.0, hug=0.6, parting="centre",
                      clump_count=300, clump_strength=0.2)
@@ -153,7 +180,11 @@ def _catalogue() -> dict[str, StyleParams]:
     add("shoulder_layered", sh, length_top_mm=-120.0, length_fringe_mm=-150.0,
         length_crown_mm=-60.0, hem_y_mm=-240.0, length_mm=330.0, volume_mm=10.0,
         parting="right", clump_strength=0.35)
-    # --- long -------------------------------------------------------------------------------
+
+
+def _long(menu: _Menu) -> StyleParams:
+    """Long, mid-back and waist length; returns the long base."""
+    add = menu.add
     lg = StyleParams(length_mm=560.0, length_nape_mm=-20.0, hem_y_mm=-340.0, gravity=1.3,
                      stiffness_mm=35.0, volume_mm=7.0, hug=0.6, parting="centre",
                      clump_count=320, clump_strength=0.2)
@@ -189,7 +220,12 @@ def _catalogue() -> dict[str, StyleParams]:
     add("waist_straight", lg, length_mm=860.0, hem_y_mm=-560.0, hem_v_mm=20.0)
     add("waist_wavy", lg, length_mm=860.0, hem_y_mm=-560.0, curl_radius_mm=7.0,
         curl_pitch_mm=80.0, clump_strength=0.35, volume_mm=9.0)
-    # --- gathers ----------------------------------------------------------------------------
+    return lg
+
+
+def _gathers(menu: _Menu, lg: StyleParams) -> None:
+    """Ponytails, pigtails, buns and half-up styles."""
+    add = menu.add
     pony = StyleParams(length_mm=400.0, gravity=1.2, stiffness_mm=35.0, volume_mm=2.0,
                        hug=0.8, gather="ponytail_high", tail_length_mm=300.0,
                        clump_count=260, clump_strength=0.25)
@@ -211,7 +247,18 @@ def _catalogue() -> dict[str, StyleParams]:
     hu = replace(lg, gather="half_up", tail_length_mm=380.0, gather_split_y_mm=60.0)
     add("half_up", hu)
     add("half_up_wavy", hu, curl_radius_mm=6.0, curl_pitch_mm=60.0, clump_strength=0.35)
-    return {s.name: replace(s, seed=i + 1) for i, s in enumerate(styles)}
+
+
+def _catalogue() -> dict[str, StyleParams]:
+    """The named base styles, family by family; seeds are assigned in order."""
+    menu = _Menu()
+    crew, slick = _short(menu)
+    _undercuts(menu, crew, slick)
+    _curly_short(menu, crew)
+    _bobs(menu, crew)
+    _shoulder(menu)
+    _gathers(menu, _long(menu))
+    return {s.name: replace(s, seed=i + 1) for i, s in enumerate(menu.styles)}
 
 
 CATALOGUE: dict[str, StyleParams] = _catalogue()

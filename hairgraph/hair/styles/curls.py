@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 from scipy import sparse
-from scipy.spatial import cKDTree
 
 from hairgraph.hair.frames import cross, tangents, transport_frames
+from hairgraph.hair.helix import helix_offsets, helix_speed
+from hairgraph.hair.kmeans import kmeans
 
 from ._common import dot, normalise, smoothstep
 from .params import StyleParams
@@ -15,24 +16,15 @@ from .scalp import Scalp
 _CLUMP_REACH_MM = 25.0  # clumping fades for strands this far from their clump's mean
 
 def clump_labels(sc: Scalp, comb: np.ndarray, valid: np.ndarray, count: int, rng) -> np.ndarray:
-    """(R,) int clump label: a few Lloyd iterations on root positions (+ comb, so a clump never
-    straddles the part)."""
-    r = len(valid)
+    """(R,) int clump label: k-means (4 Lloyd iterations) of the valid roots' positions (mm)
+    and comb directions (x 25 mm, so a clump never straddles the part); every root gets the
+    label of its nearest clump centre."""
     idx = np.flatnonzero(valid)
-    labels = np.zeros(r, dtype=np.int64)
     if idx.size == 0:
-        return labels
+        return np.zeros(len(valid), dtype=np.int64)
     count = int(min(max(count, 1), max(idx.size // 3, 1)))
     feat = np.hstack([sc.pos, 25.0 * comb])
-    centres = feat[rng.choice(idx, count, replace=False)]
-    for _ in range(4):
-        _, lab = cKDTree(centres).query(feat[idx])
-        w = np.bincount(lab, minlength=count).astype(np.float64)
-        sums = np.stack([np.bincount(lab, feat[idx, c], minlength=count) for c in range(6)], 1)
-        keep = w > 0
-        centres[keep] = sums[keep] / w[keep, None]
-    _, lab = cKDTree(centres).query(feat)
-    return lab.astype(np.int64)
+    return kmeans(feat[idx], count, rng, iterations=4, assign=feat)[1]
 
 
 def curl(p, x, length, comb, labels, start, rng) -> np.ndarray:
@@ -73,13 +65,13 @@ def curl(p, x, length, comb, labels, start, rng) -> np.ndarray:
             grow = 1.0 + p.curl_growth * sv / np.maximum(length[:, None], 1e-9)
             return (rad0[:, None] * ramp * grow).astype(np.float32)
 
-        speed = np.sqrt(1.0 + (2 * np.pi * radius(s) / pitch[:, None]) ** 2)
+        speed = helix_speed(radius(s), pitch[:, None])
         s = even_arc(x, s, speed)
         x = along(x, s / np.maximum(length[:, None], 1e-9) * (m - 1))
         rad = radius(s)
-        th = 2 * np.pi * s / pitch[:, None] + phase[:, None]
-        off[..., 0] += rad * np.cos(th)
-        off[..., 1] += rad * np.sin(th)
+        du, dv = helix_offsets(s, rad, pitch[:, None], phase[:, None])
+        off[..., 0] += du
+        off[..., 1] += dv
         u, v = transport_frames(x, comb)
     else:  # a wobble needs no twist-free frame: any smooth perpendicular pair will do
         t = tangents(x)
