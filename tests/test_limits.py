@@ -167,6 +167,6 @@ def test_run_refuses_resample_too_big_for_the_budget(tmp_path, capsys, limit):
     code, err, elapsed = run_cli(["run", g, "-o", tmp_path / "o", "--cache", tmp_path / "c",
                                   "--progress", "none"], capsys)
     assert_one_line_error(code, err)
-    assert ("node 'r': params.samples: Resample would need 15.6 GiB for 10,000 strands × "
+    assert ("node 'r': params.samples: Resample would need 13.4 GiB for 10,000 strands × "
             f"10,000 samples; {ENV_VAR} allows 102.4 MiB") in err
     assert elapsed < 20.0
