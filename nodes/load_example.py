@@ -1,8 +1,12 @@
 """LoadExample: real hairstyles from files, aligned to the standard head."""
 
+from hairgraph.formats import supported_formats
 from hairgraph.node import Context, Node, Output
 from hairgraph.params import Param
 from hairgraph_nodes._head import head_param
+
+#: The files LoadExample reads from a folder or glob (and so the files its key digests).
+HAIR_SUFFIXES = tuple(sorted(supported_formats()))
 
 
 class LoadExample(Node):
@@ -11,7 +15,7 @@ class LoadExample(Node):
     version = 1
     outputs = [Output("examples", "Examples", "the hairstyles in frame H (mm), one per file")]
     params = [
-        Param("path", "path", path_kind="glob",
+        Param("path", "path", path_kind="glob", suffixes=HAIR_SUFFIXES,
               doc="one hair file, a folder (every supported file in it) or a glob pattern"),
         Param("up_axis", "enum", default="y", choices=("y", "z"),
               doc="the file's up axis; z-up files are turned to hairgraph's y-up"),
@@ -34,13 +38,14 @@ class LoadExample(Node):
     def compute(self, ctx: Context) -> dict:
         import numpy as np
 
+        from hairgraph.cache import expand_path
         from hairgraph.errors import NodeFailure
         from hairgraph.examples import ExampleSetWriter
-        from hairgraph.formats import read_hair, supported_formats
+        from hairgraph.formats import read_hair
         from hairgraph.hair.align import Z_UP_TO_Y_UP, euler_xyz, fit_roots_to_scalp
 
         p = ctx.params
-        files = _expand(p["path"], set(supported_formats()))
+        files = expand_path(p["path"], HAIR_SUFFIXES)
         if not files:
             raise NodeFailure(f"no supported hair file in {p['path']}", field="params.path")
         base = euler_xyz(p["rotate"]) @ (Z_UP_TO_Y_UP if p["up_axis"] == "z" else np.eye(3))
@@ -84,17 +89,3 @@ def _spread_scale(roots, scalp) -> float:
 
     spread = lambda x: float(np.sqrt(((x - x.mean(0)) ** 2).sum(1).mean()))  # noqa: E731
     return spread(scalp) / max(spread(roots), 1e-9)
-
-
-def _expand(value: str, extensions: set[str]):
-    """The hair files a path param names: a file, a folder's supported files, or a glob."""
-    import glob
-    from pathlib import Path
-
-    p = Path(value)
-    if p.is_file():
-        return [p]
-    if p.is_dir():
-        return sorted(f for f in p.iterdir() if f.suffix.lower() in extensions)
-    return sorted(Path(f) for f in glob.glob(value, recursive=True)
-                  if Path(f).suffix.lower() in extensions)
