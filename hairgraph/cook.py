@@ -318,8 +318,7 @@ class Cooker:
             return
         from .review import write_review_stage
 
-        write_review_stage(path, variants, selected=selected, camera_layer=slots.get("camera"),
-                           head_layer=slots.get("head"))
+        write_review_stage(path, variants, selected=selected, slots=slots)
 
     def _final_variant(self, variants) -> str:
         names = [v[0] for v in variants]

@@ -56,8 +56,7 @@ def write_review_stage(
     path: str | os.PathLike,
     variants: Sequence[tuple[str, str | os.PathLike, Sequence[str | os.PathLike]]],
     selected: str,
-    head_layer: str | os.PathLike | None = None,
-    camera_layer: str | os.PathLike | None = None,
+    slots: dict[str, str | os.PathLike] | None = None,
 ) -> None:
     """Write the review stage (``hair.usda``) atomically.
 
@@ -68,7 +67,9 @@ def write_review_stage(
         order; ``override layers[0]`` is the strongest. Override layers without a ``/Hair``
         prim contribute nothing and are skipped.
     selected : the variant selected by default (usually the final node).
-    head_layer, camera_layer : referenced (their default prim) at ``/Head`` and ``/Camera``.
+    slots : other layers by review role (``camera``, ``head``: see
+        :data:`hairgraph.artifacts.REVIEW_ROLES`), each referenced (its default prim) at the
+        root prim named after its role (``/Camera``, ``/Head``).
 
     Paths inside the review stage's folder are written relative to it (``./...``).
 
@@ -107,8 +108,7 @@ def write_review_stage(
         refs.append(Sdf.Reference(_asset_path(Path(src.realPath), folder), hair_path))
         variant.primSpec.referenceList.prependedItems = refs
     hair.variantSelections[VARIANT_SET] = selected
-    if head_layer is not None:
-        _reference(Sdf.PrimSpec(layer, "Head", Sdf.SpecifierDef), Path(head_layer), folder)
-    if camera_layer is not None:
-        _reference(Sdf.PrimSpec(layer, "Camera", Sdf.SpecifierDef), Path(camera_layer), folder)
+    for role, slot_layer in sorted((slots or {}).items()):
+        prim = Sdf.PrimSpec(layer, role.title(), Sdf.SpecifierDef)
+        _reference(prim, Path(slot_layer), folder)
     _export(layer, path)

@@ -65,8 +65,8 @@ def pipeline(tmp_path):
 
 def test_each_variant_composes_its_node_layer(pipeline):
     review = pipeline["out"] / "hair.usda"
-    write_review_stage(review, pipeline["variants"], "deform", pipeline["head"],
-                       pipeline["camera"])
+    write_review_stage(review, pipeline["variants"], "deform", slots={"head": pipeline["head"],
+                       "camera": pipeline["camera"]})
     stage = Usd.Stage.Open(str(review))
     assert UsdGeom.GetStageMetersPerUnit(stage) == pytest.approx(0.001)
     assert UsdGeom.GetStageUpAxis(stage) == "Y"
@@ -106,7 +106,7 @@ def test_two_overrides_first_wins(pipeline, tmp_path):
 
 def test_paths_relative_inside_folder_absolute_outside(pipeline):
     review = pipeline["out"] / "hair.usda"
-    write_review_stage(review, pipeline["variants"], "grow", pipeline["head"])
+    write_review_stage(review, pipeline["variants"], "grow", slots={"head": pipeline["head"]})
     text = review.read_text()
     assert "@./deform.hair.usdc@</Hair>" in text
     assert "@./head.usdc@</Head>" in text
@@ -116,8 +116,8 @@ def test_paths_relative_inside_folder_absolute_outside(pipeline):
 
 def test_review_stage_validates(pipeline):
     review = pipeline["out"] / "hair.usda"
-    write_review_stage(review, pipeline["variants"], "deform", pipeline["head"],
-                       pipeline["camera"])
+    write_review_stage(review, pipeline["variants"], "deform", slots={"head": pipeline["head"],
+                       "camera": pipeline["camera"]})
     assert validate_layer(review) == []
 
 
