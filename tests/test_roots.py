@@ -128,3 +128,26 @@ def test_greedy_mis_matches_sequential_greedy():
 def test_bad_count_raises(head):
     with pytest.raises(ValueError, match="count"):
         scalp_roots(head, count=1)
+
+
+def _with_scalp(head, keep):
+    import dataclasses
+
+    return dataclasses.replace(head, scalp_faces=keep)
+
+
+def test_a_head_without_scalp_is_a_data_error(head):
+    from hairgraph.errors import DataError
+    from hairgraph.hair.roots import RootsError
+
+    with pytest.raises(RootsError, match="no scalp faces") as err:
+        scalp_roots(_with_scalp(head, np.zeros_like(head.scalp_faces)), count=10)
+    assert isinstance(err.value, DataError)
+
+
+def test_a_tiny_scalp_still_gets_its_roots(head):
+    """The Poisson radius follows the scalp area, so even one face takes the roots."""
+    keep = np.zeros_like(head.scalp_faces)
+    keep[np.flatnonzero(head.scalp_faces)[:3]] = True
+    roots = scalp_roots(_with_scalp(head, keep), count=400)
+    assert len(roots.positions) == 400

@@ -167,7 +167,7 @@ class Grid:
         vals = vol.reshape(self.size, -1)
         if vals.dtype != out_dtype:
             vals = vals.astype(out_dtype)
-        u = self.world_to_index(pts.reshape(-1, 3))
+        u = self.world_to_index(pts.reshape(-1, 3)).astype(out_dtype)
         res = trilinear_index(vals, self.dims, u, fill)
         if vol.ndim == 3:
             return res[:, 0].reshape(lead)
@@ -234,16 +234,34 @@ def trilinear_weights(frac: np.ndarray) -> np.ndarray:
     return w
 
 
+def lerp_corners(corners: np.ndarray, frac: np.ndarray) -> np.ndarray:
+    """Trilinear blend of cell corners: separable lerps along z, then y, then x.
+
+    Parameters
+    ----------
+    corners : (8, N, C) corner values, corner-major in the order of :func:`corner_offsets`.
+    frac : (N, 3) fractional position in the cell, in [0, 1], dtype of ``corners``.
+
+    Returns
+    -------
+    (N, C) in the dtype of ``corners``.
+    """
+    c = corners[0::2] + frac[:, 2:3] * (corners[1::2] - corners[0::2])
+    c = c[0::2] + frac[:, 1:2] * (c[1::2] - c[0::2])
+    return c[0] + frac[:, 0:1] * (c[1] - c[0])
+
+
 def trilinear_index(
     values: np.ndarray, dims: np.ndarray, u: np.ndarray, fill: float = 0.0
 ) -> np.ndarray:
-    """Trilinear interpolation on a flattened volume at voxel coordinates.
+    """Trilinear interpolation on a flattened volume at voxel coordinates: THE sampler of the
+    hair library (grids, SDFs, orientation fields all sample through it).
 
     Parameters
     ----------
     values : (Nx*Ny*Nz, C) float, the volume flattened in C order.
     dims : (3,) int.
-    u : (N, 3) float voxel coordinates.
+    u : (N, 3) float voxel coordinates; the cell arithmetic runs in u's precision.
     fill : value for points outside ``[0, N - 1]^3``.
 
     Returns
@@ -251,11 +269,9 @@ def trilinear_index(
     (N, C) with the dtype of ``values``.
     """
     dims = np.asarray(dims, dtype=np.int64)
-    offs = corner_offsets(dims)
-    base, frac, inside = cell_of(dims, u.astype(values.dtype, copy=False))
-    corners = np.take(values, base[:, None] + offs, axis=0)  # (N, 8, C)
-    w = trilinear_weights(frac)
-    out = np.matmul(w[:, None, :], corners)[:, 0]
+    base, frac, inside = cell_of(dims, u)
+    corners = np.take(values, corner_offsets(dims)[:, None] + base[None, :], axis=0)  # (8, N, C)
+    out = lerp_corners(corners, frac.astype(values.dtype, copy=False))
     out[~inside] = fill
     return out
 

@@ -15,6 +15,9 @@ from functools import cached_property
 import numpy as np
 from scipy import ndimage, sparse
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial.transform import Rotation
+
+from hairgraph.hair.grid import Grid, trilinear_index
 
 __all__ = [
     "LANDMARK_MIRROR",
@@ -76,20 +79,21 @@ def _smax(a: np.ndarray, b: np.ndarray, k: float) -> np.ndarray:
     return -_smin(-a, -b, k)
 
 
+def _rotated_frame(p: np.ndarray, c, axis: str, deg: float) -> np.ndarray:
+    """Points ``p (N, 3)`` expressed in a frame rotated by ``deg`` about +``axis`` through ``c``
+    (the inverse rotation applied to ``p - c``)."""
+    q = p - np.asarray(c, dtype=np.float64)
+    return Rotation.from_euler(axis, deg, degrees=True).apply(q, inverse=True)
+
+
 def _rot_x(p: np.ndarray, c, deg: float) -> np.ndarray:
     """Points ``p`` expressed in a frame rotated by ``deg`` about +x through ``c``."""
-    t = np.radians(deg)
-    q = p - np.asarray(c, dtype=np.float64)
-    cy, sy = np.cos(t), np.sin(t)
-    return np.stack([q[:, 0], cy * q[:, 1] + sy * q[:, 2], -sy * q[:, 1] + cy * q[:, 2]], axis=1)
+    return _rotated_frame(p, c, "x", deg)
 
 
 def _rot_y(p: np.ndarray, c, deg: float) -> np.ndarray:
     """Points ``p`` expressed in a frame rotated by ``deg`` about +y through ``c``."""
-    t = np.radians(deg)
-    q = p - np.asarray(c, dtype=np.float64)
-    ct, st = np.cos(t), np.sin(t)
-    return np.stack([ct * q[:, 0] - st * q[:, 2], q[:, 1], st * q[:, 0] + ct * q[:, 2]], axis=1)
+    return _rotated_frame(p, c, "y", deg)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -916,7 +920,8 @@ def build_standard_head(resolution_mm: float = 2.0) -> StandardHead:
 
 @dataclass(frozen=True, eq=False)
 class SDFGrid:
-    """A signed distance field on a regular grid (positive outside), frame H, mm.
+    """A signed distance field (positive outside) on a :class:`~hairgraph.hair.grid.Grid`,
+    frame H, mm. A value holder: sampling goes through the grid's one trilinear sampler.
 
     Node (i, j, k) sits at origin + spacing * (i, j, k).
 
@@ -931,45 +936,29 @@ class SDFGrid:
     spacing: float
     values: np.ndarray
 
+    @cached_property
+    def grid(self) -> Grid:
+        """The grid of ``values``."""
+        return Grid(origin=self.origin, spacing=self.spacing, dims=self.values.shape)
+
     @property
     def upper(self) -> np.ndarray:
         """(3,) float64, mm, position of the last node."""
-        return self.origin + self.spacing * (np.array(self.values.shape) - 1)
+        return self.grid.upper
 
     @cached_property
-    def _table(self) -> np.ndarray:
-        """(Nx*Ny*Nz, 4) float32: value and np.gradient (x, y, z) at every node."""
+    def table(self) -> np.ndarray:
+        """(Nx*Ny*Nz, 4) float32: value and np.gradient (x, y, z) at every node (16 B/node)."""
         v = self.values.astype(np.float32)
         grads = np.gradient(v, self.spacing) if min(v.shape) > 1 else [np.zeros_like(v)] * 3
         return np.stack([v, *grads], axis=-1).reshape(-1, 4).astype(np.float32)
 
-    def _trilinear(self, p: np.ndarray) -> np.ndarray:
-        """(N, 4) float64: trilinear value and gradient at points inside the grid box."""
-        shape = np.array(self.values.shape)
-        f = (p - self.origin) / self.spacing
-        i0 = np.clip(np.floor(f).astype(np.int64), 0, shape - 2)
-        t = np.clip(f - i0, 0.0, 1.0)
-        sy, sz = shape[1] * shape[2], shape[2]
-        base = i0[:, 0] * sy + i0[:, 1] * sz + i0[:, 2]
-        table = self._table
-        out = np.zeros((len(p), 4))
-        wx = (1.0 - t[:, 0], t[:, 0])
-        wy = (1.0 - t[:, 1], t[:, 1])
-        wz = (1.0 - t[:, 2], t[:, 2])
-        for dx in (0, 1):
-            for dy in (0, 1):
-                wxy = wx[dx] * wy[dy]
-                for dz in (0, 1):
-                    corner = np.take(table, base + (dx * sy + dy * sz + dz), axis=0)
-                    out += (wxy * wz[dz])[:, None] * corner
-        return out
-
     def sample(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Trilinear signed distance and unit gradient at points.
 
-        The gradient is the trilinear interpolation of ``np.gradient(values)`` (cached on
-        first use: 16 bytes per node). A point outside the grid gets d_box + dist_to_box
-        (positive), d_box being the value at the nearest point of the grid box.
+        The gradient is the trilinear interpolation of ``np.gradient(values)`` (:attr:`table`,
+        built on first use). A point outside the grid gets d_box + dist_to_box (positive),
+        d_box being the value at the nearest point of the grid box.
 
         Parameters
         ----------
@@ -981,7 +970,8 @@ class SDFGrid:
         """
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         q = np.clip(p, self.origin, self.upper)
-        vg = self._trilinear(q)
+        u = self.grid.world_to_index(q)
+        vg = trilinear_index(self.table, self.grid.dims, u).astype(np.float64)
         d, grad = vg[:, 0], vg[:, 1:]
         out_vec = p - q
         out_dist = np.linalg.norm(out_vec, axis=1)

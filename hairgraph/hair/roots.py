@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from hairgraph.errors import DataError
 from hairgraph.hair.head import StandardHead, scalp_coordinates
 
 __all__ = ["ScalpRoots", "scalp_roots"]
@@ -148,6 +149,76 @@ class _Candidates:
         return np.flatnonzero(acc & active)
 
 
+class RootsError(DataError):
+    """The head cannot carry the requested roots (no scalp, or a scalp too small)."""
+
+
+def _half_scalp_faces(head: StandardHead, v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Indices of the scalp faces on x >= 0 (the half the roots are placed on)."""
+    xs = v[f][:, :, 0]
+    half = np.flatnonzero(head.scalp_faces & (xs.min(axis=1) >= 0) & (xs.max(axis=1) > 0))
+    if half.size == 0:
+        raise RootsError("roots: the head has no scalp faces on x >= 0")
+    return half
+
+
+def _seam_candidates(cand, v, seam, r_hi):
+    """Candidates near the midline snapped onto the seam: (near_idx, snapped, seg, t)."""
+    seg_a, seg_b, _ = seam
+    near_idx = np.flatnonzero(cand[:, 0] < 0.5 * r_hi)
+    if seg_a.size and near_idx.size:
+        return (near_idx, *_snap_to_seam(cand[near_idx], v, seg_a, seg_b))
+    return np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros(0)
+
+
+def _roots_in(cands: _Candidates, sel: np.ndarray) -> int:
+    """Number of roots a selection gives: two per off-midline candidate, one per midline one."""
+    mid = sel >= cands.n
+    return 2 * int((~mid).sum()) + int(mid.sum())
+
+
+def _bisect_radius(cands: _Candidates, prio, count: int, r_lo: float, r_hi: float, area: float):
+    """Poisson-disk radius (bisection) giving at least ``count`` roots with the least excess.
+
+    Returns (excess, radius mm, selected candidates); RootsError when even the smallest
+    radius tried leaves the scalp short of roots.
+    """
+    best, most = None, 0
+    lo, hi = r_lo, r_hi
+    for _ in range(_BISECTION_STEPS):
+        r = 0.5 * (lo + hi)
+        sel = cands.select(r, prio)
+        tot = _roots_in(cands, sel)
+        most = max(most, tot)
+        if tot >= count:
+            excess = tot - count
+            better = best is None or excess < best[0] or (excess == best[0] and r > best[1])
+            if better and (excess % 2 == 0 or int((sel >= cands.n).sum()) > 0):
+                best = (excess, r, sel)
+            lo = r
+        else:
+            hi = r
+        if best is not None and best[0] <= 1:
+            break
+    if best is None:
+        raise RootsError(
+            f"roots: the scalp is too small for {count} roots: it takes at most {most} "
+            f"({count - most} short; scalp area {2.0 * area:.0f} mm^2); ask for fewer roots "
+            f"or use a head with a larger scalp region")
+    return best
+
+
+def _trim(sel: np.ndarray, mid: np.ndarray, excess: int):
+    """Drop the last accepted candidates so that exactly ``count`` roots remain."""
+    if excess % 2:
+        drop = np.flatnonzero(mid)[-1]
+        sel, mid = np.delete(sel, drop), np.delete(mid, drop)
+    if excess // 2:
+        drop = np.flatnonzero(~mid)[-(excess // 2) :]
+        sel, mid = np.delete(sel, drop), np.delete(mid, drop)
+    return sel, mid
+
+
 def scalp_roots(head: StandardHead, count: int = 10000, seed: int = 0) -> ScalpRoots:
     """Poisson-disk roots on the scalp, exactly mirror-symmetric, exactly ``count`` of them.
 
@@ -160,15 +231,16 @@ def scalp_roots(head: StandardHead, count: int = 10000, seed: int = 0) -> ScalpR
     Returns
     -------
     ScalpRoots. Roots come in acceptance order, each off-midline root followed by its mirror.
+
+    Raises
+    ------
+    RootsError (a DataError) when the head has no scalp or its scalp cannot take ``count``.
     """
     if count < 2:
         raise ValueError(f"roots.py: count must be >= 2, got {count}")
     v = np.asarray(head.vertices, dtype=np.float64)
     f = np.asarray(head.faces, dtype=np.int64)
-    xs = v[f][:, :, 0]
-    half = np.flatnonzero(head.scalp_faces & (xs.min(axis=1) >= 0) & (xs.max(axis=1) > 0))
-    if half.size == 0:
-        raise ValueError("roots.py: the head has no scalp faces on x >= 0")
+    half = _half_scalp_faces(head, v, f)
     rng = np.random.default_rng(seed)
     tri = v[f[half]]
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
@@ -177,66 +249,37 @@ def scalp_roots(head: StandardHead, count: int = 10000, seed: int = 0) -> ScalpR
     cand = np.einsum("nk,nkd->nd", bary, tri[fid])
     r_est = np.sqrt(0.7 * 2.0 * area.sum() / count)
     r_lo, r_hi = 0.25 * r_est, 2.5 * r_est
-
-    seg_a, seg_b, seg_owner = _seam_segments(v, f, half)
-    near_idx = np.flatnonzero(cand[:, 0] < 0.5 * r_hi)
-    if seg_a.size and near_idx.size:
-        snapped, seg, t = _snap_to_seam(cand[near_idx], v, seg_a, seg_b)
-    else:
-        near_idx = np.zeros(0, dtype=np.int64)
-        snapped, seg, t = np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros(0)
+    seam = _seam_segments(v, f, half)
+    near_idx, snapped, seg, t = _seam_candidates(cand, v, seam, r_hi)
     cands = _Candidates(cand, snapped, near_idx, r_hi)
     prio = rng.permutation(n_cand).astype(np.float64)
-
-    def total(sel):
-        mid = sel >= cands.n
-        return 2 * int((~mid).sum()) + int(mid.sum()), sel
-
-    best = None
-    lo, hi = r_lo, r_hi
-    for _ in range(_BISECTION_STEPS):
-        r = 0.5 * (lo + hi)
-        tot, sel = total(cands.select(r, prio))
-        if tot >= count:
-            mids = int((sel >= cands.n).sum())
-            excess = tot - count
-            if best is None or excess < best[0] or (excess == best[0] and r > best[1]):
-                if excess % 2 == 0 or mids > 0:
-                    best = (excess, r, sel)
-            lo = r
-        else:
-            hi = r
-        if best is not None and best[0] <= 1:
-            break
-    if best is None:
-        raise ValueError(f"roots.py: could not place {count} roots on the scalp")
-    excess, r, sel = best
+    excess, r, sel = _bisect_radius(cands, prio, count, r_lo, r_hi, float(area.sum()))
     sel = sel[np.argsort(prio[cands.owner[sel]], kind="stable")]
-    mid = sel >= cands.n
-    if excess % 2:
-        drop = np.flatnonzero(mid)[-1]
-        sel = np.delete(sel, drop)
-        mid = np.delete(mid, drop)
-    if excess // 2:
-        drop = np.flatnonzero(~mid)[-(excess // 2) :]
-        sel = np.delete(sel, drop)
-        mid = np.delete(mid, drop)
-
+    sel, mid = _trim(sel, sel >= cands.n, excess)
     # Positions, normals, faces of the accepted half.
     vn = np.asarray(head.vertex_normals, dtype=np.float64)
     off_c = sel[~mid]
-    pos_off = cand[off_c]
     face_off = half[fid[off_c]]
     nrm_off = np.einsum("nk,nkd->nd", bary[off_c], vn[f[face_off]])
     mid_k = sel[mid] - cands.n  # rows of the snapped arrays
+    seg_a, seg_b, seg_owner = seam
     sa, sb = seg_a[seg[mid_k]], seg_b[seg[mid_k]]
     tk = t[mid_k][:, None]
-    pos_mid = snapped[mid_k]
-    face_mid = seg_owner[seg[mid_k]]
     nrm_mid = (1.0 - tk) * vn[sa] + tk * vn[sb]
     nrm_mid[:, 0] = 0.0
+    off = (cand[off_c], nrm_off, face_off)
+    on_mid = (snapped[mid_k], nrm_mid, seg_owner[seg[mid_k]])
+    return _interleave(head, mid, off, on_mid, float(r))
 
-    # Interleave: in acceptance order, each off-midline root is followed by its mirror.
+
+def _interleave(head: StandardHead, mid: np.ndarray, off: tuple, on_mid: tuple, r: float):
+    """ScalpRoots in acceptance order, each off-midline root followed by its mirror.
+
+    ``off`` and ``on_mid`` are (positions, normals, faces) of the off-midline and the midline
+    roots of the accepted half.
+    """
+    pos_off, nrm_off, face_off = off
+    pos_mid, nrm_mid, face_mid = on_mid
     kinds = mid.astype(np.int64)  # 0 = off-midline pair, 1 = midline
     sizes = 2 - kinds
     start = np.cumsum(sizes) - sizes
@@ -266,5 +309,5 @@ def scalp_roots(head: StandardHead, count: int = 10000, seed: int = 0) -> ScalpR
         uv=uv,
         mirror=mirror,
         face_index=face,
-        radius_mm=float(r),
+        radius_mm=r,
     )

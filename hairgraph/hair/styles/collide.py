@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import functools
-import weakref
-from dataclasses import dataclass
 
 import numpy as np
 
-from hairgraph.hair.head import body_sdf
+from hairgraph.hair.grid import trilinear_index
+from hairgraph.hair.head import SDFGrid, body_sdf
 
 from ._common import dot, normalise
 
@@ -26,36 +25,22 @@ class SdfSampler:
     lower bound (distance to the box plus the clamped box value), enough for collisions.
     """
 
-    _cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
     def __init__(self, sdf) -> None:
         self.sdf = sdf
         self.grid = all(hasattr(sdf, a) for a in ("values", "origin", "spacing"))
         if not self.grid:
             return
-        try:
-            packed = SdfSampler._cache.get(sdf)
-        except TypeError:
-            packed = None
-        if packed is None:
-            vals = np.asarray(sdf.values, dtype=np.float32)
-            g = np.gradient(vals, float(sdf.spacing))
-            packed = np.stack([vals, *g], axis=-1).astype(np.float32)
-            try:
-                SdfSampler._cache[sdf] = packed
-            except TypeError:
-                pass
-        shape = np.array(packed.shape[:3], dtype=np.int64)
-        self.flat = packed.reshape(-1, 4)
-        self.shape = shape
-        self.origin = np.asarray(sdf.origin, dtype=np.float64)
-        self.h = float(sdf.spacing)
-        self.upper = self.origin + self.h * (shape - 1)
+        if not isinstance(sdf, SDFGrid):
+            sdf = SDFGrid(origin=np.asarray(sdf.origin, dtype=np.float64),
+                          spacing=float(sdf.spacing), values=np.asarray(sdf.values))
+        self.flat = sdf.table  # (value, gradient) per node, cached on the SDFGrid
+        self.shape = sdf.grid.dims
+        self.origin = sdf.grid.origin
+        self.h = sdf.grid.spacing
+        self.upper = sdf.grid.upper
         self.origin32 = self.origin.astype(np.float32)
         self.upper32 = self.upper.astype(np.float32)
-        sy, sz = shape[1] * shape[2], shape[2]
-        self.strides = np.array([sy, sz, 1], dtype=np.int64)
-        self.corners = np.array([0, 1, sz, sz + 1, sy, sy + 1, sy + sz, sy + sz + 1])
+        self.strides = np.array([self.shape[1] * self.shape[2], self.shape[2], 1], dtype=np.int64)
 
     def maybe_below(self, p: np.ndarray, level: float) -> np.ndarray:
         """(N,) bool, conservative: False only where the distance is surely >= ``level``.
@@ -83,13 +68,7 @@ class SdfSampler:
         lo, hi = (self.origin32, self.upper32) if single else (self.origin, self.upper)
         q = np.clip(p, lo, hi)
         f = (q - lo) * (1.0 / self.h)
-        i0 = np.minimum(f.astype(np.int64), self.shape - 2)
-        t = (f - i0).astype(np.float32)
-        # Corner-major gather (8, N, 4): the lerps below then run on contiguous blocks.
-        c = np.take(self.flat, self.corners[:, None] + (i0 @ self.strides)[None, :], axis=0)
-        c = c[0::2] + t[:, 2:3] * (c[1::2] - c[0::2])
-        c = c[0::2] + t[:, 1:2] * (c[1::2] - c[0::2])
-        c = c[0] + t[:, 0:1] * (c[1] - c[0])
+        c = trilinear_index(self.flat, self.shape, f)
         ft = np.float32 if single else np.float64
         d = c[:, 0].astype(ft)
         if raw:
@@ -112,13 +91,6 @@ _BODY_GRID_MM = 4.0
 BODY_MARGIN = 1.5
 
 
-@dataclass(frozen=True, eq=False)
-class _Grid:
-    origin: np.ndarray
-    spacing: float
-    values: np.ndarray
-
-
 @functools.lru_cache(maxsize=1)
 def body_sampler() -> SdfSampler:
     """Trilinear sampler of :func:`body_sdf` on a 4 mm grid, built once per process (~0.5 s).
@@ -131,7 +103,7 @@ def body_sampler() -> SdfSampler:
     axes = [lo[i] + _BODY_GRID_MM * np.arange(n[i]) for i in range(3)]
     pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     vals = body_sdf(pts).reshape(tuple(n)).astype(np.float32)
-    return SdfSampler(_Grid(origin=lo, spacing=_BODY_GRID_MM, values=vals))
+    return SdfSampler(SDFGrid(origin=lo, spacing=_BODY_GRID_MM, values=vals))
 
 
 def push_out(p: np.ndarray, sampler: SdfSampler, clear: float, rounds: int = 2) -> np.ndarray:
