@@ -23,6 +23,7 @@ test: install
 
 lint: install
 	$(VENV)/bin/ruff check .
+	$(PY) tools/check_redefinitions.py hairgraph nodes benchmarks tools tests
 
 bench: install
 	$(PY) benchmarks/usd_io.py
