@@ -9,16 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
 
 
 def euler_xyz(degrees: np.ndarray) -> np.ndarray:
     """(3, 3) rotation ``Rz @ Ry @ Rx`` for angles (x, y, z) in degrees (x applied first)."""
-    ax, ay, az = np.radians(np.asarray(degrees, dtype=np.float64))
-    cx, sx, cy, sy, cz, sz = np.cos(ax), np.sin(ax), np.cos(ay), np.sin(ay), np.cos(az), np.sin(az)
-    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
-    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    return rz @ ry @ rx
+    # Extrinsic x, then y, then z: the matrix Rz @ Ry @ Rx.
+    angles = np.asarray(degrees, dtype=np.float64)
+    return Rotation.from_euler("xyz", angles, degrees=True).as_matrix()
 
 
 Z_UP_TO_Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])

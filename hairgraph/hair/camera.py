@@ -25,6 +25,7 @@ from collections import defaultdict
 from typing import Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from ..errors import DataError
 
@@ -52,21 +53,6 @@ class CameraError(DataError):
 # --------------------------------------------------------------------------------------------
 
 
-def _rx(deg: float) -> np.ndarray:
-    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def _ry(deg: float) -> np.ndarray:
-    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _rz(deg: float) -> np.ndarray:
-    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def pose_matrix(yaw_deg: float, pitch_deg: float, roll_deg: float) -> np.ndarray:
     """Head rotation acting on frame-H coordinates, ``Rz(roll) @ Rx(pitch) @ Ry(yaw)``.
 
@@ -80,7 +66,8 @@ def pose_matrix(yaw_deg: float, pitch_deg: float, roll_deg: float) -> np.ndarray
     -------
     (3, 3) float64 rotation.
     """
-    return _rz(roll_deg) @ _rx(pitch_deg) @ _ry(yaw_deg)
+    # Extrinsic y, then x, then z: the matrix Rz(roll) @ Rx(pitch) @ Ry(yaw).
+    return Rotation.from_euler("yxz", [yaw_deg, pitch_deg, roll_deg], degrees=True).as_matrix()
 
 
 def camera_rotation(yaw_deg: float, pitch_deg: float, roll_deg: float) -> np.ndarray:
