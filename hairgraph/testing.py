@@ -24,10 +24,14 @@ _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 def check_node_type(cls: type[Node]) -> list[str]:
     """Problems with ``cls`` as a hairgraph node type (empty when it complies)."""
-    problems: list[str] = []
     if not (inspect.isclass(cls) and issubclass(cls, Node)):
         return [f"{cls!r} is not a subclass of hairgraph.node.Node"]
-    name = cls.name
+    return (_declaration_problems(cls) + _port_problems(cls) + _param_problems(cls)
+            + _schema_problems(cls) + _hook_problems(cls))
+
+
+def _declaration_problems(cls: type[Node]) -> list[str]:
+    name, problems = cls.name, []
     if not _NAME.match(name or ""):
         problems.append(f"type name {name!r} is not an identifier")
     if not isinstance(cls.version, int) or isinstance(cls.version, bool) or cls.version < 1:
@@ -40,7 +44,11 @@ def check_node_type(cls: type[Node]) -> list[str]:
         problems.append(f"{name}: compute must take exactly (self, ctx)")
     if not cls.outputs:
         problems.append(f"{name}: declares no outputs")
-    known = artifact_types()
+    return problems
+
+
+def _port_problems(cls: type[Node]) -> list[str]:
+    name, problems, known = cls.name, [], artifact_types()
     for group, ports in (("input", cls.inputs), ("output", cls.outputs)):
         seen = set()
         for port in ports:
@@ -54,7 +62,11 @@ def check_node_type(cls: type[Node]) -> list[str]:
                                 f"{port.type!r}")
             if not port.doc:
                 problems.append(f"{name}: {group} '{port.name}' has no doc")
-    seen = set()
+    return problems
+
+
+def _param_problems(cls: type[Node]) -> list[str]:
+    name, problems, seen = cls.name, [], set()
     for param in cls.params:
         if param.name in seen:
             problems.append(f"{name}: param '{param.name}' declared twice")
@@ -68,13 +80,28 @@ def check_node_type(cls: type[Node]) -> list[str]:
                 param.coerce(param.default)
             except Exception as exc:
                 problems.append(f"{name}: default of '{param.name}' is invalid: {exc}")
+    return problems
+
+
+def _schema_problems(cls: type[Node]) -> list[str]:
     try:
         schema = cls.params_schema()
         jsonschema.Draft202012Validator.check_schema(schema)
         defaults = {p.name: p.default for p in cls.params if p.default is not REQUIRED}
-        required = {p.name for p in cls.params if p.default is REQUIRED}
-        if not required:
+        if not any(p.default is REQUIRED for p in cls.params):
             jsonschema.validate(defaults, schema)
     except Exception as exc:
-        problems.append(f"{name}: generated params schema is broken: {exc}")
+        return [f"{cls.name}: generated params schema is broken: {exc}"]
+    return []
+
+
+def _hook_problems(cls: type[Node]) -> list[str]:
+    """``validate`` and ``data_files`` must stay classmethods with the contract's signature."""
+    problems = []
+    for hook, params in (("validate", ["params", "inputs"]), ("data_files", ["params"])):
+        method = inspect.getattr_static(cls, hook)
+        if not isinstance(method, classmethod):
+            problems.append(f"{cls.name}: {hook} must be a classmethod")
+        elif list(inspect.signature(getattr(cls, hook)).parameters) != params:
+            problems.append(f"{cls.name}: {hook} must take ({', '.join(params)})")
     return problems
