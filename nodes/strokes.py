@@ -25,15 +25,20 @@ class Strokes(Node):
 
         from hairgraph.errors import NodeFailure
         from hairgraph.hair.strokes import (
+            MAX_TEXT_CHARS,
+            StrokeError,
             parse_json_strokes,
             parse_svg_strokes,
-            prepare_stroke,
+            prepare_strokes,
             strokes_overlay,
             validate_strokes,
         )
         from hairgraph.image_io import write_png
 
         path = Path(ctx.params["path"])
+        if path.stat().st_size > MAX_TEXT_CHARS:  # checked before reading it
+            raise StrokeError(f"{path.name}: file has {path.stat().st_size:,} bytes, over the "
+                              f"limit of {MAX_TEXT_CHARS:,} for a strokes file")
         text = path.read_text(encoding="utf-8", errors="replace")
         image = ctx.inputs.get("image")
         size = None if image is None else (image.width, image.height)
@@ -50,7 +55,7 @@ class Strokes(Node):
             raise NodeFailure(f"{path.name}: no image size (connect the photo to input "
                               "'image', or give it in the JSON)", field="inputs.image")
         warnings = validate_strokes(raw, size, source=path.name)
-        strokes = [prepare_stroke(s, spacing_px=ctx.params["spacing"]) for s in raw]
+        strokes = prepare_strokes(raw, spacing_px=ctx.params["spacing"], source=path.name)
         if image is not None:
             from hairgraph.image_io import to_display_rgb
 

@@ -4,25 +4,63 @@ A stroke is an ordered polyline in the photo's pixel coordinates (u right, v dow
 centres at integers), drawn root -> tip. SVG user units, after the root ``viewBox`` mapping,
 are taken as pixels directly (the half-pixel between SVG's pixel corners and our pixel
 centres is ignored: strokes are hand drawn). ``image_size`` is ``(width, height)``.
+
+SVG is parsed by ``defusedxml`` first (entity declarations, external entities and DOCTYPE
+internal subsets are refused), then by ``svgelements`` (path data, shapes, transforms,
+``viewBox``/``preserveAspectRatio``, units, CSS ``display``). svgelements stops quietly at the
+first malformed token, so the path data, point lists, lengths and transforms of the elements
+read are checked for syntax first: a malformed file is an error, never half a stroke.
+
+Hostile inputs are bounded by the limits below (a person draws tens of strokes): each is
+checked before the work or memory it guards, and exceeding one is a :class:`StrokeError`.
 """
 
 from __future__ import annotations
 
+import io
 import json
-import math
 import re
-import xml.parsers.expat as expat
 from typing import Any
-from xml.etree.ElementTree import Element, TreeBuilder
+from xml.etree.ElementTree import Element, ParseError, TreeBuilder, tostring
 
 import cv2
 import numpy as np
+import svgelements as se
+from defusedxml import DefusedXmlException, DTDForbidden, ExternalReferenceForbidden
+from defusedxml.ElementTree import DefusedXMLParser
 
 from ..errors import DataError
+from ..image_io import DEFAULT_MAX_PIXELS
+
+#: At most this many strokes in one file.
+MAX_STROKES = 10_000
+#: At most this many points in all strokes of a file: as read (JSON points, SVG vertices after
+#: flattening curves), and again after resampling.
+MAX_POINTS = 1_000_000
+#: At most this many characters in a strokes file (SVG or JSON).
+MAX_TEXT_CHARS = 32 * 2**20
+#: At most this many numbers in all path data and point lists of an SVG (svgelements parses
+#: them in Python, about 100,000 a second).
+MAX_SVG_NUMBERS = 100_000
+#: At most this many elements, nested at most this deep, in an SVG.
+MAX_SVG_ELEMENTS = 50_000
+MAX_SVG_DEPTH = 100
+#: A declared image (JSON ``image``) has at most this many pixels: the Photo node's limit.
+MAX_IMAGE_PIXELS = DEFAULT_MAX_PIXELS
+#: Points may lie at most this many image sizes (max(width, height)) outside the image.
+MAX_OUTSIDE_IMAGES = 2
+#: Samples per flattened curve segment, at most.
+MAX_SAMPLES_PER_SEGMENT = 4096
 
 
 class StrokeError(DataError):
     """Unusable strokes; the one-line message names the file, the stroke (1-based) and why."""
+
+
+def _check_text_size(text: str, source: str) -> None:
+    if len(text) > MAX_TEXT_CHARS:
+        raise StrokeError(f"{source}: file has {len(text):,} characters, over the limit of "
+                          f"{MAX_TEXT_CHARS:,} for a strokes file")
 
 
 # --------------------------------------------------------------------------------------------
@@ -30,52 +68,52 @@ class StrokeError(DataError):
 # --------------------------------------------------------------------------------------------
 
 
-def _qname(name: str) -> str:
-    return "{" + name if "}" in name else name
+class _SafeParser(DefusedXMLParser):
+    """defusedxml's parser (no entity declarations, no external entities), which also refuses
+    a DOCTYPE with an internal subset but lets a bare ``<!DOCTYPE svg PUBLIC ...>`` line
+    through (as Illustrator writes it; nothing is fetched)."""
+
+    def __init__(self) -> None:
+        super().__init__(target=TreeBuilder(), forbid_dtd=True, forbid_entities=True,
+                         forbid_external=True)
+
+    def defused_start_doctype_decl(self, name, sysid, pubid, has_internal_subset):
+        if has_internal_subset:
+            raise DTDForbidden(name, sysid, pubid)
 
 
 def _parse_xml(text: str, source: str) -> Element:
-    """Parse XML with expat, refusing what defusedxml refuses by default: entity declarations
-    (billion laughs, quadratic blow-up), external entities and DTD internal subsets. A bare
-    ``<!DOCTYPE svg PUBLIC ...>`` line (no internal subset) is allowed: nothing is fetched."""
-    builder = TreeBuilder()
-    parser = expat.ParserCreate(namespace_separator="}")
-
-    def start(tag, attrs):
-        builder.start(_qname(tag), {_qname(k): v for k, v in attrs.items()})
-
-    def doctype(name, sysid, pubid, has_internal_subset):
-        if has_internal_subset:
-            raise StrokeError(f"{source}: DOCTYPE internal subsets (entities) are not allowed")
-
-    def entity(name, *args):
-        raise StrokeError(f"{source}: XML entity declarations are not allowed (entity {name!r})")
-
-    def external(*args):
-        raise StrokeError(f"{source}: external XML entities are not allowed")
-
-    parser.StartElementHandler = start
-    parser.EndElementHandler = lambda tag: builder.end(_qname(tag))
-    parser.StartDoctypeDeclHandler = doctype
-    parser.EntityDeclHandler = entity
-    parser.UnparsedEntityDeclHandler = entity
-    parser.ExternalEntityRefHandler = external
+    parser = _SafeParser()
     try:
-        parser.Parse(text, True)
-    except expat.ExpatError as exc:
-        raise StrokeError(f"{source}: not well-formed XML ({exc})") from exc
-    return builder.close()
+        parser.feed(text)
+        return parser.close()
+    except DTDForbidden:
+        raise StrokeError(f"{source}: DOCTYPE internal subsets (DTDs, XML entity declarations) "
+                          "are not allowed") from None
+    except ExternalReferenceForbidden:
+        raise StrokeError(f"{source}: external XML entities are not allowed") from None
+    except DefusedXmlException:
+        raise StrokeError(f"{source}: XML entity declarations are not allowed") from None
+    except ParseError as exc:
+        raise StrokeError(f"{source}: not well-formed XML ({exc})") from None
 
 
 # --------------------------------------------------------------------------------------------
-# Numbers, lengths, transforms
+# Syntax checks (svgelements is lenient) and transforms
 # --------------------------------------------------------------------------------------------
 
 _NUM = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
-_LENGTH = re.compile(r"\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*([a-zA-Z%]*)\s*$")
-_PX_PER_UNIT = {"": 1.0, "px": 1.0, "in": 96.0, "cm": 96.0 / 2.54, "mm": 96.0 / 25.4,
-                "pt": 96.0 / 72.0, "pc": 16.0, "q": 96.0 / 101.6}  # fmt: skip
+_LENGTH = re.compile(r"\s*[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\s*"
+                     r"(?:px|in|cm|mm|pt|pc|q|em|ex|%)?\s*$", re.IGNORECASE)
 _TRANSFORM = re.compile(r"\s*(matrix|translate|scale|rotate|skewX|skewY)\s*\(([^)]*)\)\s*,?")
+_TRANSFORM_ARGS = {"matrix": (6,), "translate": (1, 2), "scale": (1, 2), "rotate": (1, 3),
+                   "skewX": (1,), "skewY": (1,)}  # fmt: skip
+_BLANK = re.compile(r"[\s,]*$")
+_ABSOLUTE = re.compile(r"\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(in|cm|mm|pt|pc|q)\s*$",
+                       re.IGNORECASE)
+_PX_PER_UNIT = {"in": 96.0, "cm": 96.0 / 2.54, "mm": 96.0 / 25.4, "pt": 96.0 / 72.0,
+                "pc": 16.0, "q": 96.0 / 101.6}  # fmt: skip
+_MOVETO_FIRST = re.compile(r"\s*(?:[Mm]|$)")
 
 
 def _numbers(text: str, source: str, what: str) -> list[float]:
@@ -86,301 +124,86 @@ def _numbers(text: str, source: str, what: str) -> list[float]:
     return [float(m) for m in _NUM.findall(text)]
 
 
-def _length(text: str | None, source: str, what: str) -> float | None:
-    """An SVG length in CSS px (absolute units at 96 dpi); None for absent or relative (%)."""
-    if text is None:
-        return None
-    m = _LENGTH.match(text)
-    if not m:
-        raise StrokeError(f"{source}: malformed length in {what}: {text!r}")
-    unit = m.group(2).lower()
-    if unit in ("%", "em", "ex"):
-        return None
-    if unit not in _PX_PER_UNIT:
-        raise StrokeError(f"{source}: unknown unit {unit!r} in {what}")
-    return float(m.group(1)) * _PX_PER_UNIT[unit]
-
-
-def _affine(a, b, c, d, e, f) -> np.ndarray:
-    return np.array([[a, c, e], [b, d, f], [0.0, 0.0, 1.0]])
-
-
-def parse_transform(text: str | None, source: str = "strokes.svg") -> np.ndarray:
-    """SVG ``transform`` attribute -> (3, 3) affine, composed left to right.
-
-    Supports ``matrix(a b c d e f)``, ``translate(tx [ty])``, ``scale(sx [sy])``,
-    ``rotate(deg [cx cy])``, ``skewX(deg)``, ``skewY(deg)``.
-    """
-    m = np.eye(3)
-    if not text or not text.strip():
-        return m
+def _check_transform(text: str | None, source: str) -> None:
+    """Raise unless ``text`` is a well-formed SVG transform list with the right arity."""
+    if not text:
+        return
     pos = 0
-    while pos < len(text) and text[pos:].strip():
+    while not _BLANK.match(text, pos):
         g = _TRANSFORM.match(text, pos)
         if not g:
             raise StrokeError(f"{source}: malformed transform {text.strip()[:60]!r}")
-        name, args = g.group(1), _numbers(g.group(2), source, "transform")
-        m = m @ _one_transform(name, args, source, text)
+        name, count = g.group(1), len(_numbers(g.group(2), source, "transform"))
+        if count not in _TRANSFORM_ARGS[name]:
+            raise StrokeError(f"{source}: {name}() takes {_TRANSFORM_ARGS[name]} numbers in "
+                              f"{text.strip()[:60]!r}")
         pos = g.end()
-    return m
 
 
-def _one_transform(name: str, a: list[float], source: str, text: str) -> np.ndarray:
-    counts = {"matrix": (6,), "translate": (1, 2), "scale": (1, 2), "rotate": (1, 3),
-              "skewX": (1,), "skewY": (1,)}  # fmt: skip
-    if len(a) not in counts[name]:
-        raise StrokeError(f"{source}: {name}() takes {counts[name]} numbers in {text.strip()!r}")
-    if name == "matrix":
-        return _affine(*a)
-    if name == "translate":
-        return _affine(1, 0, 0, 1, a[0], a[1] if len(a) == 2 else 0.0)
-    if name == "scale":
-        return _affine(a[0], 0, 0, a[1] if len(a) == 2 else a[0], 0, 0)
-    if name == "rotate":
-        c, s = math.cos(math.radians(a[0])), math.sin(math.radians(a[0]))
-        r = _affine(c, s, -s, c, 0, 0)
-        if len(a) == 3:
-            return _affine(1, 0, 0, 1, a[1], a[2]) @ r @ _affine(1, 0, 0, 1, -a[1], -a[2])
-        return r
-    if name == "skewX":
-        return _affine(1, 0, math.tan(math.radians(a[0])), 1, 0, 0)
-    return _affine(1, math.tan(math.radians(a[0])), 0, 1, 0, 0)
+def parse_transform(text: str | None, source: str = "strokes.svg") -> np.ndarray:
+    """SVG ``transform`` attribute -> (3, 3) affine, composed left to right (svgelements).
 
-
-def _viewbox_transform(root: Element, source: str, image_size) -> np.ndarray:
-    """Root viewBox -> viewport (px) mapping with ``preserveAspectRatio``."""
-    vb = root.get("viewBox")
-    if vb is None:
+    Supports ``matrix(a b c d e f)``, ``translate(tx [ty])``, ``scale(sx [sy])``,
+    ``rotate(deg [cx cy])``, ``skewX(deg)``, ``skewY(deg)``; anything else is an error.
+    """
+    if not text or not text.strip():
         return np.eye(3)
-    nums = _numbers(vb, source, "viewBox")
-    if len(nums) != 4 or nums[2] <= 0 or nums[3] <= 0:
-        raise StrokeError(f"{source}: viewBox must be 'min-x min-y width height', size > 0")
-    x0, y0, vw, vh = nums
-    width = _length(root.get("width"), source, "svg width")
-    height = _length(root.get("height"), source, "svg height")
-    if width is None or height is None:
-        if image_size is not None:
-            width, height = float(image_size[0]), float(image_size[1])
-        else:  # no viewport size: the viewBox itself is the canvas in px
-            width, height = (width or vw), (height or vh)
-    sx, sy = width / vw, height / vh
-    par = (root.get("preserveAspectRatio") or "xMidYMid meet").replace("defer", "").split()
-    align = par[0] if par else "xMidYMid"
-    if align != "none":
-        s = max(sx, sy) if (len(par) > 1 and par[1] == "slice") else min(sx, sy)
-        fx = {"xMin": 0.0, "xMid": 0.5, "xMax": 1.0}.get(align[:4], 0.5)
-        fy = {"YMin": 0.0, "YMid": 0.5, "YMax": 1.0}.get(align[4:], 0.5)
-        tx, ty = fx * (width - vw * s), fy * (height - vh * s)
-        return _affine(s, 0, 0, s, tx - x0 * s, ty - y0 * s)
-    return _affine(sx, 0, 0, sy, -x0 * sx, -y0 * sy)
+    _check_transform(text, source)
+    m = se.Matrix(text)
+    return np.array([[m.a, m.c, m.e], [m.b, m.d, m.f], [0.0, 0.0, 1.0]])
 
 
-# --------------------------------------------------------------------------------------------
-# Path data
-# --------------------------------------------------------------------------------------------
+class _SubpathCounter:
+    """Receives svgelements' path lexer callbacks: counts the subpaths that draw something
+    (what becomes a stroke) and rejects commands with missing numbers."""
 
-_COMMANDS = set("MmLlHhVvCcSsQqTtAaZz")
-_ARGS = {"M": 2, "L": 2, "H": 1, "V": 1, "C": 6, "S": 4, "Q": 4, "T": 2, "A": 7}
+    current_point = None  # the lexer reads it for relative coordinates; values do not matter
 
+    def __init__(self) -> None:
+        self.count, self._open = 0, False
 
-class _Scanner:
-    """Character scanner for SVG path data (handles '-.5.5', '1e-3', compact arc flags)."""
+    def start(self) -> None:
+        pass
 
-    def __init__(self, text: str, source: str, what: str):
-        self.s, self.i, self.source, self.what = text, 0, source, what
+    def end(self) -> None:
+        pass
 
-    def error(self, msg: str) -> StrokeError:
-        near = self.s[self.i : self.i + 15]
-        return StrokeError(f"{self.source}: {self.what}: {msg} at char {self.i} near {near!r}")
+    def move(self, *args, **kwargs) -> None:
+        self._check(args)
+        self._open = False
 
-    def skip(self, comma: bool = True) -> None:
-        s, n = self.s, len(self.s)
-        while self.i < n and s[self.i] in " \t\r\n":
-            self.i += 1
-        if comma and self.i < n and s[self.i] == ",":
-            self.i += 1
-            self.skip(comma=False)
+    def closed(self, *args, **kwargs) -> None:
+        self._open = False
 
-    def at_end(self) -> bool:
-        self.skip(comma=False)
-        return self.i >= len(self.s)
+    def draw(self, *args, **kwargs) -> None:
+        self._check(args)
+        if not self._open:
+            self.count, self._open = self.count + 1, True
 
-    def number(self) -> float:
-        self.skip()
-        m = _NUM.match(self.s, self.i)
-        if not m:
-            raise self.error("expected a number")
-        self.i = m.end()
-        return float(m.group())
+    line = quad = cubic = smooth_quad = smooth_cubic = arc = horizontal = vertical = draw
 
-    def flag(self) -> float:
-        self.skip()
-        if self.i < len(self.s) and self.s[self.i] in "01":
-            self.i += 1
-            return float(self.s[self.i - 1])
-        raise self.error("expected an arc flag 0 or 1")
-
-    def args(self, cmd: str) -> list[float]:
-        if cmd in "Aa":
-            return [self.number(), self.number(), self.number(), self.flag(), self.flag(),
-                    self.number(), self.number()]  # fmt: skip
-        return [self.number() for _ in range(_ARGS[cmd.upper()])]
+    @staticmethod
+    def _check(args) -> None:
+        if any(a is None for a in args):
+            raise ValueError("missing number")
 
 
-def _arc_to_cubics(p0, rx, ry, phi_deg, large, sweep, p1) -> list[np.ndarray]:
-    """SVG elliptical arc (implementation notes F.6.5) as cubic Beziers of <= 90 degrees."""
-    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
-    if np.allclose(p0, p1):
-        return []
-    rx, ry = abs(rx), abs(ry)
-    if rx == 0 or ry == 0:
-        return [np.array([p0, p1])]
-    phi = math.radians(phi_deg)
-    rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
-    x1, y1 = rot.T @ ((p0 - p1) / 2.0)
-    lam = x1 * x1 / (rx * rx) + y1 * y1 / (ry * ry)
-    if lam > 1:
-        rx, ry = rx * math.sqrt(lam), ry * math.sqrt(lam)
-    num = rx * rx * ry * ry - rx * rx * y1 * y1 - ry * ry * x1 * x1
-    den = rx * rx * y1 * y1 + ry * ry * x1 * x1
-    coef = math.sqrt(max(0.0, num / den)) * (-1.0 if large == sweep else 1.0)
-    cxp, cyp = coef * rx * y1 / ry, -coef * ry * x1 / rx
-    center = rot @ np.array([cxp, cyp]) + (p0 + p1) / 2.0
-    th1 = math.atan2((y1 - cyp) / ry, (x1 - cxp) / rx)
-    th2 = math.atan2((-y1 - cyp) / ry, (-x1 - cxp) / rx)
-    dth = th2 - th1
-    if sweep and dth < 0:
-        dth += 2 * math.pi
-    elif not sweep and dth > 0:
-        dth -= 2 * math.pi
-    n = max(1, math.ceil(abs(dth) / (math.pi / 2) - 1e-9))
-    step = dth / n
-    k = 4.0 / 3.0 * math.tan(step / 4.0)
-    to_user = rot @ np.diag([rx, ry])
-    out = []
-    for j in range(n):
-        a, b = th1 + j * step, th1 + (j + 1) * step
-        ea, eb = np.array([math.cos(a), math.sin(a)]), np.array([math.cos(b), math.sin(b)])
-        da, db = np.array([-ea[1], ea[0]]), np.array([-eb[1], eb[0]])
-        unit = np.array([ea, ea + k * da, eb - k * db, eb])
-        out.append(unit @ to_user.T + center)
-    out[0][0], out[-1][-1] = p0, p1
-    return out
-
-
-def parse_path_data(d: str, source: str = "strokes.svg", what: str = "path") -> list[list]:
-    """SVG path ``d`` -> subpaths, each a list of Bezier segments in user units.
-
-    Each segment is a (k + 1, 2) float64 array of control points (k = 1 line, 2 quadratic,
-    3 cubic) starting at the current point. Arcs become cubics. Subpaths with no drawing
-    command (a lone moveto) are dropped.
-    """
-    sc = _Scanner(d, source, what)
-    subpaths: list[list] = []
-    current: list | None = None
-    cur = np.zeros(2)
-    start = np.zeros(2)
-    prev_cmd, prev_ctrl = "", cur
-    cmd = ""
-    started = False
-    while not sc.at_end():
-        c = sc.s[sc.i]
-        if c in _COMMANDS:
-            cmd = c
-            sc.i += 1
-        elif c.isalpha():
-            raise sc.error(f"unknown path command {c!r}")
-        elif not cmd or cmd in "Zz":
-            raise sc.error("numbers without a path command")
-        elif cmd == "M":
-            cmd = "L"
-        elif cmd == "m":
-            cmd = "l"
-        if not started and cmd not in "Mm":
-            raise sc.error("path data must start with a moveto (M or m)")
-        started = True
-        up, rel = cmd.upper(), cmd.islower()
-        if up == "Z":
-            if current is not None:
-                current.append(np.array([cur, start]))
-                subpaths.append(current)
-                current = None
-            cur = start.copy()
-            prev_cmd = "Z"
-            continue
-        a = sc.args(cmd)
-        base = cur if rel else np.zeros(2)
-        if up == "M":
-            if current:
-                subpaths.append(current)
-            current = None
-            cur = base + a[:2]
-            start = cur.copy()
-            prev_cmd = "M"
-            continue
-        if current is None:
-            current = []
-        if up == "L":
-            seg = np.array([cur, base + a[:2]])
-        elif up == "H":
-            seg = np.array([cur, [a[0] + (cur[0] if rel else 0.0), cur[1]]])
-        elif up == "V":
-            seg = np.array([cur, [cur[0], a[0] + (cur[1] if rel else 0.0)]])
-        elif up == "C":
-            seg = np.array([cur, base + a[0:2], base + a[2:4], base + a[4:6]])
-        elif up == "S":
-            c1 = 2 * cur - prev_ctrl if prev_cmd in "CS" else cur
-            seg = np.array([cur, c1, base + a[0:2], base + a[2:4]])
-        elif up == "Q":
-            seg = np.array([cur, base + a[0:2], base + a[2:4]])
-        elif up == "T":
-            c1 = 2 * cur - prev_ctrl if prev_cmd in "QT" else cur
-            seg = np.array([cur, c1, base + a[0:2]])
-        else:  # A
-            arcs = _arc_to_cubics(cur, a[0], a[1], a[2], a[3], a[4], base + a[5:7])
-            current.extend(arcs)
-            cur = base + a[5:7]
-            prev_cmd = "A"
-            continue
-        current.append(seg)
-        prev_ctrl = seg[-2]
-        cur = seg[-1].copy()
-        prev_cmd = up
-    if current:
-        subpaths.append(current)
-    return subpaths
-
-
-def _flatten(segments: list[np.ndarray], tol: float) -> np.ndarray:
-    """Flatten Bezier segments (already in px) into an (m, 2) polyline.
-
-    Each curve is sampled uniformly in its parameter with Wang's bound
-    n = ceil(sqrt(k (k - 1) / 8 * max |P_i - 2 P_{i+1} + P_{i+2}| / tol)), which keeps the
-    polyline within ``tol`` px of the curve.
-    """
-    pts = [segments[0][:1]]
-    for seg in segments:
-        k = len(seg) - 1
-        if k == 1:
-            pts.append(seg[1:])
-            continue
-        dd = np.linalg.norm(seg[:-2] - 2 * seg[1:-1] + seg[2:], axis=1).max()
-        n = int(min(4096, max(1, math.ceil(math.sqrt(k * (k - 1) / 8.0 * dd / tol)))))
-        t = np.linspace(0.0, 1.0, n + 1)[1:, None]
-        if k == 2:
-            b = [(1 - t) ** 2, 2 * t * (1 - t), t**2]
-        else:
-            b = [(1 - t) ** 3, 3 * t * (1 - t) ** 2, 3 * t**2 * (1 - t), t**3]
-        pts.append(sum(w * p for w, p in zip(b, seg, strict=True)))
-    return _dedupe(np.concatenate(pts))
-
-
-def _dedupe(p: np.ndarray) -> np.ndarray:
-    """Drop consecutive repeated points."""
-    if len(p) < 2:
-        return p
-    keep = np.r_[True, np.any(np.abs(np.diff(p, axis=0)) > 1e-9, axis=1)]
-    return p[keep]
+def _check_path_data(d: str, source: str, what: str) -> int:
+    """Check the syntax of path data ``d``; return its number of strokes (drawn subpaths)."""
+    if not _MOVETO_FIRST.match(d):
+        raise StrokeError(f"{source}: {what}: path data must start with a moveto (M or m)")
+    lexer, counter = se.SVGLexicalParser(), _SubpathCounter()
+    try:
+        lexer.parse(counter, d)
+    except (ValueError, TypeError):
+        near = d[lexer.pos : lexer.pos + 15]
+        raise StrokeError(f"{source}: {what}: malformed path data at char {lexer.pos} "
+                          f"near {near!r}") from None
+    if not _BLANK.match(d, lexer.pos):
+        near = d[lexer.pos : lexer.pos + 15]
+        raise StrokeError(f"{source}: {what}: unexpected {near!r} in path data at char "
+                          f"{lexer.pos}")
+    return counter.count
 
 
 # --------------------------------------------------------------------------------------------
@@ -395,6 +218,8 @@ _SKIP = {"defs", "clipPath", "mask", "symbol", "marker", "pattern", "metadata", 
 
 def _local(tag: str) -> str | None:
     """Local name of an SVG (or un-namespaced) element; None for foreign namespaces."""
+    if not isinstance(tag, str):  # comments, processing instructions
+        return None
     if tag.startswith("{"):
         ns, name = tag[1:].split("}", 1)
         return name if ns == _SVG_NS else None
@@ -407,6 +232,153 @@ def _hidden(el: Element) -> bool:
     return el.get("display") == "none" or decl.get("display") == "none"
 
 
+def _skipped(el: Element) -> bool:
+    name = _local(el.tag)
+    return name is None or name in _SKIP or _hidden(el)
+
+
+class _Checker:
+    """One walk over the parsed document: drops what is not drawn as strokes (so svgelements
+    never sees it), checks the syntax of what is, and enforces the size limits."""
+
+    def __init__(self, source: str) -> None:
+        self.source, self.strokes, self.numbers, self.elements = source, 0, 0, 0
+
+    def walk(self, el: Element, depth: int = 0) -> None:
+        self.elements += 1
+        if self.elements > MAX_SVG_ELEMENTS or depth > MAX_SVG_DEPTH:
+            raise StrokeError(f"{self.source}: more than {MAX_SVG_ELEMENTS:,} elements or "
+                              f"nesting deeper than {MAX_SVG_DEPTH}; not a strokes drawing")
+        _check_transform(el.get("transform"), self.source)
+        self.check(el)
+        el[:] = [child for child in el if not _skipped(child)]
+        for child in el:
+            self.walk(child, depth + 1)
+
+    def what(self, el: Element, name: str) -> str:
+        ident = el.get("id")
+        label = f"<{name} id={ident!r}>" if ident else f"<{name}>"
+        return f"stroke {self.strokes + 1} ({label})"
+
+    def check(self, el: Element) -> None:
+        name = _local(el.tag)
+        if name == "path":
+            d = el.get("d") or ""
+            self.count_numbers(d)
+            self.strokes += _check_path_data(d, self.source, self.what(el, "path"))
+        elif name == "polyline":
+            text = el.get("points") or ""
+            self.count_numbers(text)
+            nums = _numbers(text, self.source, self.what(el, "polyline"))
+            if len(nums) % 2:
+                raise StrokeError(f"{self.source}: {self.what(el, 'polyline')}: odd number of "
+                                  "coordinates")
+            self.strokes += bool(nums)
+        elif name == "line":
+            for key in ("x1", "y1", "x2", "y2"):
+                if el.get(key) is not None and not _LENGTH.match(el.get(key)):
+                    raise StrokeError(f"{self.source}: {self.what(el, 'line')}: malformed "
+                                      f"length {key}={el.get(key)!r}")
+            self.strokes += 1
+        if self.strokes > MAX_STROKES:
+            raise StrokeError(f"{self.source}: more than {MAX_STROKES:,} strokes")
+
+    def count_numbers(self, text: str) -> None:
+        self.numbers += len(_NUM.findall(text))
+        if self.numbers > MAX_SVG_NUMBERS:
+            raise StrokeError(f"{self.source}: path data and point lists hold more than "
+                              f"{MAX_SVG_NUMBERS:,} numbers; simplify the strokes")
+
+
+def _xy(p) -> tuple[float, float]:
+    return float(p[0]), float(p[1])
+
+
+def _cubics(seg) -> list[tuple]:
+    """A drawing segment as cubic Bezier control points ``(p0, p1, p2, p3)`` (exact for
+    lines and quadratics; arcs in <= 30 degree pieces, by svgelements)."""
+    a, b = _xy(seg.start), _xy(seg.end)
+    if isinstance(seg, se.CubicBezier):
+        return [(a, _xy(seg.control1), _xy(seg.control2), b)]
+    if isinstance(seg, se.QuadraticBezier):
+        q = _xy(seg.control)
+        return [(a, (a[0] + 2 / 3 * (q[0] - a[0]), a[1] + 2 / 3 * (q[1] - a[1])),
+                 (b[0] + 2 / 3 * (q[0] - b[0]), b[1] + 2 / 3 * (q[1] - b[1])), b)]
+    if isinstance(seg, se.Arc) and seg.rx and seg.ry and a != b:
+        try:
+            out = [(_xy(c.start), _xy(c.control1), _xy(c.control2), _xy(c.end))
+                   for c in seg.as_cubic_curves()]
+        except (ValueError, ZeroDivisionError, OverflowError):
+            out = []
+        if out:
+            return out
+    # Line, Close, or a degenerate arc: a straight line, as an evenly spaced cubic
+    return [(a, ((2 * a[0] + b[0]) / 3, (2 * a[1] + b[1]) / 3),
+             ((a[0] + 2 * b[0]) / 3, (a[1] + 2 * b[1]) / 3), b)]
+
+
+def _shape_subpaths(shape, rows: list, owner: list, first: int) -> int:
+    """Append the cubics of each drawn subpath of ``shape`` to ``rows`` (with its stroke index
+    in ``owner``, counting from ``first``); return the next stroke index."""
+    k, open_ = first, False
+    for seg in shape.segments(transformed=True):
+        if isinstance(seg, se.Move) or seg.start is None:
+            open_ = False
+            continue
+        if not open_:
+            k, open_ = k + 1, True
+        cubics = _cubics(seg)
+        rows.extend(cubics)
+        owner.extend([k - 1] * len(cubics))
+        if isinstance(seg, se.Close):
+            open_ = False
+    return k
+
+
+def _check_bounds(points: np.ndarray, owner: np.ndarray, size, source: str,
+                  what: str = "point") -> None:
+    """Refuse finite points more than MAX_OUTSIDE_IMAGES image sizes outside the image."""
+    w, h = float(size[0]), float(size[1])
+    m = MAX_OUTSIDE_IMAGES * max(w, h)
+    with np.errstate(invalid="ignore"):
+        out = (points < -m).any(axis=1) | (points[:, 0] > w + m) | (points[:, 1] > h + m)
+    if out.any():
+        i = int(np.argmax(out))
+        x, y = points[i]
+        raise StrokeError(
+            f"{source}: stroke {int(owner[i]) + 1}: {what} ({x:.6g}, {y:.6g}) is more than "
+            f"{MAX_OUTSIDE_IMAGES} image sizes outside the {w:g}x{h:g} image"
+        )
+
+
+def _flatten_cubics(ctrl: np.ndarray, owner: np.ndarray, n_strokes: int, tol: float,
+                    source: str) -> list[np.ndarray]:
+    """Flatten cubic segments ``ctrl`` (S, 4, 2) px, of strokes ``owner`` (S,) (sorted), into
+    one (m, 2) float64 polyline per stroke, all at once.
+
+    Each cubic is sampled uniformly in its parameter with Wang's bound
+    n = ceil(sqrt(3 * 2 / 8 * max |P_i - 2 P_{i+1} + P_{i+2}| / tol)) (1 for a straight line),
+    which keeps the polyline within ``tol`` px of the curve; the total is checked against
+    MAX_POINTS before any sample is made.
+    """
+    dd = np.linalg.norm(ctrl[:, :-2] - 2 * ctrl[:, 1:-1] + ctrl[:, 2:], axis=2).max(axis=1)
+    n = np.clip(np.ceil(np.sqrt(0.75 * dd / tol)), 1, MAX_SAMPLES_PER_SEGMENT).astype(np.int64)
+    total = int(n.sum()) + n_strokes
+    if total > MAX_POINTS:
+        raise StrokeError(f"{source}: flattening the curves to {tol} px takes {total:,} points, "
+                          f"over the limit of {MAX_POINTS:,}; simplify the strokes")
+    seg = np.repeat(np.arange(len(n)), n)
+    t = ((np.arange(seg.size) - np.repeat(np.cumsum(n) - n, n) + 1) / n[seg])[:, None]
+    mt = 1.0 - t
+    c = ctrl[seg]
+    samples = (mt**3 * c[:, 0] + 3 * t * mt**2 * c[:, 1] + 3 * t**2 * mt * c[:, 2]
+               + t**3 * c[:, 3])  # fmt: skip
+    first_seg = np.searchsorted(owner, np.arange(n_strokes))
+    bounds = np.r_[0, np.cumsum(n)][np.r_[first_seg, len(n)]]
+    return [_dedupe(np.concatenate([ctrl[first_seg[k], :1], samples[bounds[k] : bounds[k + 1]]]))
+            for k in range(n_strokes)]
+
+
 def parse_svg_strokes(
     text: str,
     source: str = "strokes.svg",
@@ -415,9 +387,9 @@ def parse_svg_strokes(
 ) -> list[np.ndarray]:
     """Strokes of an SVG drawn over the photo.
 
-    Every subpath (each moveto) of every ``path``, and every ``polyline`` and ``line``, is one
-    stroke, in document order, root -> tip as drawn. ``transform`` attributes of the element
-    and its ``g``/``svg`` ancestors are composed, then the root ``viewBox`` is mapped onto the
+    Every subpath (each moveto, or a drawing command after a closepath) of every ``path``,
+    and every ``polyline`` and ``line``, is one stroke, in document order, root -> tip as
+    drawn. ``transform`` attributes are composed and the root ``viewBox`` is mapped onto the
     root ``width``/``height`` (CSS px; mm/in/pt at 96 dpi; absent or % -> ``image_size`` if
     given, else the viewBox size). Curves (C/S/Q/T/A) are flattened after transforming, to
     within ``tolerance_px``. Skipped: ``defs``/``clipPath``/``mask``/``symbol``/..., ``text``,
@@ -431,57 +403,58 @@ def parse_svg_strokes(
     Raises
     ------
     StrokeError
-        Malformed or unsafe XML (entity declarations), malformed path data / transforms, or
-        no usable stroke.
+        Malformed or unsafe XML (entity declarations, DOCTYPE internal subsets), malformed
+        path data / point lists / lengths / transforms, no usable stroke, a point more than
+        MAX_OUTSIDE_IMAGES image sizes outside the image (``image_size``, else the SVG's
+        viewport), or over a limit (MAX_STROKES, MAX_POINTS, MAX_SVG_NUMBERS, ...).
     """
+    _check_text_size(text, source)
     root = _parse_xml(text, source)
     if _local(root.tag) != "svg":
         raise StrokeError(f"{source}: root element is {root.tag!r}, not an SVG <svg>")
-    strokes: list[np.ndarray] = []
-
-    def to_px(p: np.ndarray, ctm: np.ndarray) -> np.ndarray:
-        return p @ ctm[:2, :2].T + ctm[:2, 2]
-
-    def add(segments: list[np.ndarray], ctm: np.ndarray) -> None:
-        strokes.append(_flatten([to_px(s, ctm) for s in segments], tolerance_px))
-
-    def what(el: Element, name: str) -> str:
-        ident = el.get("id")
-        label = f"<{name} id={ident!r}>" if ident else f"<{name}>"
-        return f"stroke {len(strokes) + 1} ({label})"
-
-    def walk(el: Element, ctm: np.ndarray) -> None:
-        name = _local(el.tag)
-        if name is None or name in _SKIP or _hidden(el):
-            return
-        ctm = ctm @ parse_transform(el.get("transform"), source)
-        if name == "svg" and el is not root:
-            x = _length(el.get("x"), source, "svg x") or 0.0
-            y = _length(el.get("y"), source, "svg y") or 0.0
-            ctm = ctm @ _affine(1, 0, 0, 1, x, y)
-        if name == "path":
-            d = el.get("d") or ""
-            for sub in parse_path_data(d, source, what(el, "path")):
-                add(sub, ctm)
-        elif name == "polyline":
-            nums = _numbers(el.get("points") or "", source, what(el, "polyline"))
-            if len(nums) % 2:
-                raise StrokeError(f"{source}: {what(el, 'polyline')}: odd number of coordinates")
-            if nums:
-                strokes.append(_dedupe(to_px(np.array(nums).reshape(-1, 2), ctm)))
-        elif name == "line":
-            label = what(el, "line")
-            c = [_length(el.get(k, "0"), source, label) for k in ("x1", "y1", "x2", "y2")]
-            if any(v is None for v in c):
-                raise StrokeError(f"{source}: {what(el, 'line')}: relative coordinates unsupported")
-            strokes.append(_dedupe(to_px(np.array([c[:2], c[2:]], dtype=np.float64), ctm)))
-        for child in el:
-            walk(child, ctm)
-
-    walk(root, _viewbox_transform(root, source, image_size))
-    if not strokes:
+    _Checker(source).walk(root)
+    for key in ("width", "height"):  # exact px at 96 dpi (svgelements rounds 1/25.4)
+        m = _ABSOLUTE.match(root.get(key) or "")
+        if m:
+            root.set(key, repr(float(m.group(1)) * _PX_PER_UNIT[m.group(2).lower()]))
+    width, height = (None, None) if image_size is None else (float(v) for v in image_size)
+    try:
+        doc = se.SVG.parse(io.StringIO(tostring(root, encoding="unicode")), reify=True,
+                           width=width, height=height)
+        rows, owner, k = [], [], 0
+        for shape in doc.elements():
+            if isinstance(shape, (se.Path, se.Polyline, se.SimpleLine)):
+                k = _shape_subpaths(shape, rows, owner, k)
+    except (ValueError, TypeError, ZeroDivisionError, OverflowError) as exc:
+        raise StrokeError(f"{source}: cannot interpret the SVG ({type(exc).__name__}: "
+                          f"{' '.join(str(exc).split())[:80]})") from None
+    if not rows:
         raise StrokeError(f"{source}: no usable paths (need <path>, <polyline> or <line> strokes)")
-    return strokes
+    ctrl, owner_ = np.array(rows, dtype=np.float64), np.array(owner, dtype=np.int64)
+    flat = ctrl.reshape(-1, 2)
+    point_owner = np.repeat(owner_, 4)
+    if not np.isfinite(flat).all():
+        i = int(np.argmax(~np.isfinite(flat).all(axis=1)))
+        raise StrokeError(f"{source}: stroke {int(point_owner[i]) + 1}: NaN or infinite "
+                          "coordinate after transforming")
+    size = image_size if image_size is not None else (_viewport(doc))
+    _check_bounds(ctrl[:, [0, 3]].reshape(-1, 2), np.repeat(owner_, 2), size, source)
+    _check_bounds(ctrl[:, 1:3].reshape(-1, 2), np.repeat(owner_, 2), size, source,
+                  "curve control point")
+    return _flatten_cubics(ctrl, owner_, k, tolerance_px, source)
+
+
+def _viewport(doc) -> tuple[float, float]:
+    """The SVG root's viewport size in px (svgelements resolved width/height)."""
+    return float(doc.width), float(doc.height)
+
+
+def _dedupe(p: np.ndarray) -> np.ndarray:
+    """Drop consecutive repeated points."""
+    if len(p) < 2:
+        return p
+    keep = np.r_[True, np.any(np.abs(np.diff(p, axis=0)) > 1e-9, axis=1)]
+    return p[keep]
 
 
 # --------------------------------------------------------------------------------------------
@@ -489,45 +462,78 @@ def parse_svg_strokes(
 # --------------------------------------------------------------------------------------------
 
 
+def _json_image_size(img: Any, source: str, max_pixels: int) -> tuple[int, int] | None:
+    if img is None:
+        return None
+    try:
+        size = (int(img["width"]), int(img["height"]))
+        ok = size[0] == img["width"] and size[1] == img["height"] and min(size) > 0
+    except (KeyError, TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        raise StrokeError(f"{source}: 'image' must be {{'width': int > 0, 'height': int > 0}}")
+    if size[0] * size[1] > max_pixels:
+        raise StrokeError(f"{source}: image: {size[0]}x{size[1]} = {size[0] * size[1]:,} pixels "
+                          f"is over the limit of {max_pixels:,}")
+    return size
+
+
+def _json_points(item: Any, k: int, source: str) -> np.ndarray:
+    pts = item.get("points") if isinstance(item, dict) else item
+    try:
+        arr = np.array(pts, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        arr = None
+    if arr is None or arr.ndim != 2 or arr.shape[1] != 2:
+        raise StrokeError(f"{source}: stroke {k}: 'points' must be a list of [u, v] pairs")
+    return arr
+
+
 def parse_json_strokes(
-    text: str, source: str = "strokes.json"
+    text: str, source: str = "strokes.json", max_pixels: int = MAX_IMAGE_PIXELS
 ) -> tuple[list[np.ndarray], tuple[int, int] | None]:
     """Strokes of DESIGN §5's JSON: ``{"image": {"width", "height"}, "strokes": [{"points":
     [[u, v], ...]}, ...]}`` ("image" optional; a stroke may also be a bare list of points).
+
+    At most MAX_STROKES strokes and MAX_POINTS points; the declared image at most
+    ``max_pixels`` pixels (the Photo node's limit); with a declared image, no point more than
+    MAX_OUTSIDE_IMAGES image sizes outside it.
 
     Returns
     -------
     strokes : list of (m, 2) float64 px.
     image_size : (width, height) or None.
     """
+    _check_text_size(text, source)
+    arrays = text.count("[")  # every point is a JSON array: a cheap bound before parsing
+    if arrays > MAX_POINTS + MAX_STROKES + 1:
+        raise StrokeError(f"{source}: {arrays:,} JSON arrays, so more than {MAX_POINTS:,} points "
+                          f"or {MAX_STROKES:,} strokes (the limits)")
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise StrokeError(f"{source}: invalid JSON ({exc.msg} at line {exc.lineno})") from exc
+        raise StrokeError(f"{source}: invalid JSON ({exc.msg} at line {exc.lineno})") from None
+    except RecursionError:
+        raise StrokeError(f"{source}: invalid JSON (nested too deeply)") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("strokes"), list):
         raise StrokeError(f"{source}: expected an object with a 'strokes' list")
-    size = None
-    if doc.get("image") is not None:
-        img = doc["image"]
-        try:
-            size = (int(img["width"]), int(img["height"]))
-            ok = size[0] == img["width"] and size[1] == img["height"] and min(size) > 0
-        except (KeyError, TypeError, ValueError):
-            ok = False
-        if not ok:
-            raise StrokeError(f"{source}: 'image' must be {{'width': int > 0, 'height': int > 0}}")
-    strokes = []
-    for k, item in enumerate(doc["strokes"], start=1):
-        pts = item.get("points") if isinstance(item, dict) else item
-        try:
-            arr = np.array(pts, dtype=np.float64)
-        except (TypeError, ValueError):
-            arr = None
-        if arr is None or arr.ndim != 2 or arr.shape[1] != 2:
-            raise StrokeError(f"{source}: stroke {k}: 'points' must be a list of [u, v] pairs")
-        strokes.append(arr)
+    size = _json_image_size(doc.get("image"), source, max_pixels)
+    items = doc["strokes"]
+    if len(items) > MAX_STROKES:
+        raise StrokeError(f"{source}: strokes: {len(items):,} strokes, over the limit of "
+                          f"{MAX_STROKES:,}")
+    strokes, total = [], 0
+    for k, item in enumerate(items, start=1):
+        strokes.append(_json_points(item, k, source))
+        total += len(strokes[-1])
+        if total > MAX_POINTS:
+            raise StrokeError(f"{source}: stroke {k}: more than {MAX_POINTS:,} points in "
+                              "all strokes so far (the limit)")
     if not strokes:
         raise StrokeError(f"{source}: the 'strokes' list is empty")
+    if size is not None:
+        points, owner, _ = _concat(strokes)
+        _check_bounds(points, owner, size, source)
     return strokes, size
 
 
@@ -536,11 +542,17 @@ def parse_json_strokes(
 # --------------------------------------------------------------------------------------------
 
 
-def _segments_hit_rect(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
-    """True if any segment of polyline p (m, 2) touches the box [lo, hi] (Liang-Barsky)."""
-    if len(p) == 1:
-        return bool(np.all((p[0] >= lo) & (p[0] <= hi)))
-    a, d = p[:-1], np.diff(p, axis=0)
+def _concat(strokes: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All points (P, 2) float64, each point's stroke (P,) and each stroke's first index (K,)."""
+    lengths = np.array([len(s) for s in strokes], dtype=np.int64)
+    points = np.concatenate(strokes).astype(np.float64, copy=False) if len(strokes) else (
+        np.zeros((0, 2)))
+    starts = np.cumsum(lengths) - lengths
+    return points, np.repeat(np.arange(len(strokes)), lengths), starts
+
+
+def _segments_hit_rect(a: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray):
+    """Per segment a -> a + d (S, 2): does it touch the box [lo, hi]? (Liang-Barsky)."""
     pp = np.concatenate([-d, d], axis=1)  # (S, 4): -dx, -dy, dx, dy
     qq = np.concatenate([a - lo, hi - a], axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -548,42 +560,63 @@ def _segments_hit_rect(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
     t0 = np.max(np.where(pp < 0, r, 0.0), axis=1)
     t1 = np.min(np.where(pp > 0, r, 1.0), axis=1)
     parallel_out = np.any((pp == 0) & (qq < 0), axis=1)
-    return bool(np.any((t0 <= t1) & ~parallel_out))
+    return (t0 <= t1) & ~parallel_out
+
+
+def _as_point_arrays(strokes: Any, source: str) -> list[np.ndarray]:
+    if strokes is None or len(strokes) == 0:
+        raise StrokeError(f"{source}: no strokes")
+    if len(strokes) > MAX_STROKES:
+        raise StrokeError(f"{source}: {len(strokes):,} strokes, over the limit of {MAX_STROKES:,}")
+    arrays = []
+    for k, s in enumerate(strokes, start=1):
+        p = np.asarray(s, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 2 or len(p) == 0:
+            raise StrokeError(f"{source}: stroke {k}: points must be (m, 2), got shape {p.shape}")
+        arrays.append(p)
+    total = sum(len(p) for p in arrays)
+    if total > MAX_POINTS:
+        raise StrokeError(f"{source}: {total:,} points in all strokes, over the limit of "
+                          f"{MAX_POINTS:,}")
+    return arrays
 
 
 def validate_strokes(strokes: Any, image_size: Any, source: str = "strokes") -> list[str]:
     """Check strokes; raise on unusable ones, return warnings for suspicious ones.
 
     Errors (:class:`StrokeError`, one line with ``source`` and the 1-based stroke number):
-    no strokes; not an (m, 2) array; NaN/inf; fewer than 2 distinct points; entirely outside
-    the image (no segment touches [-0.5, W - 0.5] x [-0.5, H - 0.5]). Warnings: a stroke
-    partly outside the image (kept as drawn, §3.2). ``image_size=None`` skips the bounds tests.
+    no strokes; not an (m, 2) array; NaN/inf; fewer than 2 distinct points; over MAX_STROKES
+    strokes or MAX_POINTS points; a point more than MAX_OUTSIDE_IMAGES image sizes outside the
+    image; entirely outside the image (no segment touches [-0.5, W - 0.5] x [-0.5, H - 0.5]).
+    Warnings: a stroke partly outside the image (kept as drawn, §3.2). ``image_size=None``
+    skips the bounds tests. All checks are vectorised over every point of every stroke.
     """
-    if strokes is None or len(strokes) == 0:
-        raise StrokeError(f"{source}: no strokes")
-    warnings = []
-    if image_size is not None:
-        w, h = image_size
-        lo, hi = np.array([-0.5, -0.5]), np.array([w - 0.5, h - 0.5])
-    for k, s in enumerate(strokes, start=1):
-        p = np.asarray(s, dtype=np.float64)
-        if p.ndim != 2 or p.shape[1] != 2 or len(p) == 0:
-            raise StrokeError(f"{source}: stroke {k}: points must be (m, 2), got shape {p.shape}")
-        if not np.all(np.isfinite(p)):
-            raise StrokeError(f"{source}: stroke {k}: contains NaN or infinite coordinates")
-        if len(np.unique(p, axis=0)) < 2:
-            raise StrokeError(f"{source}: stroke {k}: fewer than 2 distinct points")
-        if image_size is None:
-            continue
-        inside = np.all((p >= lo) & (p <= hi), axis=1)
-        if not inside.any() and not _segments_hit_rect(p, lo, hi):
-            raise StrokeError(f"{source}: stroke {k}: lies entirely outside the {w}x{h} image")
-        if not inside.all():
-            warnings.append(
-                f"{source}: stroke {k}: {int((~inside).sum())} of {len(p)} points outside the "
-                f"{w}x{h} image (kept as drawn)"
-            )
-    return warnings
+    points, owner, starts = _concat(_as_point_arrays(strokes, source))
+    finite = np.isfinite(points).all(axis=1)
+    if not finite.all():
+        k = int(owner[np.argmin(finite)]) + 1
+        raise StrokeError(f"{source}: stroke {k}: contains NaN or infinite coordinates")
+    moves = np.logical_or.reduceat(np.any(points != points[starts][owner], axis=1), starts)
+    if not moves.all():
+        raise StrokeError(f"{source}: stroke {int(np.argmin(moves)) + 1}: fewer than 2 distinct "
+                          "points")
+    if image_size is None:
+        return []
+    w, h = image_size
+    _check_bounds(points, owner, image_size, source)
+    lo, hi = np.array([-0.5, -0.5]), np.array([w - 0.5, h - 0.5])
+    inside = np.all((points >= lo) & (points <= hi), axis=1)
+    n_inside = np.add.reduceat(inside.astype(np.int64), starts)
+    hit = np.r_[_segments_hit_rect(points[:-1], np.diff(points, axis=0), lo, hi), False]
+    hit &= np.r_[owner[1:] == owner[:-1], False]
+    touches = np.logical_or.reduceat(hit, starts) | (n_inside > 0)
+    if not touches.all():
+        k = int(np.argmin(touches)) + 1
+        raise StrokeError(f"{source}: stroke {k}: lies entirely outside the {w}x{h} image")
+    lengths = np.diff(np.r_[starts, len(points)])
+    return [f"{source}: stroke {k + 1}: {int(lengths[k] - n_inside[k])} of {int(lengths[k])} "
+            f"points outside the {w}x{h} image (kept as drawn)"
+            for k in np.flatnonzero(n_inside < lengths)]
 
 
 def smooth_stroke(points: Any) -> np.ndarray:
@@ -611,6 +644,9 @@ def resample_stroke(points: Any, spacing_px: float = 5.0, num_points: int | None
         num_points = max(2, int(round(cum[-1] / spacing_px)) + 1)
     if num_points < 2:
         raise ValueError(f"num_points must be >= 2, got {num_points}")
+    if num_points > MAX_POINTS:
+        raise StrokeError(f"resampling the stroke gives {num_points:,} points, over the limit "
+                          f"of {MAX_POINTS:,}")
     s = np.linspace(0.0, cum[-1], num_points)
     out = np.stack([np.interp(s, cum, p[:, 0]), np.interp(s, cum, p[:, 1])], axis=1)
     out[-1] = p[-1]
@@ -626,6 +662,72 @@ def prepare_stroke(points: Any, spacing_px: float = 5.0, num_points: int | None 
     return resample_stroke(smooth_stroke(_dedupe(p)), spacing_px, num_points)
 
 
+def _dedupe_all(points: np.ndarray, owner: np.ndarray):
+    """:func:`_dedupe` of every stroke of a concatenation at once."""
+    keep = np.r_[True, np.any(np.abs(np.diff(points, axis=0)) > 1e-9, axis=1)]
+    keep |= np.r_[True, owner[1:] != owner[:-1]]
+    return points[keep], owner[keep]
+
+
+def _starts_ends(owner: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    counts = np.bincount(owner, minlength=n)
+    ends = np.cumsum(counts) - 1
+    return ends - counts + 1, ends
+
+
+def prepare_strokes(strokes: Any, spacing_px: float = 5.0, source: str = "strokes"):
+    """:func:`prepare_stroke` of every stroke, vectorised over all of them (one numpy pass,
+    not one per stroke), with the resampled total checked against MAX_POINTS first.
+
+    Parameters
+    ----------
+    strokes : sequence of (m, 2) px, finite, each with >= 2 distinct points.
+
+    Returns
+    -------
+    list of (k, 2) float32 px, the same as ``[prepare_stroke(s, spacing_px) for s in strokes]``.
+    """
+    if not spacing_px > 0:
+        raise ValueError(f"spacing_px must be positive, got {spacing_px}")
+    arrays = _as_point_arrays(strokes, source)
+    n = len(arrays)
+    p, owner, _ = _concat(arrays)
+    if not np.isfinite(p).all():
+        raise StrokeError(f"{source}: stroke {int(owner[np.argmin(np.isfinite(p).all(1))]) + 1}: "
+                          "contains NaN or infinite coordinates")
+    p, owner = _dedupe_all(p, owner)
+    first, last = _starts_ends(owner, n)
+    interior = np.ones(len(p), dtype=bool)
+    interior[first], interior[last] = False, False
+    smooth = p.copy()
+    idx = np.flatnonzero(interior)
+    smooth[idx] = (p[idx - 1] + p[idx] + p[idx + 1]) / 3.0
+    p, owner = _dedupe_all(smooth, owner)
+    first, last = _starts_ends(owner, n)
+    if np.any(last == first):
+        k = int(np.argmax(last == first)) + 1
+        raise StrokeError(f"{source}: stroke {k}: fewer than 2 distinct points")
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    seg[owner[1:] != owner[:-1]] = 0.0
+    cum = np.r_[0.0, np.cumsum(seg)]
+    length = cum[last] - cum[first]
+    count = np.maximum(2, np.round(length / spacing_px).astype(np.int64) + 1)
+    if int(count.sum()) > MAX_POINTS:
+        raise StrokeError(
+            f"{source}: resampling {float(length.sum()):,.0f} px of strokes every {spacing_px} px "
+            f"gives {int(count.sum()):,} points, over the limit of {MAX_POINTS:,}"
+        )
+    k = np.repeat(np.arange(n), count)
+    j = np.arange(k.size) - np.repeat(np.cumsum(count) - count, count)
+    s = cum[first][k] + length[k] * (j / (count[k] - 1))
+    i = np.clip(np.searchsorted(cum, s, side="right") - 1, first[k], last[k] - 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.clip(np.nan_to_num((s - cum[i]) / seg[i]), 0.0, 1.0)[:, None]
+    out = p[i] + t * (p[i + 1] - p[i])
+    out[np.cumsum(count) - 1] = p[last]
+    return np.split(out.astype(np.float32), np.cumsum(count)[:-1])
+
+
 # --------------------------------------------------------------------------------------------
 # Overlay
 # --------------------------------------------------------------------------------------------
@@ -638,10 +740,53 @@ def _palette(n: int) -> list[tuple[int, int, int]]:
     return [tuple(int(c) for c in px) for px in cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0]]
 
 
+#: Strokes beyond this many are drawn without their number (it would be clutter).
+MAX_LABELS = 100
+#: Above this many points in all strokes, lines are drawn 1 px thick (anti-aliased thick
+#: lines cost ~8x more to rasterise).
+THIN_LINES_ABOVE = 100_000
+
+
+def _arrow_barbs(p: np.ndarray, owner: np.ndarray, first: np.ndarray, last: np.ndarray,
+                 arrow_px: float) -> np.ndarray:
+    """The two barbs of each stroke's arrow head, as cv2.arrowedLine draws them from the point
+    ``arrow_px`` back along the stroke (at most half its length) to the tip: (K, 3, 2) float64
+    polylines barb -> tip -> barb."""
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    seg[owner[1:] != owner[:-1]] = 0.0
+    cum = np.r_[0.0, np.cumsum(seg)]
+    back_s = cum[last] - np.minimum(arrow_px, 0.5 * (cum[last] - cum[first]))
+    i = np.clip(np.searchsorted(cum, back_s, side="right") - 1, first, np.maximum(last - 1, first))
+    j = np.minimum(i + 1, len(p) - 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.clip(np.nan_to_num((back_s - cum[i]) / seg[np.minimum(i, len(seg) - 1)]), 0, 1)
+    tip = p[last]
+    back = np.where((last > first)[:, None], p[i] + t[:, None] * (p[j] - p[i]), tip)
+    size = np.linalg.norm(back - tip, axis=1)  # cv2's tipLength=1.0
+    angle = np.arctan2(back[:, 1] - tip[:, 1], back[:, 0] - tip[:, 0])
+    barb = [tip + size[:, None] * np.stack([np.cos(angle + d), np.sin(angle + d)], axis=1)
+            for d in (np.pi / 4, -np.pi / 4)]
+    return np.stack([barb[0], tip, barb[1]], axis=1)
+
+
+def _draw_labels(out: np.ndarray, roots: np.ndarray, colors, thickness: int) -> None:
+    for k, (root, color) in enumerate(zip(roots, colors, strict=False), start=1):
+        root = tuple(int(c) for c in np.round(root))
+        cv2.circle(out, root, thickness + 1, color, -1, cv2.LINE_AA)
+        if k > MAX_LABELS:
+            continue
+        org = (root[0] + 5, root[1] - 5)
+        cv2.putText(out, str(k), org, cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(out, str(k), org, cv2.FONT_HERSHEY_SIMPLEX, 0.5, color, 1, cv2.LINE_AA)
+
+
 def strokes_overlay(
     image: np.ndarray, strokes: Any, thickness: int = 2, arrow_px: float = 12.0
 ) -> np.ndarray:
     """Draw strokes on a copy of ``image``: polyline, arrow head at the tip, number at the root.
+
+    One ``cv2.polylines`` call per colour, so the cost is the pixels drawn, not the strokes:
+    numbers only on the first MAX_LABELS strokes, 1 px lines above THIN_LINES_ABOVE points.
 
     Parameters
     ----------
@@ -659,21 +804,21 @@ def strokes_overlay(
     if len(strokes) == 0:
         return out
     shift = 4
-    for k, (s, color) in enumerate(zip(strokes, _palette(len(strokes)), strict=True), start=1):
-        p = _dedupe(np.asarray(s, dtype=np.float64))
-        fix = np.round(p * (1 << shift)).astype(np.int32)
-        cv2.polylines(out, [fix], False, color, thickness, cv2.LINE_AA, shift)
-        if len(p) >= 2:
-            cum = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]
-            back_s = max(0.0, cum[-1] - min(arrow_px, 0.5 * cum[-1]))
-            back = np.array([np.interp(back_s, cum, p[:, 0]), np.interp(back_s, cum, p[:, 1])])
-            b, t = (tuple(int(c) for c in np.round(x * (1 << shift))) for x in (back, p[-1]))
-            cv2.arrowedLine(out, b, t, color, thickness, cv2.LINE_AA, shift, tipLength=1.0)
-        root = tuple(int(c) for c in np.round(p[0]))
-        cv2.circle(out, root, thickness + 1, color, -1, cv2.LINE_AA)
-        org = (root[0] + 5, root[1] - 5)
-        cv2.putText(out, str(k), org, cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(out, str(k), org, cv2.FONT_HERSHEY_SIMPLEX, 0.5, color, 1, cv2.LINE_AA)
+    p, owner, _ = _concat([np.asarray(s, dtype=np.float64).reshape(-1, 2) for s in strokes])
+    p, owner = _dedupe_all(p, owner)
+    first, last = _starts_ends(owner, len(strokes))
+    fix = np.round(p * (1 << shift)).astype(np.int32)
+    barbs = np.round(_arrow_barbs(p, owner, first, last, arrow_px) * (1 << shift)).astype(np.int32)
+    colors = _palette(len(strokes))
+    by_color: dict[tuple, list] = {}
+    for k, poly in enumerate(np.split(fix, first[1:])):
+        by_color.setdefault(colors[k], []).append(poly)
+        if last[k] > first[k]:
+            by_color[colors[k]].append(barbs[k])
+    line = thickness if len(p) <= THIN_LINES_ABOVE else 1
+    for color, polys in by_color.items():
+        cv2.polylines(out, polys, False, color, line, cv2.LINE_AA, shift)
+    _draw_labels(out, p[first], colors, thickness)
     return out
 
 
