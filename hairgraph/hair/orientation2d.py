@@ -407,6 +407,39 @@ def _check_inputs(gray: np.ndarray, mask: np.ndarray | None) -> tuple[np.ndarray
     return gray, mask
 
 
+def _check_settings(num_orientations: int, rectify: str, passes: int) -> None:
+    if num_orientations < 3:
+        raise ValueError(f"orientation_map: num_orientations must be >= 3, got {num_orientations}")
+    if rectify not in ("positive", "abs"):
+        raise ValueError(f"orientation_map: rectify must be 'positive' or 'abs', got {rectify!r}")
+    if passes < 1:
+        raise ValueError(f"orientation_map: passes must be >= 1, got {passes}")
+
+
+def _gabor_bank(shape, angles, sigma_u, sigma_v, wavelength, kernel_size):
+    """The even-Gabor filter bank: (bank, spectrum of filter k, angle offset to the strand)."""
+    if kernel_size < 3 or kernel_size % 2 == 0:
+        raise ValueError(f"orientation_map: kernel_size must be odd >= 3, got {kernel_size}")
+    bank = _SpectralBank(shape, pad=kernel_size // 2)
+
+    def make_spectrum(k: int) -> np.ndarray:
+        kern = gabor_kernel(angles[k], sigma_u, sigma_v, wavelength, kernel_size)
+        return bank.kernel_spectrum(kern)
+
+    return bank, make_spectrum, np.float32(np.pi / 2)  # Gabor responds across the strand
+
+
+def _dog_bank(shape, angles, dog_sigmas):
+    """The HairSketch DoG bank: (bank, spectrum of filter k, angle offset 0)."""
+    sigma_h, sigma_l, sigma_y = dog_sigmas
+    bank = _SpectralBank(shape, pad=int(np.ceil(3 * max(sigma_l, sigma_y))))
+
+    def make_spectrum(k: int) -> np.ndarray:
+        return bank.dog_spectrum(angles[k], sigma_h, sigma_l, sigma_y)
+
+    return bank, make_spectrum, np.float32(0.0)
+
+
 def orientation_map(
     gray: np.ndarray,
     mask: np.ndarray | None = None,
@@ -448,31 +481,13 @@ def orientation_map(
     OrientationMap with θ in [0, π) from +u toward +v and confidence in [0, 1].
     """
     gray, mask = _check_inputs(gray, mask)
-    if num_orientations < 3:
-        raise ValueError(f"orientation_map: num_orientations must be >= 3, got {num_orientations}")
-    if rectify not in ("positive", "abs"):
-        raise ValueError(f"orientation_map: rectify must be 'positive' or 'abs', got {rectify!r}")
-    if passes < 1:
-        raise ValueError(f"orientation_map: passes must be >= 1, got {passes}")
+    _check_settings(num_orientations, rectify, passes)
     angles = filter_angles(num_orientations)
     if method == "gabor":
-        if kernel_size < 3 or kernel_size % 2 == 0:
-            raise ValueError(f"orientation_map: kernel_size must be odd >= 3, got {kernel_size}")
-        bank = _SpectralBank(gray.shape, pad=kernel_size // 2)
-
-        def make_spectrum(k: int) -> np.ndarray:
-            kern = gabor_kernel(angles[k], sigma_u, sigma_v, wavelength, kernel_size)
-            return bank.kernel_spectrum(kern)
-
-        hair_offset = np.float32(np.pi / 2)  # Gabor responds across the strand (§6.2 gotcha)
+        bank, make_spectrum, hair_offset = _gabor_bank(gray.shape, angles, sigma_u, sigma_v,
+                                                       wavelength, kernel_size)
     elif method == "dog":
-        sigma_h, sigma_l, sigma_y = dog_sigmas
-        bank = _SpectralBank(gray.shape, pad=int(np.ceil(3 * max(sigma_l, sigma_y))))
-
-        def make_spectrum(k: int) -> np.ndarray:
-            return bank.dog_spectrum(angles[k], sigma_h, sigma_l, sigma_y)
-
-        hair_offset = np.float32(0.0)
+        bank, make_spectrum, hair_offset = _dog_bank(gray.shape, angles, dog_sigmas)
     else:
         raise ValueError(f"orientation_map: unknown method {method!r} (use 'gabor' or 'dog')")
     filter_specs = _spectrum_source(make_spectrum, bank, num_orientations, passes)
