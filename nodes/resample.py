@@ -22,12 +22,17 @@ class Resample(Node):
     ]
 
     def compute(self, ctx: Context) -> dict:
+        from hairgraph.errors import NodeFailure
         from hairgraph.hair.resample import resample_bytes, resample_with_values
         from hairgraph.strands import Strands
 
         hair = ctx.inputs["hair"]
         n = ctx.params["samples"]
         s = hair.num_strands
+        short = int((hair.counts < 2).sum()) if s else 0
+        if short:
+            raise NodeFailure(f"{short:,} of {s:,} strands have fewer than 2 points; "
+                              "resampling needs a root and a tip", field="inputs.hair")
         check_allocation(resample_bytes(s, len(hair.points), n) + s * n * OUTPUT_BYTES_PER_POINT,
                          "Resample", "params.samples", detail=f"{s:,} strands × {n:,} samples")
         points, widths = resample_with_values(hair.points, hair.counts, n, hair.widths)

@@ -170,3 +170,15 @@ def test_run_refuses_resample_too_big_for_the_budget(tmp_path, capsys, limit):
     assert ("node 'r': params.samples: Resample would need 13.4 GiB for 10,000 strands × "
             f"10,000 samples; {ENV_VAR} allows 102.4 MiB") in err
     assert elapsed < 20.0
+
+
+def test_resample_refuses_one_point_strands_as_bad_input(tmp_path):
+    from hairgraph.errors import NodeFailure
+    from hairgraph.node import Context
+    from hairgraph.strands import Strands
+
+    hair = Strands(points=np.zeros((5, 3), np.float32), counts=[1, 4])
+    node = default_registry().get("Resample")()
+    ctx = Context(node="r", inputs={"hair": hair}, params={"samples": 10}, workdir=tmp_path)
+    with pytest.raises(NodeFailure, match="1 of 2 strands have fewer than 2 points"):
+        node.compute(ctx)
