@@ -40,6 +40,7 @@ __all__ = [
     "read_strands",
     "read_provenance",
     "open_composed_stage",
+    "open_stage",
     "layer_dependencies",
     "write_mesh",
     "read_mesh",
