@@ -693,8 +693,13 @@ def read_strands(
 
     Raises
     ------
-    LayerError : missing file, not USD / unreadable, no BasisCurves, counts that do not sum to
-        the points, curves with < 2 points, NaN/inf.
+    LayerError : missing file, not USD / unreadable (with the parser's file:line:col), a
+        composition problem (missing sublayer/reference/payload, sublayer cycle), no
+        BasisCurves, a deactivated / unloaded / ``over``-only ``/Hair/Strands`` or default
+        prim (naming the layer that deactivates it), no curves at all, counts that do not
+        sum to the points, curves with < 2 points, NaN/inf, negative widths, a
+        ``metersPerUnit`` that is not finite and positive, an ``upAxis`` other than Y/Z.
+        Deactivated guides are simply left out.
     """
     where = Path(path).absolute()
     stage, base = open_composed_stage(path, overrides)
