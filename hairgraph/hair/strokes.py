@@ -507,8 +507,8 @@ def parse_json_strokes(
     _check_text_size(text, source)
     arrays = text.count("[")  # every point is a JSON array: a cheap bound before parsing
     if arrays > MAX_POINTS + MAX_STROKES + 1:
-        raise StrokeError(f"{source}: {arrays:,} JSON arrays, so more than {MAX_POINTS:,} points "
-                          f"or {MAX_STROKES:,} strokes (the limits)")
+        raise StrokeError(f"{source}: {arrays:,} JSON arrays: over the limits of {MAX_POINTS:,} "
+                          f"points and {MAX_STROKES:,} strokes")
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
