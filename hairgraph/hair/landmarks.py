@@ -77,6 +77,15 @@ def _model_path() -> Path | None:
     return path if path.is_file() else None
 
 
+def landmark_model_files() -> list[Path]:
+    """The files :func:`detect_landmarks` reads (for cache keys): the dlib 68-point model
+    (when installed) and the Haar cascades of its fallback face detector."""
+    from hairgraph.hair.pose import haar_cascade_files
+
+    model = _model_path()
+    return ([model] if model is not None else []) + haar_cascade_files()
+
+
 def _dlib():
     try:
         import dlib

@@ -367,6 +367,30 @@ def _cascade_dir() -> Path:
 
 
 _CASCADES: dict[str, cv2.CascadeClassifier] = {}
+#: The Haar cascades :func:`detect_face_and_eyes` loads.
+CASCADE_FILES = ("haarcascade_frontalface_default.xml", "haarcascade_eye.xml")
+
+
+def haar_cascade_files() -> list[Path]:
+    """The OpenCV Haar cascade XML files :func:`detect_face_and_eyes` reads (for cache keys)."""
+    return [_cascade_dir() / name for name in CASCADE_FILES]
+
+
+def photo_gray(image_rgb: Any) -> np.ndarray:
+    """The one grey conversion of a photo for the face detectors (Haar and dlib).
+
+    Parameters
+    ----------
+    image_rgb : (H, W, 3) uint8 sRGB-encoded (e.g. ``image_io.to_display_rgb``).
+
+    Returns
+    -------
+    (H, W) uint8, ITU-R BT.601 luma ``0.299 R + 0.587 G + 0.114 B`` (``cv2.COLOR_RGB2GRAY``).
+    """
+    rgb = np.asarray(image_rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        raise PoseError(f"photo must be (H, W, 3) uint8 RGB, got {rgb.shape} {rgb.dtype}")
+    return cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
 
 
 def _cascade(name: str) -> cv2.CascadeClassifier:
