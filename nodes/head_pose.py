@@ -1,5 +1,7 @@
 """HeadPose: the camera that maps the standard head (frame H, mm) onto the photo."""
 
+from pathlib import Path
+
 from hairgraph.node import Context, Input, Node, Output
 from hairgraph.params import Param
 from hairgraph_nodes._head import head_param
@@ -20,9 +22,19 @@ class HeadPose(Node):
                   "manual: the yaw/pitch/roll/scale/origin params (profile and back views)"),
     ] + pose_params() + [head_param()]
 
-    def compute(self, ctx: Context) -> dict:
-        import numpy as np
+    @classmethod
+    def data_files(cls, params: dict) -> list[Path]:
+        if params.get("method") == "auto":
+            from hairgraph.hair.pose import haar_cascade_files
 
+            return haar_cascade_files()
+        if params.get("method") == "landmarks":
+            from hairgraph.hair.landmarks import landmark_model_files
+
+            return landmark_model_files()
+        return []
+
+    def compute(self, ctx: Context) -> dict:
         from hairgraph.errors import NodeFailure
         from hairgraph.hair import pose
         from hairgraph.image_io import to_display_rgb, write_png
@@ -34,7 +46,7 @@ class HeadPose(Node):
 
         head, _, _ = load_standard(standard_geometry(ctx, head=p["head"]))
         rgb = to_display_rgb(image)
-        gray = np.round(rgb @ np.array([0.299, 0.587, 0.114])).astype(np.uint8)
+        gray = pose.photo_gray(rgb)
         detected = None
         if p["method"] == "manual":
             camera = manual_pose(p, image.width, image.height)
