@@ -74,6 +74,15 @@ def _user_path(text: str) -> Path:
     return Path(text)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with hairgraph's error contract: one line on stderr, exit code 2."""
+
+    def error(self, message: str):
+        print(f"hairgraph: error: {self.prog}: {' '.join(message.split())} "
+              f"(see {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
 def _fail(args, message: str) -> None:
     if getattr(args, "debug", False):
         traceback.print_exc()
@@ -81,13 +90,13 @@ def _fail(args, message: str) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="hairgraph", description=DESCRIPTION, epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"hairgraph {__version__}")
-    common = argparse.ArgumentParser(add_help=False)
+    common = _Parser(add_help=False)
     common.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    sub = parser.add_subparsers(title="commands", metavar="COMMAND")
+    sub = parser.add_subparsers(title="commands", metavar="COMMAND", parser_class=_Parser)
 
     def graph_args(p):
         p.add_argument("graph", type=_user_path, help="the graph file (YAML)")

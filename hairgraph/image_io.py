@@ -10,8 +10,11 @@ and visualisations.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -214,6 +217,32 @@ def read_image(path: str | os.PathLike, max_pixels: int = DEFAULT_MAX_PIXELS) ->
     """
     path = Path(path)
     _check_file(path)
+    with _codec_stderr() as codec_said:
+        try:
+            return _read_image(path, max_pixels)
+        except ImageError as exc:
+            said = _one_line(codec_said()) if codec_said().strip() else ""
+            if said and said not in exc.message:
+                exc.message = f"{exc.message} ({said})"
+            raise
+
+
+@contextlib.contextmanager
+def _codec_stderr():
+    """Hold what image codecs (libpng, libjpeg) print on the process's stderr, so a corrupt
+    file gives hairgraph's one-line error and not theirs; yields a function returning it."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            yield lambda: (held.seek(0), held.read().decode(errors="replace"))[1]
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
+def _read_image(path: Path, max_pixels: int) -> Image:
     config = oiio.ImageSpec()
     config.attribute("oiio:UnassociatedAlpha", 1)  # return stored (straight) alpha values
     inp = oiio.ImageInput.open(str(path), config)
