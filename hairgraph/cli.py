@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import traceback
 from pathlib import Path
@@ -156,7 +157,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="override layer composed over LAYER (repeatable, strongest first)")
     p.add_argument("--color-by", default="exampleId",
                    help="per-strand primvar choosing colours (default exampleId)")
-    p.add_argument("--size", type=int, nargs=2, default=[1024, 1024], metavar=("W", "H"))
+    p.add_argument("--size", type=int, nargs=2, default=[1024, 1024], metavar=("W", "H"),
+                   help="image size in px, each side at most 8192 (views side by side count "
+                        "together)")
     p.add_argument("--head", type=_user_path, default=None,
                    help="a head mesh layer drawn under the strands (e.g. a database's head.usdc)")
     p.add_argument("--views", default="front",
@@ -198,6 +201,10 @@ def _parse_params(items: list[str]) -> dict[str, str]:
 
 def _load(args):
     from .graph import load_graph
+    from .limits import ENV_VAR, memory_budget
+
+    if os.environ.get(ENV_VAR):
+        memory_budget()  # a bad limit is reported before anything is loaded
 
     return load_graph(args.graph, _parse_params(args.param))
 
