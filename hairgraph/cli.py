@@ -346,17 +346,22 @@ def _cmd_view(args) -> int:
 
 
 def _cmd_convert(args) -> int:
+    import numpy as np
+
     from .formats import read_hair
     from .usd_io import write_strands
 
     if args.dest.suffix.lower() not in (".usdc", ".usda", ".usd"):
         raise DataError("the output must be a .usdc, .usda or .usd layer", file=str(args.dest))
+    if not (np.isfinite(args.scale) and args.scale > 0):
+        raise DataError(f"must be a positive number, got {args.scale}", field="--scale")
     try:
         hair = read_hair(args.source)
-        if args.scale != 1.0:
-            hair.points *= args.scale
+        if args.scale != 1.0:  # new arrays: a reader's arrays may be read-only views
+            scale = np.float32(args.scale)
+            hair.points = hair.points * scale
             if hair.widths is not None:
-                hair.widths *= args.scale
+                hair.widths = hair.widths * scale
         write_strands(hair, args.dest, provenance={
             "type": "convert", "source": str(args.source), "scale": args.scale})
     except OSError as exc:

@@ -175,8 +175,10 @@ def make_strands(
         ``"if-dropped"`` only when strands were dropped.
     """
     name = Path(path).name
-    points = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+    points = _writable(np.asarray(points, dtype=np.float32).reshape(-1, 3))
     counts = np.asarray(counts, dtype=np.int64).reshape(-1)
+    if counts.size == 0:
+        raise HairFileError(f"{name}: the file has no strands")
     if int(counts.sum()) != points.shape[0]:
         raise HairFileError(
             f"{name}: strand vertex counts sum to {int(counts.sum())} "
@@ -184,6 +186,8 @@ def make_strands(
         )
     check_finite(points, counts, name, "point position")
     keep = counts >= 2
+    if not keep.any():
+        raise HairFileError(f"{name}: none of the {counts.size} strands has 2 or more points")
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
     vert = np.repeat(starts[keep] - np.cumsum(counts[keep]) + counts[keep], counts[keep])
     vert += np.arange(vert.size)
@@ -203,7 +207,7 @@ def make_strands(
     }
     meta.update(metadata or {})
     if widths is not None:
-        widths = np.asarray(widths, dtype=np.float32).reshape(-1)
+        widths = _writable(np.asarray(widths, dtype=np.float32).reshape(-1))
         check_finite(widths, counts, name, "width")
         widths = widths[vert]
     all_kept = dropped == 0
@@ -214,6 +218,41 @@ def make_strands(
         primvars=primvars,
         metadata=meta,
     )
+
+
+def _writable(a: np.ndarray) -> np.ndarray:
+    """``a``, or a copy of it when it is a read-only view (of the file's bytes, a broadcast
+    default): callers own what a reader returns and may change it in place."""
+    return a if a.flags.writeable else a.copy()
+
+
+#: Hair cards are converted at 1 mm spacing into strand points; more than this many (about
+#: area / (spacing x sample) of the cards, in mm) means the units or the file are wrong.
+MAX_CARD_POINTS = 20_000_000
+
+
+def check_card_budget(vertices_mm: np.ndarray, faces: np.ndarray, spacing_mm: float,
+                      sample_mm: float, name: str) -> None:
+    """Refuse card meshes whose conversion would make more than MAX_CARD_POINTS points.
+
+    Parameters
+    ----------
+    vertices_mm : (V, 3) float, mm.
+    faces : (F, 3) int triangles.
+    """
+    if faces.shape[0] == 0:
+        return
+    v = np.asarray(vertices_mm, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]),
+                                    axis=1).sum()
+        estimate = area / (spacing_mm * sample_mm) + 200.0 * f.shape[0]
+    if not estimate <= MAX_CARD_POINTS:
+        raise HairFileError(
+            f"{name}: cards of {area:.3g} mm^2 would give about {estimate:.3g} strand points at "
+            f"{spacing_mm} mm spacing, over the limit of {MAX_CARD_POINTS:,} (check the units)"
+        )
 
 
 # --------------------------------------------------------------------------- built-in readers

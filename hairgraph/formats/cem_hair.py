@@ -81,6 +81,7 @@ def parse_hair_bytes(buf: bytes, name: str) -> dict:
     if not flags & HAS_POINTS:
         raise HairFileError(f"{name}: arrays flags {flags} announce no points array")
     _check_size(buf, name, flags, hairs, npts)
+    _check_strand_count(buf, name, flags, hairs, npts, int(head["default_segments"]))
     off = HEADER.itemsize
     if flags & HAS_SEGMENTS:
         segments = take(buf, "<u2", hairs, off, name, "segments").astype(np.int64)
@@ -130,4 +131,21 @@ def _check_size(buf: bytes, name: str, flags: int, hairs: int, npts: int) -> Non
         raise HairFileError(
             f"{name}: hair_count {hairs} and point_count {npts} with arrays flags {flags} need "
             f"{need} bytes but the file has {len(buf)}"
+        )
+
+
+def _check_strand_count(buf: bytes, name: str, flags: int, hairs: int, npts: int,
+                        default_segments: int) -> None:
+    """Check hair_count against the file and point_count before any per-strand array exists:
+    every strand has >= 1 point (12 bytes) and, with a segments array, 2 bytes more."""
+    if hairs == 0:
+        raise HairFileError(f"{name}: header says 0 strands (hair_count)")
+    per_strand = 12 + (2 if flags & HAS_SEGMENTS else 0)
+    if HEADER.itemsize + per_strand * hairs > len(buf):
+        raise HairFileError(f"{name}: header says {hairs} strands (hair_count) but the file "
+                            f"has {len(buf)} bytes")
+    if not flags & HAS_SEGMENTS and hairs * (default_segments + 1) != npts:
+        raise HairFileError(
+            f"{name}: {hairs} strands of default_segments {default_segments} make "
+            f"{hairs * (default_segments + 1)} points but point_count is {npts}"
         )

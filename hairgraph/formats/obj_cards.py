@@ -19,7 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
-from hairgraph.formats import HairFileError, chain_consecutive_edges, make_strands, read_bytes
+from hairgraph.formats import (
+    HairFileError,
+    chain_consecutive_edges,
+    check_card_budget,
+    make_strands,
+    read_bytes,
+)
 from hairgraph.hair.cards import cards_to_strands
 from hairgraph.strands import Strands
 
@@ -49,6 +55,7 @@ def read_obj_cards(
     scale = guessed if mm_per_unit is None else float(mm_per_unit)
     parts_p, parts_c = [], []
     if mesh["faces"].shape[0]:
+        check_card_budget(vertices * scale, mesh["faces"], spacing_mm, 1.0, name)
         pts, cnt = cards_to_strands(
             vertices * scale, mesh["faces"], mesh["uvs"], mesh["face_uvs"], mesh["groups"],
             spacing_mm=spacing_mm,

@@ -84,6 +84,7 @@ def read_strand_ply(path: str | os.PathLike) -> Strands:
     name = Path(path).name
     buf = read_bytes(path)
     fmt, elements, body = parse_header(buf, name)
+    check_declared_counts(buf, body, fmt, elements, name)
     data = read_body(buf, body, fmt, elements, name)
     vertex = next((e for e in elements if e.name == "vertex"), None)
     if vertex is None:
@@ -143,6 +144,28 @@ def parse_header(buf: bytes, name: str) -> tuple[str, list[Element], int]:
     if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
         raise HairFileError(f"{name}: format {fmt!r} is not ascii or binary_*_endian")
     return fmt, elements, body
+
+
+def check_declared_counts(buf: bytes, body: int, fmt: str, elements: list[Element],
+                          name: str) -> None:
+    """Refuse element counts the file is too small to hold, before reading any row.
+
+    A binary row takes at least its scalar properties plus its list lengths. (An ASCII body
+    is tokenised first, and each element's rows are checked against the tokens before use.)
+    """
+    available, need = len(buf) - body, 0
+    for el in elements:
+        if el.count and not el.props:
+            raise HairFileError(f"{name}: element {el.name} declares {el.count} rows but no "
+                                "properties")
+        if fmt == "ascii":
+            continue
+        need += el.count * sum(np.dtype(p.count_dtype or p.dtype).itemsize for p in el.props)
+        if need > available:
+            raise HairFileError(
+                f"{name}: header says element {el.name} has {el.count} rows but the file has "
+                f"{len(buf)} bytes"
+            )
 
 
 def _parse_property(words: list[str], where: str) -> Prop:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hairgraph.formats import HairFileError, make_strands
+from hairgraph.formats import HairFileError, check_card_budget, make_strands
 from hairgraph.strands import Strands
 
 
@@ -31,7 +31,10 @@ def read_usd_hair(path: str | os.PathLike) -> Strands:
         raise LayerError(f"{path}: cannot open as a USD layer")
     prims = list(stage.Traverse())
     if any(p.IsA(UsdGeom.BasisCurves) for p in prims):
-        return read_strands(path)
+        strands = read_strands(path)
+        if strands.num_strands == 0:
+            raise HairFileError(f"{Path(path).name}: the BasisCurves hold no strands")
+        return strands
     if not any(p.IsA(UsdGeom.Mesh) for p in prims):
         raise HairFileError(f"{Path(path).name}: no BasisCurves and no Mesh (hair cards) in "
                             "the layer")
@@ -44,6 +47,7 @@ def read_usd_hair(path: str | os.PathLike) -> Strands:
         face_uvs = mesh.get("uv_faces")
         if face_uvs is None and mesh.get("uv_interpolation") not in ("vertex", "varying"):
             uvs = None
+    check_card_budget(mesh["points"], mesh["faces"], 1.0, 1.0, Path(path).name)
     points, counts = cards_to_strands(mesh["points"], mesh["faces"], uvs, face_uvs)
     return make_strands(path, "usd-cards", np.asarray(points), np.asarray(counts),
                         units_hint="mm", metadata={"num_faces": int(mesh["faces"].shape[0])})
