@@ -35,6 +35,15 @@ class LoadExample(Node):
         head_param(),
     ]
 
+    @classmethod
+    def validate(cls, params: dict, inputs: dict) -> None:
+        from hairgraph.cache import expand_path
+        from hairgraph.errors import NodeFailure
+
+        if not expand_path(params["path"], HAIR_SUFFIXES):
+            raise NodeFailure(f"no supported hair file in {params['path']} (readable: "
+                              f"{', '.join(HAIR_SUFFIXES)})", field="params.path")
+
     def compute(self, ctx: Context) -> dict:
         import numpy as np
 

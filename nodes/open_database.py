@@ -1,5 +1,9 @@
 """OpenDatabase: an existing database folder, or the built-in procedural one."""
 
+from pathlib import Path
+
+from hairgraph.database import MANIFEST
+from hairgraph.errors import NodeFailure
 from hairgraph.node import Context, Node, Output
 from hairgraph.params import Param
 from hairgraph_nodes.build_database import build_params, database_params
@@ -18,17 +22,23 @@ class OpenDatabase(Node):
                   "catalogue style, built through the cache the first time it is used"),
     ] + database_params()
 
+    @classmethod
+    def validate(cls, params: dict, inputs: dict) -> None:
+        path = params["path"]
+        if path.startswith("builtin:") and path != BUILTIN:
+            raise NodeFailure(f"unknown built-in database {path} (there is {BUILTIN})",
+                              field="params.path")
+        if not path.startswith("builtin:") and not (Path(path) / MANIFEST).is_file():
+            raise NodeFailure(f"{path}: not a hairgraph database (no {MANIFEST}); build one "
+                              "with pipelines/build_database.yaml", field="params.path")
+
     def compute(self, ctx: Context) -> dict:
         from hairgraph.database import Database, build_database
-        from hairgraph.errors import NodeFailure
         from hairgraph.examples import generate_examples
         from hairgraph.hair.styles import CATALOGUE
 
         p = ctx.params
         if p["path"] != BUILTIN:
-            if p["path"].startswith("builtin:"):
-                raise NodeFailure(f"unknown built-in database {p['path']} (there is "
-                                  f"{BUILTIN})", field="params.path")
             return {"database": Database(p["path"])}
         ctx.progress(0.0, "building the built-in procedural database (first use)")
         examples = generate_examples(ctx, ctx.workdir / "examples", list(CATALOGUE),

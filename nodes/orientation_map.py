@@ -1,5 +1,6 @@
 """OrientationMap: the photo's dense 2D hair orientation (ALGORITHMS §6)."""
 
+from hairgraph.errors import NodeFailure
 from hairgraph.node import Context, Input, Node, Output
 from hairgraph.params import Param
 
@@ -33,8 +34,13 @@ class OrientationMap(Node):
               doc="smoothing iterations of low-confidence pixels"),
     ]
 
+    @classmethod
+    def validate(cls, params: dict, inputs: dict) -> None:
+        if params["method"] == "gabor" and params["kernel_size"] % 2 == 0:
+            raise NodeFailure(f"kernel_size must be odd, got {params['kernel_size']}",
+                              field="params.kernel_size")
+
     def compute(self, ctx: Context) -> dict:
-        from hairgraph.errors import NodeFailure
         from hairgraph.hair.orientation2d import orientation_map, orientation_to_rgb
         from hairgraph.image_io import to_luma, write_png
 
@@ -43,8 +49,6 @@ class OrientationMap(Node):
             raise NodeFailure(f"mask is {mask.shape[1]}x{mask.shape[0]} px but the photo is "
                               f"{image.width}x{image.height} px", field="inputs.mask")
         p = ctx.params
-        if p["kernel_size"] % 2 == 0:
-            raise NodeFailure("kernel_size must be odd", field="params.kernel_size")
         ctx.progress(0.05, "filtering")
         result = orientation_map(
             to_luma(image), mask, num_orientations=p["orientations"], method=p["method"],
