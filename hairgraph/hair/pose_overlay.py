@@ -114,14 +114,7 @@ def pose_overlay(
     -------
     (H, W, 3) uint8 RGB (a new array).
     """
-    img = np.asarray(image_rgb)
-    if img.dtype != np.uint8 or not (img.ndim == 2 or (img.ndim == 3 and img.shape[2] == 3)):
-        raise ValueError(f"image_rgb must be (H, W, 3) uint8, got {img.shape} {img.dtype}")
-    if img.shape[:2] != (camera.height, camera.width):
-        raise ValueError(
-            f"image size {img.shape[1]}x{img.shape[0]} != camera image size "
-            f"{camera.width}x{camera.height}"
-        )
+    img = _check_overlay_image(image_rgb, camera)
     lm3 = np.asarray(head_landmarks, dtype=np.float64)
     if lm3.shape != (68, 3):
         raise ValueError(f"head_landmarks must be (68, 3) mm, got shape {lm3.shape}")
@@ -133,26 +126,43 @@ def pose_overlay(
     eps = outline_depth_tolerance(camera)
     outline = project_mesh_outline(camera, head_vertices, head_faces, zbuf, eps)
     _polylines(out, outline, OUTLINE_RGB, thick)
-
     if face_box is not None:
-        box = np.asarray(face_box, dtype=np.float64).reshape(-1)
-        if box.shape != (4,) or not np.all(np.isfinite(box)):
-            raise ValueError(f"face_box must be (x, y, w, h) px, got {face_box!r}")
-        x, y, w, h = box
-        corners = np.array([[x, y], [x + w - 1, y], [x + w - 1, y + h - 1], [x, y + h - 1]])
-        _polylines(out, [corners], FACE_BOX_RGB, thick, closed=True)
-
+        _draw_face_box(out, face_box, thick)
     uv, _ = camera.project(lm3)
     for pts, closed in _contours(uv):
         _polylines(out, [pts], HEAD_LANDMARK_RGB, thick, closed)
     _dots(out, uv, HEAD_LANDMARK_RGB, radius)
-
     if detected_landmarks_2d is not None:
-        det = np.asarray(detected_landmarks_2d, dtype=np.float64)
-        if det.ndim != 2 or det.shape[1] != 2:
-            raise ValueError(f"detected_landmarks_2d must be (N, 2) px, got shape {det.shape}")
-        if len(det) == 68:
-            for pts, closed in _contours(det):
-                _polylines(out, [pts], DETECTED_RGB, max(1, thick // 2), closed)
-        _dots(out, det, DETECTED_RGB, radius)
+        _draw_detected(out, detected_landmarks_2d, thick, radius)
     return out
+
+
+def _check_overlay_image(image_rgb: Any, camera: Camera) -> np.ndarray:
+    img = np.asarray(image_rgb)
+    if img.dtype != np.uint8 or not (img.ndim == 2 or (img.ndim == 3 and img.shape[2] == 3)):
+        raise ValueError(f"image_rgb must be (H, W, 3) uint8, got {img.shape} {img.dtype}")
+    if img.shape[:2] != (camera.height, camera.width):
+        raise ValueError(
+            f"image size {img.shape[1]}x{img.shape[0]} != camera image size "
+            f"{camera.width}x{camera.height}"
+        )
+    return img
+
+
+def _draw_face_box(out: np.ndarray, face_box: Any, thick: int) -> None:
+    box = np.asarray(face_box, dtype=np.float64).reshape(-1)
+    if box.shape != (4,) or not np.all(np.isfinite(box)):
+        raise ValueError(f"face_box must be (x, y, w, h) px, got {face_box!r}")
+    x, y, w, h = box
+    corners = np.array([[x, y], [x + w - 1, y], [x + w - 1, y + h - 1], [x, y + h - 1]])
+    _polylines(out, [corners], FACE_BOX_RGB, thick, closed=True)
+
+
+def _draw_detected(out: np.ndarray, detected_landmarks_2d: Any, thick: int, radius: int) -> None:
+    det = np.asarray(detected_landmarks_2d, dtype=np.float64)
+    if det.ndim != 2 or det.shape[1] != 2:
+        raise ValueError(f"detected_landmarks_2d must be (N, 2) px, got shape {det.shape}")
+    if len(det) == 68:
+        for pts, closed in _contours(det):
+            _polylines(out, [pts], DETECTED_RGB, max(1, thick // 2), closed)
+    _dots(out, det, DETECTED_RGB, radius)
