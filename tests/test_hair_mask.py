@@ -144,3 +144,52 @@ def test_mask_overlay(portrait):
     assert magenta[edge].mean() > 0.8  # the contour is drawn
     with pytest.raises(ValueError, match="mask shape"):
         mask_overlay(img, truth[:-1])
+
+
+# --------------------------------------------------------------------------------------------
+# The HairMask and HeadPose node contracts: cross-param checks and the data files they read
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "params, inputs, field",
+    [({"method": "grabcut", "path": None}, {"image": "Image", "strokes": None, "camera": None},
+      "inputs.strokes"),
+     ({"method": "grabcut", "path": None},
+      {"image": "Image", "strokes": None, "camera": "Camera"}, "inputs.strokes"),
+     ({"method": "file", "path": None}, {"image": "Image", "strokes": None, "camera": None},
+      "params.path")],
+)  # fmt: skip
+def test_hair_mask_validate_refuses(params, inputs, field):
+    from hairgraph.errors import DataError
+    from hairgraph_nodes.hair_mask import HairMask
+
+    with pytest.raises(DataError) as err:
+        HairMask.validate(params, inputs)
+    assert err.value.field == field
+
+
+def test_hair_mask_validate_accepts():
+    from hairgraph_nodes.hair_mask import HairMask
+
+    HairMask.validate({"method": "grabcut", "path": None},
+                      {"image": "Image", "strokes": "Strokes", "camera": None})
+    HairMask.validate({"method": "file", "path": "mask.png"},
+                      {"image": "Image", "strokes": None, "camera": None})
+
+
+def test_data_files_exist():
+    from hairgraph.hair.landmarks import MODEL_FILE, landmarks_available
+    from hairgraph_nodes.hair_mask import HairMask
+    from hairgraph_nodes.head_pose import HeadPose
+
+    cascades = HairMask.data_files({"method": "grabcut"})
+    assert [p.name for p in cascades] == ["haarcascade_frontalface_default.xml",
+                                          "haarcascade_eye.xml"]
+    assert HairMask.data_files({"method": "file"}) == []
+    assert HeadPose.data_files({"method": "auto"}) == cascades
+    assert HeadPose.data_files({"method": "manual"}) == []
+    files = HeadPose.data_files({"method": "landmarks"})
+    if landmarks_available():
+        assert files[0].name == MODEL_FILE
+    assert all(p.is_file() for p in cascades + files)
