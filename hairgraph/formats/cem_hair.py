@@ -80,8 +80,8 @@ def parse_hair_bytes(buf: bytes, name: str) -> dict:
     hairs, npts = int(head["hair_count"]), int(head["point_count"])
     if not flags & HAS_POINTS:
         raise HairFileError(f"{name}: arrays flags {flags} announce no points array")
-    _check_size(buf, name, flags, hairs, npts)
     _check_strand_count(buf, name, flags, hairs, npts, int(head["default_segments"]))
+    _check_size(buf, name, flags, hairs, npts)
     off = HEADER.itemsize
     if flags & HAS_SEGMENTS:
         segments = take(buf, "<u2", hairs, off, name, "segments").astype(np.int64)

@@ -34,6 +34,10 @@ def read_usd_hair(path: str | os.PathLike) -> Strands:
         strands = read_strands(path)
         if strands.num_strands == 0:
             raise HairFileError(f"{Path(path).name}: the BasisCurves hold no strands")
+        for name in ("points", "widths"):  # views of USD's arrays: the caller owns ours
+            value = getattr(strands, name)
+            if value is not None and not value.flags.writeable:
+                setattr(strands, name, value.copy())
         return strands
     if not any(p.IsA(UsdGeom.Mesh) for p in prims):
         raise HairFileError(f"{Path(path).name}: no BasisCurves and no Mesh (hair cards) in "
