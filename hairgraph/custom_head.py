@@ -121,8 +121,10 @@ def _scalp_faces(value, where: Path, num_faces: int, face_sets: dict) -> np.ndar
     else:
         raise HeadError(f"{where}: scalp '{value}' is neither a file nor a face set of the "
                         f"mesh (face sets: {', '.join(face_sets) or 'none'})")
-    if index.size == 0 or index.min() < 0 or index.max() >= num_faces:
-        raise HeadError(f"{where}: scalp face indices must lie in [0, {num_faces})")
+    if index.size == 0:
+        raise HeadError(f"{where}: scalp '{value}' selects no faces: hair has nowhere to grow")
+    if index.ndim != 1 or index.min() < 0 or index.max() >= num_faces:
+        raise HeadError(f"{where}: scalp face indices must be a flat list in [0, {num_faces})")
     mask[index] = True
     return mask
 
