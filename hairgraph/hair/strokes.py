@@ -737,7 +737,7 @@ def _palette(n: int) -> list[tuple[int, int, int]]:
     hsv = np.zeros((1, max(n, 1), 3), np.uint8)
     hsv[0, :, 0] = (np.arange(max(n, 1)) * 180 // max(n, 1) + 15) % 180
     hsv[0, :, 1:] = 255
-    return [tuple(int(c) for c in px) for px in cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0]]
+    return [tuple(px) for px in cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0].tolist()]
 
 
 #: Strokes beyond this many are drawn without their number (it would be clutter).
@@ -770,8 +770,9 @@ def _arrow_barbs(p: np.ndarray, owner: np.ndarray, first: np.ndarray, last: np.n
 
 
 def _draw_labels(out: np.ndarray, roots: np.ndarray, colors, thickness: int) -> None:
-    for k, (root, color) in enumerate(zip(roots, colors, strict=False), start=1):
-        root = tuple(int(c) for c in np.round(root))
+    for k, (root, color) in enumerate(zip(np.round(roots).astype(int).tolist(), colors,
+                                          strict=False), start=1):
+        root = tuple(root)
         cv2.circle(out, root, thickness + 1, color, -1, cv2.LINE_AA)
         if k > MAX_LABELS:
             continue
