@@ -129,6 +129,14 @@ def _link_or_copy(src: Path, dest: Path) -> None:
         shutil.copyfile(src, dest)
 
 
+def catalogue_source_files() -> list[Path]:
+    """The source of the procedural style catalogue (``hairgraph/hair/styles/``): a node that
+    grows catalogue styles declares these as its data files, so editing a style re-cooks."""
+    from .hair import styles
+
+    return sorted(Path(styles.__file__).parent.glob("*.py"))
+
+
 def generate_examples(ctx, folder: Path, names: list[str], root_count: int = 10000,
                       root_seed: int = 0, samples: int = 100, workers: int = 2,
                       head: str | None = None) -> ExampleSet:
@@ -136,6 +144,7 @@ def generate_examples(ctx, folder: Path, names: list[str], root_count: int = 100
 
     Each style is one stored piece (``ctx.memo_map``), grown in ``workers`` processes.
     """
+    from .cache import digest_tree
     from .hair.styles import CATALOGUE
     from .standard import STANDARD_VERSION, standard_geometry
 
@@ -144,10 +153,12 @@ def generate_examples(ctx, folder: Path, names: list[str], root_count: int = 100
         raise ExampleSetError(f"unknown styles {', '.join(unknown)} (the catalogue has: "
                               f"{', '.join(sorted(CATALOGUE))})")
     standard = standard_geometry(ctx, root_count, root_seed, head)
+    source = digest_tree(catalogue_source_files())
     pieces = []
     for name in names:
         params = dataclasses.asdict(CATALOGUE[name])
         parts = {"piece": "style", "style": name, "params": params, "samples": samples,
+                 "catalogue": source,
                  "standard": [STANDARD_VERSION, root_count, root_seed, str(standard)]}
         pieces.append((parts, (name, str(standard), samples)))
     folders = ctx.memo_map(pieces, _generate_style, workers=workers, label="style")

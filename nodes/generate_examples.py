@@ -25,6 +25,13 @@ class GenerateExamples(Node):
         head_param(),
     ]
 
+    @classmethod
+    def data_files(cls, params: dict) -> list:
+        """The style catalogue's source: editing a style re-cooks."""
+        from hairgraph.examples import catalogue_source_files
+
+        return catalogue_source_files()
+
     def compute(self, ctx: Context) -> dict:
         from hairgraph.examples import generate_examples
         from hairgraph.hair.styles import CATALOGUE

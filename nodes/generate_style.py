@@ -20,6 +20,13 @@ class GenerateStyle(Node):
         head_param(),
     ]
 
+    @classmethod
+    def data_files(cls, params: dict) -> list:
+        """The style catalogue's source: editing a style re-cooks."""
+        from hairgraph.examples import catalogue_source_files
+
+        return catalogue_source_files()
+
     def compute(self, ctx: Context) -> dict:
         from hairgraph.examples import generate_examples
 

@@ -23,6 +23,13 @@ class OpenDatabase(Node):
     ] + database_params()
 
     @classmethod
+    def data_files(cls, params: dict) -> list:
+        """The style catalogue's source: editing a style re-cooks."""
+        from hairgraph.examples import catalogue_source_files
+
+        return catalogue_source_files() if params["path"] == BUILTIN else []
+
+    @classmethod
     def validate(cls, params: dict, inputs: dict) -> None:
         path = params["path"]
         if path.startswith("builtin:") and path != BUILTIN:

@@ -113,20 +113,32 @@ def test_scheduling_params_are_declared_so():
         assert reg.get(name).param("workers").affects_result is False, name
 
 
-def test_a_data_file_enters_the_key(tmp_path, monkeypatch):
-    """Replacing a model file a node declares re-keys it (e.g. HeadPose's landmark model)."""
-    node_type = default_registry().get("HeadPose")
-    params = _base_params(node_type, tmp_path)
-    params["method"] = "landmarks"
-    model = tmp_path / "model.dat"
-    model.write_bytes(b"model one")
-    monkeypatch.setattr(node_type, "data_files", classmethod(lambda cls, p: [model]))
-    first = cook_key(node_type, params, {"image": "k"})
-    model.write_bytes(b"model two")
+def test_replacing_the_landmark_model_rekeys_headpose(tmp_path, monkeypatch):
+    """HeadPose method landmarks declares the dlib model it loads; a new model file (same
+    place, other content) gives another key, and the other methods do not depend on it."""
     from hairgraph import cache
+    from hairgraph.hair import landmarks
 
+    node_type = default_registry().get("HeadPose")
+    params = {**_base_params(node_type, tmp_path), "method": "landmarks"}
+    model = tmp_path / landmarks.MODEL_FILE
+    model.write_bytes(b"model one")
+    monkeypatch.setattr(landmarks, "_model_path", lambda: model)
+    assert model in node_type.data_files(params)
+    first = cook_key(node_type, params, {"image": "k"})
+    manual = cook_key(node_type, {**params, "method": "manual"}, {"image": "k"})
+    model.write_bytes(b"model two")
     cache._DIGESTS.clear()  # the per-process digest memo keys on mtime; be exact here
     assert cook_key(node_type, params, {"image": "k"}) != first
+    assert cook_key(node_type, {**params, "method": "manual"}, {"image": "k"}) == manual
+
+
+def test_the_style_catalogue_source_is_in_the_keys_of_the_nodes_that_grow_styles():
+    reg = default_registry()
+    for name, params in (("GenerateExamples", {}), ("GenerateStyle", {}),
+                         ("OpenDatabase", {"path": "builtin:procedural"})):
+        files = {Path(f).name for f in reg.get(name).data_files(params)}
+        assert {"catalogue.py", "params.py", "march.py"} <= files, name
 
 
 GRAPH = """
