@@ -39,3 +39,22 @@ def square_piece(folder, value):
 
     (folder / "value.txt").write_text(str(value * value))
     (folder / "pid.txt").write_text(str(os.getpid()))
+
+
+#: A valid two-curve layer as a studio tool writes it (defaultPrim C, mm, Y up, widths 1).
+TWO_CURVES_USDA = """\
+#usda 1.0
+(
+    defaultPrim = "C"
+    metersPerUnit = 0.001
+    upAxis = "Y"
+)
+
+def BasisCurves "C"
+{
+    uniform token type = "linear"
+    int[] curveVertexCounts = [3, 3]
+    point3f[] points = [(0, 0, 0), (0, 1, 0), (0, 2, 0), (1, 0, 0), (1, 1, 0), (1, 2, 0)]
+    float[] widths = [1, 1, 1, 1, 1, 1] (interpolation = "vertex")
+}
+"""

@@ -8,23 +8,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from helpers import REPO, write
+from helpers import REPO, TWO_CURVES_USDA, write
 
-LAYER = """#usda 1.0
-(
-    defaultPrim = "C"
-    metersPerUnit = 0.001
-    upAxis = "Y"
-)
-
-def BasisCurves "C"
-{
-    uniform token type = "linear"
-    int[] curveVertexCounts = [3, 3]
-    point3f[] points = [(0, 0, 0), (0, 1, 0), (0, %s, 0), (1, 0, 0), (1, 1, 0), (1, 2, 0)]
-    float[] widths = [1, 1, 1, 1, 1, 1] (interpolation = "vertex")
-}
-"""
+LAYER = TWO_CURVES_USDA.replace("(0, 2, 0), (1, 0, 0)", "(0, %s, 0), (1, 0, 0)")
 
 GRAPH = """
     hairgraph: 1

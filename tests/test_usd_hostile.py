@@ -19,24 +19,8 @@ from hairgraph.strands import Strands
 from hairgraph.usd_io import LayerError, layer_dependencies, read_strands, write_strands
 from hairgraph.validation import validate_layer
 
+from helpers import TWO_CURVES_USDA as G_USDA
 from helpers import write
-
-G_USDA = """\
-#usda 1.0
-(
-    defaultPrim = "C"
-    metersPerUnit = 0.001
-    upAxis = "Y"
-)
-
-def BasisCurves "C"
-{
-    uniform token type = "linear"
-    int[] curveVertexCounts = [3, 3]
-    point3f[] points = [(0, 0, 0), (0, 1, 0), (0, 2, 0), (1, 0, 0), (1, 1, 0), (1, 2, 0)]
-    float[] widths = [1, 1, 1, 1, 1, 1] (interpolation = "vertex")
-}
-"""
 
 RS_YAML = """
 hairgraph: 1
