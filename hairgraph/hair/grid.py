@@ -212,14 +212,57 @@ def cell_of(dims: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np
     frac : (N, 3) float fractional position inside the cell, in [0, 1].
     inside : (N,) bool, u in [0, N - 1] on every axis.
     """
-    hi = (np.asarray(dims) - 1).astype(u.dtype)
-    uc = np.clip(u, 0, hi)
-    inside = (uc == u).all(axis=1)
-    i0 = np.minimum(np.floor(uc), np.maximum(hi - 1, 0))
-    frac = uc - i0
-    i0 = i0.astype(np.int64)
-    base = (i0[:, 0] * dims[1] + i0[:, 1]) * dims[2] + i0[:, 2]
+    base, frac, inside = cell_of_columns(dims, u.T)
+    return base, frac.T, inside
+
+
+def cell_of_columns(
+    dims: np.ndarray,
+    u: np.ndarray,
+    frac: np.ndarray | None = None,
+    floor: np.ndarray | None = None,
+    index: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cell lookup for voxel coordinates stored as columns, optionally into work buffers
+    (the core of :func:`cell_of`, for hot loops that keep points as (3, N) arrays).
+
+    Parameters
+    ----------
+    dims : (3,) int grid dims.
+    u : (3, N) float voxel coordinates (any strides; not modified).
+    frac : optional (3, N) buffer, dtype of ``u``, not aliasing ``u``: receives the result.
+    floor : optional (3, N) scratch buffer, dtype of ``u``.
+    index : optional (3, N) int64 scratch buffer.
+
+    Returns
+    -------
+    base : (N,) int64 flat index of the lower corner (valid for every point; C order).
+    frac : (3, N) fractional position inside the cell, in [0, 1] (the ``frac`` buffer if
+        given); a point outside the grid is clamped onto its border first.
+    inside : (N,) bool, u in [0, N - 1] on every axis.
+    """
+    dims = np.asarray(dims, dtype=np.int64)
+    hi = (dims - 1).astype(u.dtype)[:, None]
+    uc = np.clip(u, 0, hi, out=frac)
+    inside = (uc == u).all(axis=0)
+    fl = np.floor(uc, out=floor)
+    np.minimum(fl, np.maximum(hi - 1, 0), out=fl)
+    frac = np.subtract(uc, fl, out=uc)
+    if index is None:
+        index = fl.astype(np.int64)
+    else:
+        np.copyto(index, fl, casting="unsafe")
+    base = index[0] * dims[1]
+    base += index[1]
+    base *= dims[2]
+    base += index[2]
     return base, frac, inside
+
+
+def nearest_corner(frac: np.ndarray) -> np.ndarray:
+    """(N,) int64 number (order of :func:`corner_offsets`) of the cell corner nearest to each
+    of the (3, N) fractional positions ``frac`` (ties at 0.5 go to the upper corner)."""
+    return np.array([4, 2, 1]) @ (frac >= 0.5)
 
 
 def trilinear_weights(frac: np.ndarray) -> np.ndarray:
@@ -246,9 +289,44 @@ def lerp_corners(corners: np.ndarray, frac: np.ndarray) -> np.ndarray:
     -------
     (N, C) in the dtype of ``corners``.
     """
-    c = corners[0::2] + frac[:, 2:3] * (corners[1::2] - corners[0::2])
-    c = c[0::2] + frac[:, 1:2] * (c[1::2] - c[0::2])
-    return c[0] + frac[:, 0:1] * (c[1] - c[0])
+    return lerp_corners_into(corners, frac[:, 0:1], frac[:, 1:2], frac[:, 2:3])
+
+
+def lerp_corners_into(
+    corners: np.ndarray,
+    fx: np.ndarray,
+    fy: np.ndarray,
+    fz: np.ndarray,
+    cz: np.ndarray | None = None,
+    cy: np.ndarray | None = None,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """The separable lerps of :func:`lerp_corners` on any layout, optionally into work buffers
+    (``a + f (b - a)`` along z, then y, then x).
+
+    Parameters
+    ----------
+    corners : (8, ...) corner values, corner-major in the order of :func:`corner_offsets`.
+    fx, fy, fz : fractional positions broadcastable to ``corners[0]`` (...), dtype of
+        ``corners``; e.g. (N, 1) for (8, N, C) corners, or frac repeated per channel
+        (N * C,) for (8, N * C) corners (contiguous inner loops: faster for small C).
+    cz : optional (4, ...) buffer; cy : optional (2, ...) buffer; out : optional (...)
+        buffer for the result; all of the dtype of ``corners``.
+
+    Returns
+    -------
+    (...) blended values (``out`` if given).
+    """
+    cz = np.subtract(corners[1::2], corners[0::2], out=cz)
+    cz *= fz
+    cz += corners[0::2]
+    cy = np.subtract(cz[1::2], cz[0::2], out=cy)
+    cy *= fy
+    cy += cz[0::2]
+    out = np.subtract(cy[1], cy[0], out=out)
+    out *= fx
+    out += cy[0]
+    return out
 
 
 def trilinear_index(

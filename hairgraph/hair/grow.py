@@ -18,7 +18,12 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from hairgraph.hair.field import OrientationField
-from hairgraph.hair.grid import corner_offsets
+from hairgraph.hair.grid import (
+    cell_of_columns,
+    corner_offsets,
+    lerp_corners_into,
+    nearest_corner,
+)
 from hairgraph.hair.resample import resample_ragged
 
 SdfFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
@@ -61,10 +66,13 @@ class GrownStrands:
 class _Sampler:
     """Trilinear sampling of (direction, occupancy) at (3, A) points, with work buffers.
 
-    Direction and occupancy are packed into one 16-byte element per voxel, so one gather of
-    the 8 cell corners serves both. Points outside the grid are clamped onto its border and
-    flagged. The §4.6 rule replaces interpolated directions shorter than 0.3 by the nearest
-    corner's vector.
+    The arithmetic is grid.py's (``cell_of_columns``, ``lerp_corners_into``,
+    ``nearest_corner``) on buffers sized for ``cap`` points. Direction and occupancy are
+    packed into one 16-byte element per voxel, so one gather of the 8 cell corners serves
+    both; the lerps run on (corner, A * channel) rows, with the fractions repeated per
+    channel, so that their inner loops are contiguous. Points outside the grid are clamped
+    onto its border and flagged. The §4.6 rule replaces interpolated directions shorter than
+    0.3 by the nearest corner's vector.
     """
 
     def __init__(self, field: OrientationField, cap: int) -> None:
@@ -72,16 +80,14 @@ class _Sampler:
         packed = np.empty(g.shape + (4,), dtype=np.float32)
         packed[..., :3] = field.direction
         packed[..., 3] = field.occupancy
-        self.table = packed.reshape(-1).view(np.complex128)
+        self.table = packed.reshape(-1).view(np.complex128)  # (V,): one voxel per element
+        self.dims = g.dims
         self.offs = corner_offsets(g.dims)[:, None]
-        self.sx, self.sy = int(g.dims[1] * g.dims[2]), int(g.dims[2])
         self.origin = g.origin.astype(np.float32)[:, None]
         self.inv_h = np.float32(1.0 / g.spacing)
-        self.hi = (g.dims - 1).astype(np.float32)[:, None]
-        self.cell_hi = np.maximum(self.hi - 1, 0).astype(np.float32)
         f32 = np.float32
         self.u = np.empty((3, cap), f32)
-        self.uc = np.empty((3, cap), f32)
+        self.frac = np.empty((3, cap), f32)
         self.fl = np.empty((3, cap), f32)
         self.i = np.empty((3, cap), np.int64)
         self.idx = np.empty((8, cap), np.int64)
@@ -103,49 +109,32 @@ class _Sampler:
         outside : (A,) bool, p outside the box of the voxel centres.
         """
         a = p.shape[1]
-        u, uc, fl, i = self.u[:, :a], self.uc[:, :a], self.fl[:, :a], self.i[:, :a]
+        u = self.u[:, :a]
         np.subtract(p, self.origin, out=u)
         u *= self.inv_h
-        np.clip(u, 0, self.hi, out=uc)
-        outside = (uc != u).any(axis=0)
-        np.floor(uc, out=fl)
-        np.minimum(fl, self.cell_hi, out=fl)
-        frac = np.subtract(uc, fl, out=uc)
-        np.copyto(i, fl, casting="unsafe")
-        base = i[0] * self.sx
-        base += i[1] * self.sy
-        base += i[2]
-        idx = self.idx[:, :a]
-        np.add(base, self.offs, out=idx)
-        gath = self.g[:, :a]
-        np.take(self.table, idx, out=gath, mode="clip")
-        # Separable lerp z, y, x on (corner, A * channel) rows: contiguous inner loops.
+        base, frac, inside = cell_of_columns(
+            self.dims, u, self.frac[:, :a], self.fl[:, :a], self.i[:, :a]
+        )
+        idx = np.add(base, self.offs, out=self.idx[:, :a])  # (8, A) corner voxels
+        gath = np.take(self.table, idx, out=self.g[:, :a], mode="clip")
         n = 4 * a
         rep = self.rep[:, :n]
         rep.reshape(3, a, 4)[...] = frac[:, :, None]
-        g = gath.view(np.float32).reshape(8, n)
-        cz, cy, cx = self.cz[:, :n], self.cy[:, :n], self.cx[:n]
-        np.subtract(g[1::2], g[0::2], out=cz)
-        cz *= rep[2]
-        cz += g[0::2]
-        np.subtract(cz[1::2], cz[0::2], out=cy)
-        cy *= rep[1]
-        cy += cz[0::2]
-        np.subtract(cy[1], cy[0], out=cx)
-        cx *= rep[0]
-        cx += cy[0]
+        corners = gath.view(np.float32).reshape(8, n)
+        cx = lerp_corners_into(
+            corners, rep[0], rep[1], rep[2], self.cz[:, :n], self.cy[:, :n], self.cx[:n]
+        )
         vals = self.out[slot, :, :a]
         np.copyto(vals, cx.reshape(a, 4).T)
         d = vals[:3]
-        norm = np.sqrt(np.einsum("ca,ca->a", d, d))
+        norm = _norm(d)
         weak = norm < _NEAREST_BELOW
         if weak.any():
             k = np.flatnonzero(weak)
-            corner = np.array([4, 2, 1]) @ (frac[:, k] >= 0.5)
-            near = self.table[idx[corner, k]].view(np.float32).reshape(-1, 4)
+            near = self.table[idx[nearest_corner(frac[:, k]), k]].view(np.float32).reshape(-1, 4)
             d[:, k] = near[:, :3].T
-            norm[k] = np.sqrt(np.einsum("ca,ca->a", d[:, k], d[:, k]))
-        return vals, norm, outside
+            norm[k] = _norm(d[:, k])
+        return vals, norm, ~inside
 
 
 def _inv(norm: np.ndarray) -> np.ndarray:
