@@ -664,6 +664,10 @@ def _read_curves(prim: Usd.Prim, where: Path, scale: float, z_up: bool) -> Stran
     if widths is not None and wscale != 1.0:
         widths = (widths * wscale).astype(np.float32)
     primvars = _read_primvars(prim, counts.size, where)
+    # USD hands out read-only views of its arrays; the caller owns what it reads.
+    points = points if points.flags.writeable else points.copy()
+    if widths is not None and not widths.flags.writeable:
+        widths = widths.copy()
     return Strands(points=points, counts=counts, widths=widths, primvars=primvars)
 
 

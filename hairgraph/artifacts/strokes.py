@@ -6,14 +6,16 @@ the same form the Strokes node reads.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_write_text
 from ..errors import DataError
 from . import ArtifactType
-from ._files import read_json_document, write_json_document
+from ._files import read_json_document
 
 __all__ = ["ARTIFACT", "Strokes"]
 
@@ -49,11 +51,15 @@ class Strokes:
 
 
 def _write(value: Strokes, path: Path, provenance: dict) -> None:
+    """One stroke a line, points compact: indented JSON of 10^6 points costs seconds."""
     width, height = value.image_size
-    write_json_document(path, {
-        "image": {"width": width, "height": height},
-        "strokes": [{"points": np.round(s.astype(np.float64), 3).tolist()}
-                    for s in value.strokes]}, provenance)
+    strokes = ",\n".join(
+        '  {"points": ' + json.dumps(np.round(s.astype(np.float64), 3).tolist(),
+                                     separators=(",", ":")) + "}"
+        for s in value.strokes)
+    head = json.dumps({"image": {"width": width, "height": height}})[:-1]
+    tail = json.dumps({"hairgraph": provenance}, default=str)[1:]
+    atomic_write_text(path, f'{head},\n "strokes": [\n{strokes}\n ],\n {tail}\n')
 
 
 def _read(path: Path, overrides: list[Path]) -> Strokes:

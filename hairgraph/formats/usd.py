@@ -19,25 +19,16 @@ def read_usd_hair(path: str | os.PathLike) -> Strands:
 
     A layer with both reads the curves. Errors name the file (LayerError / HairFileError).
     """
-    from pxr import Usd, UsdGeom
+    from pxr import UsdGeom
 
-    from hairgraph.usd_io import LayerError, read_mesh, read_strands
+    from hairgraph.usd_io import open_composed_stage, read_mesh, read_strands
 
-    try:
-        stage = Usd.Stage.Open(str(path))
-    except Exception:
-        stage = None
-    if stage is None:
-        raise LayerError(f"{path}: cannot open as a USD layer")
+    stage, _ = open_composed_stage(path)  # composition problems: one LayerError, with lines
     prims = list(stage.Traverse())
     if any(p.IsA(UsdGeom.BasisCurves) for p in prims):
         strands = read_strands(path)
         if strands.num_strands == 0:
             raise HairFileError(f"{Path(path).name}: the BasisCurves hold no strands")
-        for name in ("points", "widths"):  # views of USD's arrays: the caller owns ours
-            value = getattr(strands, name)
-            if value is not None and not value.flags.writeable:
-                setattr(strands, name, value.copy())
         return strands
     if not any(p.IsA(UsdGeom.Mesh) for p in prims):
         raise HairFileError(f"{Path(path).name}: no BasisCurves and no Mesh (hair cards) in "
