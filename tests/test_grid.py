@@ -124,3 +124,44 @@ def test_grid_validation_and_equality():
     assert a != Grid(origin=[0.0, 0.0, 2.0], spacing=2.0, dims=(2, 3, 4))
     sub = a.crop([1, 1, 1], [1, 2, 3])
     np.testing.assert_allclose(sub.origin, [2.0, 2.0, 2.0])
+
+
+def test_buffered_column_primitives_match_the_sampler():
+    from hairgraph.hair.grid import (
+        cell_of,
+        cell_of_columns,
+        corner_offsets,
+        lerp_corners,
+        lerp_corners_into,
+        nearest_corner,
+        trilinear_index,
+    )
+
+    rng = np.random.default_rng(3)
+    g = Grid(origin=[0.0, 0.0, 0.0], spacing=1.0, dims=[6, 5, 7])
+    vals = rng.standard_normal((g.size, 4)).astype(np.float32)
+    u = rng.uniform(-1.0, 8.0, size=(300, 3)).astype(np.float32)
+    base, frac, inside = cell_of(g.dims, u)
+    n = u.shape[0]
+    bufs = [np.empty((3, n), np.float32), np.empty((3, n), np.float32),
+            np.empty((3, n), np.int64)]
+    base_c, frac_c, inside_c = cell_of_columns(g.dims, np.ascontiguousarray(u.T), *bufs)
+    assert frac_c is bufs[0]
+    np.testing.assert_array_equal(base_c, base)
+    np.testing.assert_array_equal(frac_c, frac.T)
+    np.testing.assert_array_equal(inside_c, inside)
+    # Channel-repeated fractions on (8, N * C) rows give the (8, N, C) blend bit for bit.
+    corners = np.take(vals, corner_offsets(g.dims)[:, None] + base[None, :], axis=0)
+    rep = np.repeat(frac_c, 4, axis=1)
+    flat = lerp_corners_into(corners.reshape(8, -1), rep[0], rep[1], rep[2],
+                             np.empty((4, 4 * n), np.float32), np.empty((2, 4 * n), np.float32),
+                             np.empty(4 * n, np.float32))
+    want = lerp_corners(corners, frac)
+    np.testing.assert_array_equal(flat.reshape(n, 4), want)
+    want[~inside] = 0.0
+    np.testing.assert_array_equal(trilinear_index(vals, g.dims, u), want)
+    # Nearest corner: the corner whose value is the sample at a rounded position.
+    k = nearest_corner(frac_c)
+    near = corners[k, np.arange(n)]
+    rounded = np.minimum(np.floor(np.clip(u, 0, g.dims - 1)), g.dims - 2) + (frac >= 0.5)
+    np.testing.assert_allclose(near, trilinear_index(vals, g.dims, rounded), atol=1e-6)

@@ -157,25 +157,43 @@ def _align(v: np.ndarray, ref: np.ndarray) -> np.ndarray:
 
 
 class _Growth:
-    """Working set of the live strands (structure of arrays: vectors are (3, A)) and the
-    per-root results."""
+    """Working set of the live strands (structure of arrays: vectors are (3, A), A live
+    strands) and the per-root results (R roots).
 
-    def __init__(self, n_roots: int, ncol: int, chunk: int) -> None:
+    Attributes
+    ----------
+    buf : (R, ncol, 3) float32, mm; accepted points of every strand, root first.
+    count : (R,) int64 accepted points per strand.
+    length : (R,) float64 arc length, mm (filled by :meth:`finish`).
+    reason : (R,) int8 ``STOP_*`` code.
+    uniform : (R,) bool, every segment is one full step (no head projection).
+    ids : (A,) root index of each working-set column.
+    p : (3, A) float32 pending point, mm; d : (3, A) float32 unit direction of the last step.
+    L : (A,) float32 accepted length, mm; seg : (A,) float32 length of the pending segment.
+    l_max : (A,) float32 length limit, mm; alive : (A,) bool.
+    seg_is_h : every ``seg`` equals the step h (skips refilling it).
+    """
+
+    def __init__(self, n_roots: int, ncol: int, chunk: int, h: np.float32) -> None:
         self.buf = np.empty((n_roots, ncol, 3), np.float32)
         self.count = np.full(n_roots, ncol, np.int64)
         self.length = np.zeros(n_roots, np.float64)
         self.reason = np.full(n_roots, STOP_LENGTH, np.int8)  # survivors hit the point budget
-        self.uniform = np.ones(n_roots, bool)  # every segment is one full step (no projection)
+        self.uniform = np.ones(n_roots, bool)
         self.traj = np.empty((chunk, 3, max(n_roots, 1)), np.float32)
         self.col = 2  # buffer column of traj[0]
         self.n_traj = 0
+        self.h = h
 
-    def start(self, p, d, seg, l_max) -> None:
+    def start(self, p: np.ndarray, d: np.ndarray, l_max: np.ndarray) -> None:
+        """Working set of every root: pending points ``p (3, R)`` (mm), directions
+        ``d (3, R)``, limits ``l_max (R,)`` float32 mm; the first segment is one step."""
         n = p.shape[1]
         self.ids = np.arange(n)
         self.p, self.d, self.l_max = p, d, l_max
-        self.L = np.full(n, seg, np.float32)
-        self.seg = np.full(n, seg, np.float32)
+        self.L = np.full(n, self.h, np.float32)
+        self.seg = np.full(n, self.h, np.float32)
+        self.seg_is_h = True
         self.alive = np.ones(n, bool)
 
     def stop(self, mask: np.ndarray, code: int, n_points: int) -> None:
@@ -185,12 +203,16 @@ class _Growth:
         self.reason[j], self.count[j], self.length[j] = code, n_points, self.L[k]
         self.alive[k] = False
 
-    def record(self) -> None:
-        """Store the pending points; one column per step for the whole working set."""
+    def accept(self) -> None:
+        """Store the pending points (one column per step for the whole working set; stopped
+        strands ignore theirs through ``count``) and add their segments to the lengths."""
         self.traj[self.n_traj, :, : self.ids.size] = self.p
         self.n_traj += 1
+        self.L += self.seg
 
     def flush_and_compact(self) -> None:
+        """Move the stored columns into ``buf`` and drop the dead strands from the working
+        set."""
         n = self.n_traj
         if n:
             a = self.ids.size
@@ -203,6 +225,29 @@ class _Growth:
         self.l_max = self.l_max[k]
         self.p, self.d = self.p[:, k], self.d[:, k]
         self.alive = self.alive[k]
+        self.seg_is_h = bool((self.seg == self.h).all())
+
+    def finish(self) -> None:
+        """Flush the last columns; the strands still alive keep ``STOP_LENGTH``."""
+        self.flush_and_compact()
+        self.length[self.ids] = self.L
+
+
+@dataclass(frozen=True)
+class _StepRules:
+    """Constants of the step loop.
+
+    h : step, mm (float32); occupancy_threshold : stop below this trilinear occupancy;
+    directed : False for line fields; eps : head clearance, mm (float32); sdf : head SDF or
+    None; compact_every : steps between compactions of the working set.
+    """
+
+    h: np.float32
+    occupancy_threshold: float
+    directed: bool
+    eps: np.float32
+    sdf: SdfFn | None
+    compact_every: int
 
 
 def grow_strands(
@@ -263,6 +308,28 @@ def grow_strands(
     -------
     GrownStrands.
     """
+    roots, normals, l_max = _check_inputs(
+        roots, normals, samples, step_mm, max_length_mm, compact_every
+    )
+    n_roots = roots.shape[0]
+    if n_roots == 0:
+        return _no_strands(samples)
+    rules = _StepRules(
+        np.float32(step_mm), occupancy_threshold, directed, np.float32(collision_eps_mm), sdf,
+        compact_every,
+    )
+    ncol = int(np.ceil(l_max.max() / step_mm)) + 3
+    sampler = _Sampler(field, n_roots)
+    gr = _Growth(n_roots, ncol, compact_every, rules.h)
+    _start(sampler, gr, roots, normals, l_max)
+    _step_loop(sampler, gr, rules, ncol - 2)
+    gr.finish()
+    return _finish(gr, roots, samples, min_length_mm)
+
+
+def _check_inputs(roots, normals, samples, step_mm, max_length_mm, compact_every):
+    """Validated inputs of :func:`grow_strands`: roots (R, 3) float32 mm, normals (R, 3)
+    float32 and the per-root length limits (R,) float64 mm; ValueError otherwise."""
     roots = np.asarray(roots, dtype=np.float32)
     normals = np.asarray(normals, dtype=np.float32)
     if roots.ndim != 2 or roots.shape[1] != 3 or normals.shape != roots.shape:
@@ -272,25 +339,30 @@ def grow_strands(
     if not (np.isfinite(roots).all() and np.isfinite(normals).all()):
         raise ValueError("grow_strands: roots or normals contain NaN or inf")
     try:
-        l_max_all = np.broadcast_to(np.asarray(max_length_mm, np.float64), roots.shape[:1])
+        l_max = np.broadcast_to(np.asarray(max_length_mm, np.float64), roots.shape[:1])
     except ValueError as exc:
         raise ValueError("grow_strands: max_length_mm must be a number or (R,) array") from exc
-    if not (step_mm > 0 and np.all(l_max_all > 0)):
+    if not (step_mm > 0 and np.all(l_max > 0)):
         raise ValueError("grow_strands: step_mm and max_length_mm must be > 0")
     if samples < 2:
         raise ValueError(f"grow_strands: samples must be >= 2, got {samples}")
     if compact_every < 1:
         raise ValueError(f"grow_strands: compact_every must be >= 1, got {compact_every}")
-    n_roots = roots.shape[0]
-    if n_roots == 0:
-        z = np.zeros(0, np.float32)
-        empty = np.zeros((0, samples, 3), np.float32)
-        return GrownStrands(empty, z.astype(bool), z, z.astype(np.int8))
-    h = np.float32(step_mm)
-    ncol = int(np.ceil(l_max_all.max() / step_mm)) + 3
-    sampler = _Sampler(field, max(n_roots, 1))
-    gr = _Growth(n_roots, ncol, compact_every)
+    return roots, normals, l_max
 
+
+def _no_strands(samples: int) -> GrownStrands:
+    """The result for zero roots: (0, samples, 3) points."""
+    z = np.zeros(0, np.float32)
+    return GrownStrands(np.zeros((0, samples, 3), np.float32), z.astype(bool), z,
+                        z.astype(np.int8))
+
+
+def _start(sampler: _Sampler, gr: _Growth, roots, normals, l_max) -> None:
+    """Root and first point along the unit normal go to ``gr.buf``; the pending point is a
+    second step along it and the initial direction ``d0 = normalise(F - (F.n) n + 0.3 n)``
+    (roots, normals (R, 3) float32 mm; l_max (R,) float64 mm)."""
+    h = gr.h
     rt = np.ascontiguousarray(roots.T)
     nt = np.ascontiguousarray(normals.T)
     nt *= _inv(_norm(nt))
@@ -299,68 +371,94 @@ def grow_strands(
     d *= _inv(_norm(d))
     gr.buf[:, 0] = roots
     gr.buf[:, 1] = (rt + h * nt).T
-    gr.start(rt + 2 * h * nt, d, h, (l_max_all * (1 + 1e-6)).astype(np.float32))
-    eps = np.float32(collision_eps_mm)
-    seg_is_h = True
+    gr.start(rt + 2 * h * nt, d, (l_max * (1 + 1e-6)).astype(np.float32))
 
-    for it in range(ncol - 2):
-        if it and it % compact_every == 0:
+
+def _step_loop(sampler: _Sampler, gr: _Growth, rules: _StepRules, n_steps: int) -> None:
+    """At most ``n_steps`` steps of the whole working set. Step ``it`` accepts (or stops at)
+    the pending point, buffer column ``2 + it``, and makes the next one."""
+    for it in range(n_steps):
+        if it and it % rules.compact_every == 0:
             gr.flush_and_compact()
             if gr.ids.size == 0:
                 break
-            seg_is_h = bool((gr.seg == h).all())
-        alive = gr.alive
-        # 1. Accept the pending point p (buffer column 2 + it) if it is inside and fits.
-        vals, norm1, outside = sampler.sample(gr.p, 0)
-        occ_bad = vals[3] < occupancy_threshold
-        len_bad = (gr.L + gr.seg) > gr.l_max
-        bad = (occ_bad | len_bad | outside) & alive
-        if bad.any():
-            gr.stop(bad & outside, STOP_GRID, 2 + it)
-            gr.stop(bad & alive & occ_bad, STOP_OCCUPANCY, 2 + it)
-            gr.stop(bad & alive, STOP_LENGTH, 2 + it)
-        gr.record()
-        gr.L += gr.seg
-        weak = (norm1 < _WEAK) & alive
-        if weak.any():
-            gr.stop(weak, STOP_WEAK, 3 + it)
-        # 2. RK2 midpoint.
-        k1 = vals[:3] * _inv(norm1)
-        if not directed:
-            k1 = _align(k1, gr.d)
-        vals2, norm2, _ = sampler.sample(gr.p + (0.5 * h) * k1, 1)
-        v = vals2[:3] * _inv(norm2)
-        if not directed:
-            v = _align(v, k1)
-        bad_mid = norm2 < _WEAK  # midpoint undefined: Euler step
-        if bad_mid.any():
-            v[:, bad_mid] = k1[:, bad_mid]
-        # 3. Turn-angle rules.
-        cos = _dot(v, gr.d)
-        sharp = (cos < _COS_STOP) & alive
-        if sharp.any():
-            gr.stop(sharp, STOP_TURN, 3 + it)
-        soft = cos < _COS_SMOOTH
-        if soft.any():
-            vs = v[:, soft] + gr.d[:, soft]
-            v[:, soft] = vs * _inv(_norm(vs))
-        p_new = gr.p + h * v
-        # 4. Head collision: one projection, then stop if it did not help.
-        moved = sdf is not None and _collide(sdf, gr, p_new, eps, h, 3 + it)
-        if moved:
-            step = p_new - gr.p
-            gr.seg = _norm(step)
-            gr.d = step * _inv(gr.seg)
-            seg_is_h = False
-        else:
-            if not seg_is_h:
-                gr.seg.fill(h)
-                seg_is_h = True
-            gr.d = v
-        gr.p = p_new
-    gr.flush_and_compact()
-    gr.length[gr.ids] = gr.L
-    return _finish(gr, roots, samples, min_length_mm)
+        vals, norm, outside = sampler.sample(gr.p, 0)
+        _stop_pending(gr, vals[3], outside, rules.occupancy_threshold, 2 + it)
+        gr.accept()
+        _stop_weak(gr, norm, 3 + it)
+        v = _rk2_direction(sampler, gr, vals[:3], norm, rules)
+        _turn_rules(gr, v, 3 + it)
+        _advance(gr, gr.p + rules.h * v, v, rules, 3 + it)
+
+
+def _stop_pending(gr: _Growth, occupancy, outside, threshold: float, n_points: int) -> None:
+    """Stop, without their pending point, the strands whose pending point is outside the
+    grid, has occupancy ``(A,)`` below ``threshold`` or would exceed their length limit
+    (``n_points`` points accepted)."""
+    alive = gr.alive
+    occ_bad = occupancy < threshold
+    len_bad = (gr.L + gr.seg) > gr.l_max
+    bad = (occ_bad | len_bad | outside) & alive
+    if bad.any():
+        gr.stop(bad & outside, STOP_GRID, n_points)
+        gr.stop(bad & alive & occ_bad, STOP_OCCUPANCY, n_points)
+        gr.stop(bad & alive, STOP_LENGTH, n_points)
+
+
+def _stop_weak(gr: _Growth, norm: np.ndarray, n_points: int) -> None:
+    """Stop the strands where ``|F| (A,)`` < 0.05 at the just accepted point."""
+    weak = (norm < _WEAK) & gr.alive
+    if weak.any():
+        gr.stop(weak, STOP_WEAK, n_points)
+
+
+def _rk2_direction(sampler: _Sampler, gr: _Growth, f1, norm1, rules: _StepRules):
+    """RK2 midpoint direction (3, A) float32, unit: the field at ``p + h/2 k1`` with ``k1``
+    the unit field ``f1 (3, A)`` (length ``norm1 (A,)``) at p; Euler where the midpoint
+    field is weak; signs aligned to the previous direction for line fields."""
+    k1 = f1 * _inv(norm1)
+    if not rules.directed:
+        k1 = _align(k1, gr.d)
+    vals2, norm2, _ = sampler.sample(gr.p + (0.5 * rules.h) * k1, 1)
+    v = vals2[:3] * _inv(norm2)
+    if not rules.directed:
+        v = _align(v, k1)
+    bad_mid = norm2 < _WEAK  # midpoint undefined: Euler step
+    if bad_mid.any():
+        v[:, bad_mid] = k1[:, bad_mid]
+    return v
+
+
+def _turn_rules(gr: _Growth, v: np.ndarray, n_points: int) -> None:
+    """Stop the strands turning by more than 150 deg from ``gr.d``; average ``v (3, A)``
+    (in place) with ``gr.d`` where the turn exceeds 60 deg."""
+    cos = _dot(v, gr.d)
+    sharp = (cos < _COS_STOP) & gr.alive
+    if sharp.any():
+        gr.stop(sharp, STOP_TURN, n_points)
+    soft = cos < _COS_SMOOTH
+    if soft.any():
+        vs = v[:, soft] + gr.d[:, soft]
+        v[:, soft] = vs * _inv(_norm(vs))
+
+
+def _advance(gr: _Growth, p_new: np.ndarray, v: np.ndarray, rules: _StepRules,
+             n_points: int) -> None:
+    """Make ``p_new (3, A)`` (mm, the full steps along ``v``) the pending points, after the
+    head-collision projection; the segment lengths and directions follow."""
+    moved = rules.sdf is not None and _collide(rules.sdf, gr, p_new, rules.eps, rules.h,
+                                               n_points)
+    if moved:
+        step = p_new - gr.p
+        gr.seg = _norm(step)
+        gr.d = step * _inv(gr.seg)
+        gr.seg_is_h = False
+    else:
+        if not gr.seg_is_h:
+            gr.seg.fill(rules.h)
+            gr.seg_is_h = True
+        gr.d = v
+    gr.p = p_new
 
 
 def _collide(sdf: SdfFn, gr: _Growth, p_new: np.ndarray, eps, h, n_points: int) -> bool:
