@@ -31,6 +31,7 @@ class Strokes(Node):
             parse_svg_strokes,
             prepare_strokes,
             strokes_overlay,
+            svg_image_size,
             validate_strokes,
         )
         from hairgraph.image_io import write_png
@@ -50,10 +51,12 @@ class Strokes(Node):
                                   field="params.path")
             size = size or declared
         else:
+            size = size or svg_image_size(text, source=path.name)
             raw = parse_svg_strokes(text, source=path.name, image_size=size)
         if size is None:
             raise NodeFailure(f"{path.name}: no image size (connect the photo to input "
-                              "'image', or give it in the JSON)", field="inputs.image")
+                              "'image', or declare it: JSON 'image', SVG width/height)",
+                              field="inputs.image")
         warnings = validate_strokes(raw, size, source=path.name)
         strokes = prepare_strokes(raw, spacing_px=ctx.params["spacing"], source=path.name)
         if image is not None:

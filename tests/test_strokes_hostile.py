@@ -273,3 +273,27 @@ def test_json_oddities_are_stroke_errors(text, needle):
         assert needle is None or needle in str(exc)
     else:
         pytest.fail("accepted")
+
+
+# ------------------------------------------------------------------ SVG that declares its size
+
+
+def test_an_svg_that_declares_its_size_needs_no_photo(tmp_path, capsys):
+    svg = SVG.format('<path d="M 10 10 L 200 300"/>')
+    code, err, *_ = run_strokes(tmp_path, capsys, "sized.svg", svg)
+    assert code == 0, err
+    doc = json.loads((tmp_path / "out" / "strokes.strokes.json").read_text())
+    assert doc["image"] == {"width": 512, "height": 512}
+
+
+def test_an_svg_without_a_size_or_photo_is_one_error(tmp_path, capsys):
+    svg = '<svg xmlns="http://www.w3.org/2000/svg"><path d="M 10 10 L 200 300"/></svg>'
+    code, err, *_ = run_strokes(tmp_path, capsys, "unsized.svg", svg)
+    assert_one_line_error(code, err, "unsized.svg", "inputs.image", "no image size")
+
+
+def test_an_svg_declaring_a_huge_size_is_refused(tmp_path, capsys):
+    svg = ('<svg xmlns="http://www.w3.org/2000/svg" width="100000" height="100000">'
+           '<path d="M 10 10 L 200 300"/></svg>')
+    code, err, *_ = run_strokes(tmp_path, capsys, "huge.svg", svg)
+    assert_one_line_error(code, err, "huge.svg", "over the limit")

@@ -379,6 +379,39 @@ def _flatten_cubics(ctrl: np.ndarray, owner: np.ndarray, n_strokes: int, tol: fl
             for k in range(n_strokes)]
 
 
+_PLAIN_LENGTH = re.compile(r"\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(px)?\s*$",
+                           re.IGNORECASE)
+
+
+def svg_image_size(text: str, source: str = "strokes.svg") -> tuple[int, int] | None:
+    """The image size an SVG drawn over a photo declares: its root ``width``/``height`` (px,
+    or mm/in/pt at 96 dpi), else its ``viewBox`` size; None when it declares neither.
+
+    Returns (width, height) in whole px. Raises StrokeError for unsafe or malformed XML, or
+    a size over the Photo node's pixel limit.
+    """
+    _check_text_size(text, source)
+    root = _parse_xml(text, source)
+    size = []
+    for key in ("width", "height"):
+        value = root.get(key) or ""
+        plain, absolute = _PLAIN_LENGTH.match(value), _ABSOLUTE.match(value)
+        if plain:
+            size.append(float(plain.group(1)))
+        elif absolute:
+            size.append(float(absolute.group(1)) * _PX_PER_UNIT[absolute.group(2).lower()])
+    if len(size) != 2:
+        box = (root.get("viewBox") or "").replace(",", " ").split()
+        try:
+            size = [float(box[2]), float(box[3])] if len(box) == 4 else []
+        except ValueError:
+            size = []
+    if len(size) != 2 or not all(np.isfinite(v) and 1 <= v <= MAX_IMAGE_PIXELS for v in size):
+        return None
+    w, h = int(round(size[0])), int(round(size[1]))
+    return _json_image_size({"width": w, "height": h}, source, MAX_IMAGE_PIXELS)
+
+
 def parse_svg_strokes(
     text: str,
     source: str = "strokes.svg",
