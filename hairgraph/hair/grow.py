@@ -4,9 +4,11 @@ strand mirroring (§1.6) and a closest-point distance between strand sets.
 Growth is vectorised over roots: every step advances all live strands at once with RK2
 (midpoint) on the trilinearly interpolated field; dead strands are dropped from the working
 set every ``compact_every`` steps. The hot loop keeps vectors as (3, A) arrays, gathers the
-8 cell corners of a packed (direction, occupancy) table in one ``np.take`` and reuses
-preallocated work buffers (fresh large temporaries per step cost page faults); 10,000
-strands x 1000 steps take about 2 s on one core.
+8 cell corners of a packed (direction, occupancy) table in one ``np.take`` and interpolates
+with the buffered forms of grid.py's sampler primitives (``cell_of_columns``,
+``lerp_corners_into``, ``nearest_corner``) into preallocated work buffers (fresh large
+temporaries per step cost page faults); 10,000 strands x 500 (1000) steps take about 1.7
+(3.3) s on one core.
 """
 
 from __future__ import annotations
