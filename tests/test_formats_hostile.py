@@ -1,8 +1,9 @@
 """Hostile hair files: declared counts the file cannot hold (F4), `convert --scale` on every
 format (F5), and empty files; each a one-line HairFileError naming the file and the field, with
-bounded time and memory. Real samples are read from ../shared/data (never copied)."""
+bounded memory: the declared size is checked against the file before anything that size is
+allocated (the wall times: benchmarks/hostile_inputs.py). Real samples are read from
+../shared/data (never copied)."""
 
-import time
 import tracemalloc
 
 import numpy as np
@@ -17,18 +18,17 @@ from hairgraph.formats.tressfx import HEADER_V3
 MIB = 2**20
 
 
-def read_bounded(path, max_seconds=5.0, max_mib=64):
-    """read_hair(path) expected to fail; the HairFileError message, after time/memory checks."""
+def read_bounded(path, max_mib=64):
+    """read_hair(path) expected to fail; the HairFileError message, after checking that the
+    traced memory peak stayed under ``max_mib`` (a 10^9-strand array would be GBs)."""
     tracemalloc.start()
-    t0 = time.perf_counter()
     try:
         with pytest.raises(HairFileError) as info:
             read_hair(path)
     finally:
-        seconds = time.perf_counter() - t0
         peak = tracemalloc.get_traced_memory()[1] / MIB
         tracemalloc.stop()
-    assert seconds < max_seconds and peak < max_mib, (seconds, peak)
+    assert peak < max_mib, (path.name, peak)
     message = str(info.value)
     assert message.startswith(path.name + ":") and "\n" not in message, message
     return message

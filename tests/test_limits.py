@@ -1,12 +1,17 @@
-"""Memory budgets: sizes that cannot fit are refused as bad input (exit 2) before allocating."""
+"""Memory budgets: sizes that cannot fit are refused as bad input (exit 2) before allocating.
 
-import time
+"Before allocating" is checked with tracemalloc peaks and by counting calls of the work that
+would allocate; the wall times are measured by benchmarks/hostile_inputs.py."""
+
+import tracemalloc
 
 import numpy as np
 import pytest
 
 from hairgraph.cli import main
 from hairgraph.errors import DataError
+from hairgraph.hair import resample as resample_module
+from hairgraph.hair import tuft as tuft_module
 from hairgraph.hair.resample import resample_with_values
 from hairgraph.hair.tuft import curly_tuft, wavy_hair
 from hairgraph.limits import (
@@ -23,6 +28,8 @@ from hairgraph.registry import default_registry
 
 from helpers import write
 
+MIB = 2**20
+
 
 @pytest.fixture
 def limit(monkeypatch):
@@ -35,6 +42,24 @@ def limit(monkeypatch):
 @pytest.fixture(autouse=True)
 def no_override(monkeypatch):
     monkeypatch.delenv(ENV_VAR, raising=False)
+
+
+@pytest.fixture
+def calls(monkeypatch):
+    """Counts of the calls of the functions that would allocate the refused sizes."""
+    counts = {}
+
+    def counting(module, name):
+        fn = getattr(module, name)
+
+        def wrapper(*args, **kwargs):
+            counts[name] = counts.get(name, 0) + 1
+            return fn(*args, **kwargs)
+        monkeypatch.setattr(module, name, wrapper)
+
+    counting(tuft_module, "curly_tuft")
+    counting(resample_module, "resample_with_values")
+    return counts
 
 
 def test_format_bytes():
@@ -79,17 +104,26 @@ def test_machine_budget_refuses_a_petabyte():
 
 def test_library_functions_refuse_before_allocating(limit):
     limit(0.01)
-    start = time.perf_counter()
+    pts = np.zeros((20_000, 3), np.float32)
+    tracemalloc.start()
+    try:
+        refuse_huge_library_calls(pts)
+        peak = tracemalloc.get_traced_memory()[1] / MIB
+    finally:
+        tracemalloc.stop()
+    assert peak < 8, f"{peak:.1f} MiB"  # the refused arrays are 100+ GiB; the budget 10 MiB
+
+
+def refuse_huge_library_calls(pts):
+    """The library functions asked for 100+ GiB: each a MemoryBudgetError naming the size."""
     with pytest.raises(MemoryBudgetError, match="generating curves would need .* for "
                        "1,000,000 strands × 10,000 points"):
         curly_tuft(1_000_000, 10_000, 150.0, 6.0)
     with pytest.raises(MemoryBudgetError, match="generating wavy hair"):
         wavy_hair(1_000_000, samples=1000)
-    pts = np.zeros((20_000, 3), np.float32)
     with pytest.raises(MemoryBudgetError, match="resampling would need .* for 10,000 strands "
                        "× 100,000,000 samples"):
         resample_with_values(pts, np.full(10_000, 2), 100_000_000)
-    assert time.perf_counter() - start < 1.0
 
 
 def test_small_work_is_unaffected(limit):
@@ -118,10 +152,15 @@ def test_generate_curves_validate_uses_the_override(limit):
 
 
 def run_cli(args, capsys):
-    start = time.perf_counter()
-    code = main([str(a) for a in args])
+    """main(args): (exit code, stderr, traced memory peak in MiB)."""
+    tracemalloc.start()
+    try:
+        code = main([str(a) for a in args])
+        peak = tracemalloc.get_traced_memory()[1] / MIB
+    finally:
+        tracemalloc.stop()
     _, err = capsys.readouterr()
-    return code, err, time.perf_counter() - start
+    return code, err, peak
 
 
 def assert_one_line_error(code, err):
@@ -132,16 +171,17 @@ def assert_one_line_error(code, err):
 
 @pytest.mark.xfail(not hasattr(Node, "validate"), strict=False,
                    reason="waits for the engine to call Node.validate in `hairgraph check`")
-def test_check_refuses_generate_curves_too_big(tmp_path, capsys):
+def test_check_refuses_generate_curves_too_big(tmp_path, capsys, calls):
     g = write(tmp_path / "g.yaml", """
         hairgraph: 1
         nodes:
           tuft: {type: GenerateCurves, params: {count: 1000000, points: 10000}}
         """)
-    code, err, elapsed = run_cli(["check", g], capsys)
+    code, err, peak = run_cli(["check", g], capsys)
     assert_one_line_error(code, err)
     assert "g.yaml" in err and "node 'tuft': params.points: GenerateCurves would need" in err
-    assert elapsed < 2.0
+    assert calls == {}, calls  # refused by the node's validate: nothing generated
+    assert peak < 64, f"{peak:.1f} MiB"  # (imports included) the tuft would be 2.3 TiB
 
 
 def test_check_refuses_samples_above_the_maximum(tmp_path, capsys):
@@ -156,7 +196,7 @@ def test_check_refuses_samples_above_the_maximum(tmp_path, capsys):
     assert "node 'r': params.samples" in err and "above the maximum 10000" in err
 
 
-def test_run_refuses_resample_too_big_for_the_budget(tmp_path, capsys, limit):
+def test_run_refuses_resample_too_big_for_the_budget(tmp_path, capsys, limit, calls):
     limit(0.1)
     g = write(tmp_path / "g.yaml", """
         hairgraph: 1
@@ -164,12 +204,14 @@ def test_run_refuses_resample_too_big_for_the_budget(tmp_path, capsys, limit):
           tuft: {type: GenerateCurves, params: {count: 10000, points: 10}}
           r: {type: Resample, inputs: {hair: tuft.hair}, params: {samples: 10000}}
         """)
-    code, err, elapsed = run_cli(["run", g, "-o", tmp_path / "o", "--cache", tmp_path / "c",
-                                  "--progress", "none"], capsys)
+    code, err, peak = run_cli(["run", g, "-o", tmp_path / "o", "--cache", tmp_path / "c",
+                               "--progress", "none"], capsys)
     assert_one_line_error(code, err)
     assert ("node 'r': params.samples: Resample would need 13.4 GiB for 10,000 strands × "
             f"10,000 samples; {ENV_VAR} allows 102.4 MiB") in err
-    assert elapsed < 20.0
+    # the tuft is generated (100,000 points), the resampling refused before it starts
+    assert calls == {"curly_tuft": 1}, calls
+    assert peak < 102.4, f"{peak:.1f} MiB"  # within the budget the error names
 
 
 def test_resample_refuses_one_point_strands_as_bad_input(tmp_path):

@@ -1,10 +1,14 @@
 """Hostile stroke files: each is a one-line StrokeError (exit 2) naming the file and the field,
 quickly and without a memory blow-up (F6 huge coordinates / curves, F7 huge declared image,
-F8 huge stroke counts), mostly through the real CLI on a one-node graph."""
+F8 huge stroke counts), mostly through the real CLI on a one-node graph.
+
+"Quickly" is checked deterministically: the error names the limit, the expensive stages the
+limit guards are never called (counted), and the traced memory peak stays small. The wall
+times are measured by benchmarks/hostile_inputs.py."""
 
 import json
-import time
 import tracemalloc
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -29,7 +33,7 @@ MIB = 2**20
 
 @pytest.fixture(scope="module", autouse=True)
 def warm_imports(tmp_path_factory):
-    """One good run first, so the timings and memory peaks below exclude module imports."""
+    """One good run first, so the memory peaks below exclude module imports."""
     tmp = tmp_path_factory.mktemp("warm")
     (tmp / "ok.json").write_text(json.dumps({"image": IMAGE, "strokes": [[[1, 1], [50, 60]]]}))
     g = write(tmp / "st.yaml", GRAPH)
@@ -37,27 +41,46 @@ def warm_imports(tmp_path_factory):
                  "-o", str(tmp / "out"), "--cache", str(tmp / "cache")]) == 0
 
 
-def run_strokes(tmp_path, capsys, name, content, max_seconds=10.0, max_mib=200):
-    """Run the one-node graph on a strokes file; returns (exit code, stderr, seconds, MiB)."""
+#: The costly stages of the Strokes node, in order; run_strokes counts their calls.
+STAGES = ("_flatten_cubics", "validate_strokes", "prepare_strokes", "strokes_overlay")
+
+
+def counting(calls, name, fn):
+    def wrapper(*args, **kwargs):
+        calls[name] += 1
+        return fn(*args, **kwargs)
+    return wrapper
+
+
+def run_strokes(tmp_path, capsys, name, content, max_mib=200):
+    """Run the one-node graph on a strokes file; returns (exit code, stderr, calls, MiB):
+    calls counts the STAGES called, MiB is the traced memory peak (checked < max_mib)."""
     f = tmp_path / name
     if isinstance(content, bytes):
         f.write_bytes(content)
     else:
         f.write_text(content)
     g = write(tmp_path / "st.yaml", GRAPH)
-    tracemalloc.start()
-    t0 = time.perf_counter()
-    try:
-        code = main(["run", "--progress", "none", str(g), "-p", f"s={f}",
-                     "-o", str(tmp_path / "out"), "--cache", str(tmp_path / "cache")])
-    finally:
-        seconds = time.perf_counter() - t0
-        peak = tracemalloc.get_traced_memory()[1] / MIB
-        tracemalloc.stop()
+    calls = Counter()
+    with pytest.MonkeyPatch.context() as mp:
+        for stage in STAGES:  # the node imports them from the module when it computes
+            mp.setattr(S, stage, counting(calls, stage, getattr(S, stage)))
+        tracemalloc.start()
+        try:
+            code = main(["run", "--progress", "none", str(g), "-p", f"s={f}",
+                         "-o", str(tmp_path / "out"), "--cache", str(tmp_path / "cache")])
+        finally:
+            peak = tracemalloc.get_traced_memory()[1] / MIB
+            tracemalloc.stop()
     _, err = capsys.readouterr()
-    assert seconds < max_seconds, f"{name}: {seconds:.1f} s"
     assert peak < max_mib, f"{name}: {peak:.0f} MiB"
-    return code, err, seconds, peak
+    return code, err, calls, peak
+
+
+def assert_refused_before(calls, stage):
+    """No stage from ``stage`` on was called (the limit was checked before that work)."""
+    later = STAGES[STAGES.index(stage):]
+    assert not any(calls[s] for s in later), dict(calls)
 
 
 def assert_one_line_error(code, err, *needles):
@@ -72,23 +95,26 @@ def assert_one_line_error(code, err, *needles):
 
 def test_f6_huge_json_coordinate(tmp_path, capsys):
     doc = {"image": IMAGE, "strokes": [{"points": [[10, 10], [1e12, 5]]}]}
-    code, err, *_ = run_strokes(tmp_path, capsys, "big.json", json.dumps(doc))
+    code, err, calls, _ = run_strokes(tmp_path, capsys, "big.json", json.dumps(doc))
     assert_one_line_error(code, err, "big.json", "stroke 1", "outside the 512x512 image")
+    assert_refused_before(calls, "validate_strokes")  # refused while parsing, not resampled
 
 
 def test_f6_huge_svg_line(tmp_path, capsys):
-    code, err, *_ = run_strokes(tmp_path, capsys, "line.svg",
-                                SVG.format('<line x1="0" y1="0" x2="1e12" y2="5"/>'))
+    code, err, calls, _ = run_strokes(tmp_path, capsys, "line.svg",
+                                      SVG.format('<line x1="0" y1="0" x2="1e12" y2="5"/>'))
     assert_one_line_error(code, err, "line.svg", "stroke 1", "(1e+12, 5)", "outside")
+    assert_refused_before(calls, "_flatten_cubics")
 
 
 def test_f6_path_of_2000_huge_cubics(tmp_path, capsys):
     rng = np.random.default_rng(0)
     segs = " ".join("C " + " ".join(f"{v:g}" for v in rng.uniform(-1e12, 1e12, 6))
                     for _ in range(2000))
-    code, err, seconds, _ = run_strokes(tmp_path, capsys, "cubics.svg",
-                                        SVG.format(f'<path id="p" d="M 0 0 {segs}"/>'))
+    code, err, calls, _ = run_strokes(tmp_path, capsys, "cubics.svg",
+                                      SVG.format(f'<path id="p" d="M 0 0 {segs}"/>'))
     assert_one_line_error(code, err, "cubics.svg", "stroke 1", "outside")
+    assert_refused_before(calls, "_flatten_cubics")  # bounds checked on the control points
 
 
 def test_f6_wild_cubics_inside_the_bounds_are_bounded_work():
@@ -97,13 +123,22 @@ def test_f6_wild_cubics_inside_the_bounds_are_bounded_work():
     rng = np.random.default_rng(1)
     segs = " ".join("C " + " ".join(f"{v:g}" for v in rng.uniform(-1000, 1500, 6))
                     for _ in range(2000))
-    t0 = time.perf_counter()
-    (stroke,) = parse_svg_strokes(SVG.format(f'<path d="M 0 0 {segs}"/>'), "wild.svg",
-                                  image_size=(512, 512))
+    text = SVG.format(f'<path d="M 0 0 {segs}"/>')
+    tracemalloc.start()
+    try:
+        (stroke,) = parse_svg_strokes(text, "wild.svg", image_size=(512, 512))
+        flat_peak = tracemalloc.get_traced_memory()[1] / MIB
+        tracemalloc.reset_peak()
+        with pytest.raises(StrokeError, match=r"wild.svg: resampling .* over the limit"):
+            prepare_strokes([stroke], spacing_px=0.5, source="wild.svg")
+        resample_peak = tracemalloc.get_traced_memory()[1] / MIB
+    finally:
+        tracemalloc.stop()
     assert len(stroke) <= S.MAX_POINTS
-    with pytest.raises(StrokeError, match=r"wild.svg: resampling .* over the limit"):
-        prepare_strokes([stroke], spacing_px=0.5, source="wild.svg")
-    assert time.perf_counter() - t0 < 5.0
+    # the flattening works on at most MAX_POINTS samples (a few arrays of them, 16-64 MiB
+    # each; ~20 MiB here); the refused resampling (8.3e6 points: 67 MiB an array) counts its
+    # points before making any (~14 MiB here)
+    assert flat_peak < 200 and resample_peak < 50, (flat_peak, resample_peak)
 
 
 def test_f6_flattening_budget():
@@ -121,8 +156,9 @@ def test_f6_non_finite_svg_coordinates():
 def test_f6_resampled_length_is_bounded(tmp_path, capsys):
     zigzag = [[0, 0], [511, 511]] * 50
     doc = {"image": IMAGE, "strokes": [{"points": zigzag} for _ in range(1000)]}
-    code, err, *_ = run_strokes(tmp_path, capsys, "zigzag.json", json.dumps(doc))
+    code, err, calls, _ = run_strokes(tmp_path, capsys, "zigzag.json", json.dumps(doc))
     assert_one_line_error(code, err, "zigzag.json", "resampling", "over the limit")
+    assert_refused_before(calls, "strokes_overlay")
 
 
 # ----------------------------------------------------------------------- F7: declared image
@@ -130,9 +166,11 @@ def test_f6_resampled_length_is_bounded(tmp_path, capsys):
 
 def test_f7_huge_declared_image(tmp_path, capsys):
     doc = {"image": {"width": 100000, "height": 100000}, "strokes": [[[0, 0], [10, 5]]]}
-    code, err, *_ = run_strokes(tmp_path, capsys, "huge.json", json.dumps(doc), max_mib=50)
+    code, err, calls, _ = run_strokes(tmp_path, capsys, "huge.json", json.dumps(doc),
+                                      max_mib=50)
     assert_one_line_error(code, err, "huge.json", "image", "100000x100000",
                           f"{S.MAX_IMAGE_PIXELS:,}")
+    assert_refused_before(calls, "validate_strokes")  # no 30 GB canvas, nothing drawn
 
 
 def test_f7_limit_is_the_photo_nodes():
@@ -153,14 +191,17 @@ def test_f7_limit_is_the_photo_nodes():
 def test_f8_a_million_two_point_strokes(tmp_path, capsys):
     text = ('{"image": {"width": 512, "height": 512}, "strokes": ['
             + ",".join(["[[0,0],[1,1]]"] * 10**6) + "]}")
-    code, err, seconds, _ = run_strokes(tmp_path, capsys, "million.json", text)
+    code, err, calls, _ = run_strokes(tmp_path, capsys, "million.json", text)
     assert_one_line_error(code, err, "million.json", "over", "10,000 strokes")
+    assert "JSON arrays" in err, err  # the cheap count before json.loads builds 3e6 lists
+    assert_refused_before(calls, "validate_strokes")
 
 
 def test_f8_stroke_count_limit(tmp_path, capsys):
     doc = {"image": IMAGE, "strokes": [[[0, 0], [1, 1]]] * (S.MAX_STROKES + 1)}
-    code, err, *_ = run_strokes(tmp_path, capsys, "many.json", json.dumps(doc))
+    code, err, calls, _ = run_strokes(tmp_path, capsys, "many.json", json.dumps(doc))
     assert_one_line_error(code, err, "many.json", "strokes: 10,001 strokes, over the limit")
+    assert_refused_before(calls, "validate_strokes")
 
 
 def test_f8_point_limits_for_programmatic_callers():
@@ -173,18 +214,25 @@ def test_f8_point_limits_for_programmatic_callers():
         S.validate_strokes([np.eye(2)] * (S.MAX_STROKES + 1), (512, 512), "p")
 
 
-def test_f8_at_the_cap_is_fast():
-    """10,000 strokes (the limit): parse, validate, resample and draw in a couple of seconds."""
+def test_f8_at_the_cap_is_fast(monkeypatch):
+    """10,000 strokes (the limit): parse, validate, resample and draw as whole-array work,
+    never one numpy pass per stroke (the wall time: benchmarks/hostile_inputs.py)."""
     rng = np.random.default_rng(0)
     pts = rng.uniform(0, 500, (S.MAX_STROKES, 2, 2)).round(1).tolist()
     text = json.dumps({"image": IMAGE, "strokes": [{"points": p} for p in pts]})
-    t0 = time.perf_counter()
+    calls = Counter()
+    for name in ("prepare_stroke", "resample_stroke", "smooth_stroke", "_dedupe"):
+        monkeypatch.setattr(S, name, counting(calls, name, getattr(S, name)))
+    monkeypatch.setattr(S.cv2, "polylines", counting(calls, "polylines", S.cv2.polylines))
     raw, size = S.parse_json_strokes(text, "cap.json")
     S.validate_strokes(raw, size, "cap.json")
     out = prepare_strokes(raw, 5.0, "cap.json")
     S.strokes_overlay(np.full((512, 512, 3), 255, np.uint8), out)
-    seconds = time.perf_counter() - t0
-    assert seconds < 6.0, seconds  # about 1 s on an idle machine
+    assert len(out) == S.MAX_STROKES
+    per_stroke = {k: calls[k] for k in ("prepare_stroke", "resample_stroke", "smooth_stroke",
+                                        "_dedupe")}
+    assert per_stroke == dict.fromkeys(per_stroke, 0), per_stroke
+    assert calls["polylines"] == len(set(S._palette(S.MAX_STROKES)))  # one per colour
     for k in (0, 1234, 9999):  # the vectorised preparation is the per-stroke one
         ref = S.prepare_stroke(raw[k], 5.0)
         assert out[k].shape == ref.shape and np.allclose(out[k], ref, atol=1e-3)

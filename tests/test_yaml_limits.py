@@ -1,11 +1,14 @@
-"""YAML alias bombs are refused at load time, quickly, with the line of the offending alias."""
+"""YAML alias bombs are refused at load time, with the line of the offending alias: before
+the graph is built (nothing walks the expanded tree) and with a small memory peak. (The wall
+times: benchmarks/hostile_inputs.py.)"""
 
 import subprocess
 import sys
-import time
+import tracemalloc
 
 import pytest
 
+from hairgraph import graph as graph_module
 from hairgraph.cli import main
 from hairgraph.yaml_lines import ALIAS_BUDGET, YamlError, load_yaml
 
@@ -46,15 +49,25 @@ def bomb_graph(tmp_path, lines: list[str], last: str):
 
 
 def check_fails_fast(capsys, graph, line_hint: str):
-    start = time.perf_counter()
-    code = main(["check", str(graph)])
-    elapsed = time.perf_counter() - start
+    """`hairgraph check` refuses the bomb while loading the YAML: the graph is never built
+    (its params never walked) and the traced memory peak stays small."""
+    builds = []
+    with pytest.MonkeyPatch.context() as mp:
+        build = graph_module._build
+        mp.setattr(graph_module, "_build", lambda *a, **k: builds.append(1) or build(*a, **k))
+        tracemalloc.start()
+        try:
+            code = main(["check", str(graph)])
+        finally:
+            peak = tracemalloc.get_traced_memory()[1] / 2**20
+            tracemalloc.stop()
     _, err = capsys.readouterr()
     assert code == 2, err
     assert err.count("\n") == 1 and "Traceback" not in err
     assert err.startswith("hairgraph: error:") and "bomb.yaml:" in err
     assert "nested aliases expand too far" in err and line_hint in err
-    assert elapsed < 1.0, elapsed
+    assert builds == [], "the graph was built from the bomb"
+    assert peak < 16, f"{peak:.1f} MiB"  # 9**9 expanded values would be GBs
 
 
 def test_sequence_bomb_refused_fast(tmp_path, capsys):
@@ -70,14 +83,13 @@ def test_mapping_bomb_refused_fast(tmp_path, capsys):
 
 def test_bomb_as_subprocess_exits_2_quickly(tmp_path):
     graph = bomb_graph(tmp_path, sequence_bomb(indent="        "), "a8")
-    start = time.perf_counter()
+    # (timeout: only so that a regression fails instead of hanging the suite)
     result = subprocess.run([sys.executable, "-m", "hairgraph.cli", "check", str(graph)],
                             capture_output=True, text=True, cwd=REPO, timeout=60)
-    elapsed = time.perf_counter() - start
     assert result.returncode == 2, result.stderr
     assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
     assert "bomb.yaml:13:" in result.stderr
-    assert elapsed < 10.0  # interpreter start-up included; the load itself is milliseconds
+    assert "nested aliases expand too far" in result.stderr  # the load-time refusal
 
 
 @pytest.mark.parametrize("make", [sequence_bomb, mapping_bomb])
