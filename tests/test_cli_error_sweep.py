@@ -8,8 +8,7 @@ row's ``needle``, and no ``Traceback``.
 To add a case, append a :class:`Case`: ``args`` after ``hairgraph``, ``files`` to write first
 (name -> text or bytes; names may contain folders), ``needle`` a piece of the expected
 message, ``env`` extra environment variables. Arguments are relative to the case's folder,
-which is also the working directory. ``known`` marks a case that does not meet the contract
-yet (the reason): it runs as an expected failure until it is fixed; then drop the mark.
+which is also the working directory.
 
 Cases run a few at a time (one per CPU, plus one): about 20 s on two CPUs.
 """
@@ -64,7 +63,6 @@ class Case:
     needle: str
     files: dict[str, str | bytes] = field(default_factory=dict)
     env: dict[str, str] = field(default_factory=dict)
-    known: str = ""
 
 
 RUN = ["run", "g.yaml", "-o", "out", "--cache", "cache", "--progress", "none"]
@@ -207,8 +205,6 @@ def results(tmp_path_factory):
 
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
 def test_bad_input_is_one_line_exit_2(case, results):
-    if case.known and not _meets_contract(case, results[case.name]):
-        pytest.xfail(case.known)
     code, _, stderr = results[case.name]
     assert "Traceback" not in stderr, stderr
     lines = stderr.splitlines()
@@ -217,12 +213,6 @@ def test_bad_input_is_one_line_exit_2(case, results):
     assert lines[0].startswith("hairgraph: error:"), stderr
     assert case.needle in lines[0], stderr
 
-
-def _meets_contract(case: Case, result) -> bool:
-    code, _, stderr = result
-    lines = stderr.splitlines()
-    return (code == 2 and len(lines) == 1 and lines[0].startswith("hairgraph: error:")
-            and case.needle in lines[0] and "Traceback" not in stderr)
 
 
 def test_case_names_are_unique():

@@ -23,7 +23,6 @@ from hairgraph.limits import (
     format_bytes,
     memory_budget,
 )
-from hairgraph.node import Node
 from hairgraph.registry import default_registry
 
 from helpers import write
@@ -169,8 +168,6 @@ def assert_one_line_error(code, err):
     assert "Traceback" not in err
 
 
-@pytest.mark.xfail(not hasattr(Node, "validate"), strict=False,
-                   reason="waits for the engine to call Node.validate in `hairgraph check`")
 def test_check_refuses_generate_curves_too_big(tmp_path, capsys, calls):
     g = write(tmp_path / "g.yaml", """
         hairgraph: 1
