@@ -30,11 +30,13 @@ VARIANT_SET = "stage"
 
 
 def _asset_path(target: Path, folder: Path) -> str:
-    """``./relative`` when ``target`` is inside ``folder``, else the absolute path."""
-    target = target.resolve()
-    if target.is_relative_to(folder):
-        return "./" + target.relative_to(folder).as_posix()
-    return target.as_posix()
+    """``./relative`` when ``target`` is inside ``folder`` (links not followed: a run folder
+    links its database into the cache, and the review stage should say where a user finds
+    it), else the absolute path."""
+    absolute = Path(os.path.abspath(target))
+    if absolute.is_relative_to(folder):
+        return "./" + absolute.relative_to(folder).as_posix()
+    return target.resolve().as_posix()
 
 
 def _root_prim_path(layer: Sdf.Layer) -> Sdf.Path:
@@ -48,7 +50,7 @@ def _root_prim_path(layer: Sdf.Layer) -> Sdf.Path:
 
 def _reference(prim: Sdf.PrimSpec, layer_path: Path, folder: Path) -> None:
     layer = _open_layer(layer_path)
-    ref = Sdf.Reference(_asset_path(Path(layer.realPath), folder), _root_prim_path(layer))
+    ref = Sdf.Reference(_asset_path(layer_path, folder), _root_prim_path(layer))
     prim.referenceList.prependedItems = [ref]
 
 
@@ -79,7 +81,7 @@ def write_review_stage(
     LayerError : a referenced layer is missing or unreadable.
     """
     path = _writable(path)
-    folder = path.parent.resolve()
+    folder = Path(os.path.abspath(path.parent))
     names = [v[0] for v in variants]
     if not names:
         raise ValueError(f"{path}: review stage needs at least one variant")
@@ -103,9 +105,9 @@ def write_review_stage(
         for override in overrides:
             src = _open_layer(override, role="override layer")
             if src.GetPrimAtPath(hair_path):
-                refs.append(Sdf.Reference(_asset_path(Path(src.realPath), folder), hair_path))
-        src = _open_layer(node_layer, role="node layer")
-        refs.append(Sdf.Reference(_asset_path(Path(src.realPath), folder), hair_path))
+                refs.append(Sdf.Reference(_asset_path(Path(override), folder), hair_path))
+        _open_layer(node_layer, role="node layer")
+        refs.append(Sdf.Reference(_asset_path(Path(node_layer), folder), hair_path))
         variant.primSpec.referenceList.prependedItems = refs
     hair.variantSelections[VARIANT_SET] = selected
     for role, slot_layer in sorted((slots or {}).items()):
