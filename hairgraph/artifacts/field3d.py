@@ -1,0 +1,35 @@
+"""The ``Field3D`` artifact: a directed 3D orientation field and its hair occupancy on a grid
+(DESIGN §5): Combine's output, what Grow reads.
+
+The value is :class:`hairgraph.hair.field.OrientationField`; on disk a compressed ``.npz``
+(origin and spacing in mm, dims, directions quantised to int8, packed masks), cropped to the
+occupied box.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import atomic_path
+from ..hair.field import OrientationField
+from . import ArtifactType
+
+__all__ = ["ARTIFACT", "OrientationField"]
+
+
+def _write(value: OrientationField, path: Path, provenance: dict) -> None:
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(f, **value.to_arrays())
+
+
+def _read(path: Path, overrides: list[Path]) -> OrientationField:
+    with np.load(path) as data:
+        return OrientationField.from_arrays(data)
+
+
+ARTIFACT = ArtifactType(
+    "Field3D", 1, ".npz", _write, _read,
+    doc="a directed 3D orientation field (unit vectors root -> tip) and hair occupancy on a "
+        "grid (origin, spacing mm, dims), .npz")
