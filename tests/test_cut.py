@@ -285,3 +285,42 @@ def test_vary_lengths_smoothed_over_neighbours():
 def test_vary_lengths_bad_fraction():
     with pytest.raises(CutError, match="max_fraction"):
         vary_lengths(wavy_strands(3), np.ones(3, bool), seed=0, max_fraction=1.0)
+
+
+def test_round_mask_radial_strands_pinhole():
+    """Radial strands from the centre of a disc mask (radius 150 px) under a pinhole camera:
+    every strand ends on the dilated circle, within the distance transform's accuracy."""
+    from hairgraph.hair.camera import PinholeCamera
+
+    K = np.array([[1000.0, 0.0, 256.0], [0.0, 1000.0, 256.0], [0.0, 0.0, 1.0]])
+    cam = PinholeCamera(K, R0, [0.0, 0.0, 1000.0], W, H)  # 1 px per mm at depth 1000
+    yy, xx = np.mgrid[:H, :W]
+    disc = (xx - 256.0) ** 2 + (yy - 256.0) ** 2 <= 150.0**2
+    ang = np.linspace(0, 2 * np.pi, 36, endpoint=False)
+    t = np.linspace(10.0, 240.0, 100)
+    pts = np.zeros((36, 100, 3), np.float32)
+    pts[:, :, 0] = np.cos(ang)[:, None] * t
+    pts[:, :, 1] = np.sin(ang)[:, None] * t
+    out, val, rep = cut_to_mask(pts, np.ones(36, bool), cam, disc, tolerance_px=3.0)
+    assert val.all() and rep.cut == 36
+    uv = cam.project(out[:, -1])[0]
+    r = np.hypot(uv[:, 0] - 256.0, uv[:, 1] - 256.0)
+    np.testing.assert_allclose(r, 153.5, atol=0.6)
+    assert_uniform(out, rtol=1e-3)
+
+
+def test_truncation_matches_resample_fixed():
+    from hairgraph.hair.cut import _truncate
+    from hairgraph.hair.resample import resample_fixed
+
+    pts = wavy_strands(300, seed=3)
+    rng = np.random.default_rng(9)
+    keep = rng.integers(1, 101, len(pts))
+    end = pts[np.arange(len(pts)), keep - 1] + rng.normal(0, 1, (len(pts), 3)).astype(np.float32)
+    keep[:3] = 1
+    end[:3] = pts[:3, 0]  # zero length: n copies of the root
+    tail = np.arange(100)[None, :] >= keep[:, None]
+    want = resample_fixed(np.where(tail[..., None], end[:, None], pts), 100)
+    got = _truncate(pts, keep, end)
+    np.testing.assert_allclose(got, want, atol=1e-4)
+    assert np.array_equal(got[:3], np.broadcast_to(pts[:3, :1], (3, 100, 3)))
