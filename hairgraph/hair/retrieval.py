@@ -1,0 +1,658 @@
+"""Example retrieval: the database example and strand that best match a stroke (ALGORITHMS §3).
+
+For a stroke U = {u_i} (m, 2) px, drawn root -> tip and already prepared (§3.2,
+:func:`hairgraph.hair.strokes.prepare_stroke`), and a strand S = {s_j} projected with the
+photo's camera:
+
+* Eq. 1  ``D(U, S) = sum_i min_j ||u_i - s_j||`` (px), :func:`stroke_distance`;
+* Eq. 2  ``D(U, E) = min_{S in E} D(U, S)``.
+
+``direction=True`` selects the optional direction-aware variant of §3.3 (off by default, as in
+the paper): ``D_dir = sum_i min_j (||u_i - s_j|| + lambda_o rho (1 - t_U,i . t_S,j))
++ lambda_r ||u_1 - s_1||`` with directed unit tangents (central differences of the projected
+polylines, root -> tip), ``rho`` = stroke length / m, ``lambda_o = 0.5``, ``lambda_r = 1``.
+
+Search (§3.4), exact on the data searched:
+
+1. per photo, :func:`project_coarse` projects the coarse copy once into a
+   :class:`ProjectedDatabase` (samples, per-strand boxes, roots), reused by every stroke;
+2. per stroke, :func:`retrieve` seeds the per-example best distances with the 200 strands whose
+   projected root is nearest u_1 plus each example's nearest-root strand, bounds every strand
+   from below by its box (``LB = sum_{i in I} dist(u_i, box)`` on |I| = 12 evenly spaced stroke
+   points, computed on 3 of them first to drop the hopeless strands), evaluates Eq. 1 best-first
+   in chunks of 4096 sorted by LB, and stops when the next LB exceeds the K-th best example
+   distance, so the K best examples and each one's best strand are exactly those of brute force
+   over the coarse copy (ties go to the lowest example, then strand index);
+3. the best ``refine`` examples are searched again over all their full-resolution strands
+   (projected once per example and memoised in the :class:`ProjectedDatabase`) with the same
+   bounds, one example at a time.
+
+Dropping strands in the coarse copy has no bound (neighbouring roots carry near-identical
+strands, §3.4 step 5); dropping samples does: :func:`subsample_bound` gives the exact h_S with
+``D(U, S') - m h_S <= D(U, S)`` (§3.4 step 4), see :meth:`ProjectedDatabase.subsample_bound`.
+
+Arithmetic is float32 on samples, sums in float64; box bounds are shrunk by a relative 1e-5 so
+float rounding can never make a bound exceed the distance it bounds.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hairgraph.errors import DataError
+
+#: §3.3 direction-aware variant: weight of the tangent term (times rho px).
+LAMBDA_O = 0.5
+#: §3.3 direction-aware variant: weight of the root term.
+LAMBDA_R = 1.0
+#: §3.4: strands evaluated exactly per best-first chunk.
+CHUNK = 4096
+#: §3.4 step 1: strands seeded by the nearest projected roots.
+SEED_COUNT = 200
+#: §3.4 step 2: stroke points of the box lower bound.
+LB_POINTS = 12
+#: Of those, evaluated on every strand before the rest are added to the survivors.
+_LB_FIRST = 3
+#: Relative shrink of lower bounds (float32 rounding margin).
+_LB_SHRINK = 1.0 - 1e-5
+#: Samples per temporary block in :func:`subsample_bound`.
+_BLOCK_ELEMENTS = 1 << 21
+
+FullStrands = Callable[[int], tuple[np.ndarray, np.ndarray]]
+
+
+class RetrievalError(DataError):
+    """A stroke, pin or database array handed to retrieval is unusable."""
+
+
+# ----------------------------------------------------------------------------------------------
+# Stroke and strand kernels
+# ----------------------------------------------------------------------------------------------
+
+
+def directed_tangents(points: np.ndarray) -> np.ndarray:
+    """Unit tangents of polylines, root -> tip (central differences, one-sided at the ends).
+
+    Parameters
+    ----------
+    points : (..., n, 2) float, px.
+
+    Returns
+    -------
+    (..., n, 2) float32; zero where the polyline does not move (or n == 1).
+    """
+    p = np.asarray(points, dtype=np.float32)
+    if p.shape[-2] < 2:
+        return np.zeros_like(p)
+    t = np.gradient(p, axis=-2)
+    norm = np.sqrt(np.sum(t * t, axis=-1, keepdims=True))
+    return np.divide(t, norm, out=np.zeros_like(t), where=norm > 0).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class _Stroke:
+    """A stroke ready for the kernels: points, and for ``direction`` its tangents and weights."""
+
+    uv: np.ndarray  # (m, 2) float32 px
+    direction: bool
+    tangent: np.ndarray | None  # (m, 2) float32
+    w_orient: float  # lambda_o * rho, px
+    lambda_r: float
+
+    @property
+    def m(self) -> int:
+        return len(self.uv)
+
+
+def _as_stroke(stroke_uv, direction: bool, lambda_o: float, lambda_r: float) -> _Stroke:
+    u = np.asarray(stroke_uv, dtype=np.float32)
+    if u.ndim != 2 or u.shape[1] != 2 or len(u) < 1:
+        raise RetrievalError(f"stroke must be an (m, 2) array with m >= 1, got {u.shape}")
+    if not np.all(np.isfinite(u)):
+        raise RetrievalError("stroke has non-finite points")
+    if not direction:
+        return _Stroke(u, False, None, 0.0, 0.0)
+    length = float(np.sum(np.linalg.norm(np.diff(u.astype(np.float64), axis=0), axis=1)))
+    rho = length / len(u)
+    return _Stroke(u, True, directed_tangents(u), float(lambda_o) * rho, float(lambda_r))
+
+
+def _chunk_plain(u: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """Eq. 1 of one stroke (m, 2) against a chunk of strands g (C, n, 2): (C,) float64."""
+    sx = np.ascontiguousarray(g[..., 0])
+    sy = np.ascontiguousarray(g[..., 1])
+    dx, dy = np.empty_like(sx), np.empty_like(sy)
+    total = np.zeros(len(g), dtype=np.float64)
+    for ux, uy in u:
+        np.subtract(sx, ux, out=dx)
+        np.multiply(dx, dx, out=dx)
+        np.subtract(sy, uy, out=dy)
+        np.multiply(dy, dy, out=dy)
+        dx += dy
+        total += np.sqrt(dx.min(axis=1))
+    return total
+
+
+def _chunk_direction(st: _Stroke, g: np.ndarray) -> np.ndarray:
+    """§3.3 direction-aware distance of a chunk of strands g (C, n, 2): (C,) float64."""
+    tg = directed_tangents(g)
+    sx, sy = np.ascontiguousarray(g[..., 0]), np.ascontiguousarray(g[..., 1])
+    tx, ty = np.ascontiguousarray(tg[..., 0]), np.ascontiguousarray(tg[..., 1])
+    w = np.float32(st.w_orient)
+    total = np.zeros(len(g), dtype=np.float64)
+    for (ux, uy), (vx, vy) in zip(st.uv, st.tangent, strict=True):
+        d = np.sqrt((sx - ux) ** 2 + (sy - uy) ** 2)
+        d += w * (np.float32(1.0) - (tx * vx + ty * vy))
+        total += d.min(axis=1)
+    root = g[:, 0, :] - st.uv[0]
+    total += st.lambda_r * np.sqrt(np.sum(root * root, axis=1, dtype=np.float32))
+    return total
+
+
+def _evaluate(st: _Stroke, g: np.ndarray) -> np.ndarray:
+    return _chunk_direction(st, g) if st.direction else _chunk_plain(st.uv, g)
+
+
+def stroke_distance(
+    stroke_uv: np.ndarray,
+    strands_uv: np.ndarray,
+    valid: np.ndarray | None = None,
+    *,
+    direction: bool = False,
+    lambda_o: float = LAMBDA_O,
+    lambda_r: float = LAMBDA_R,
+    chunk: int = CHUNK,
+) -> np.ndarray:
+    """Eq. 1, ``D(U, S) = sum_i min_j ||u_i - s_j||``, of one stroke against many strands.
+
+    Parameters
+    ----------
+    stroke_uv : (m, 2) float, px, root -> tip.
+    strands_uv : (S, n, 2) float, px, projected strands, root first.
+    valid : (S,) bool or None; invalid strands (and strands with non-finite samples) get inf.
+    direction : the §3.3 direction-aware variant instead of Eq. 1.
+    lambda_o, lambda_r : its tangent and root weights.
+    chunk : strands per block; temporaries are (chunk, n) float32 (no (S, m, n) array).
+
+    Returns
+    -------
+    (S,) float64, px.
+    """
+    st = _as_stroke(stroke_uv, direction, lambda_o, lambda_r)
+    s = np.asarray(strands_uv, dtype=np.float32)
+    if s.ndim != 3 or s.shape[2] != 2 or s.shape[1] < 1:
+        raise RetrievalError(f"strands must be an (S, n, 2) array, got {s.shape}")
+    ok = np.all(np.isfinite(s), axis=(1, 2))
+    if valid is not None:
+        ok &= np.asarray(valid, dtype=bool).reshape(len(s))
+    out = np.full(len(s), np.inf)
+    idx = np.flatnonzero(ok)
+    for a in range(0, len(idx), max(1, int(chunk))):
+        sel = idx[a:a + chunk]
+        out[sel] = _evaluate(st, s[sel])
+    return out
+
+
+def _gap2(lo: np.ndarray, hi: np.ndarray, c, out: np.ndarray, tmp: np.ndarray) -> None:
+    """out = max(lo - c, c - hi, 0)^2, one axis of the point-to-box distance."""
+    np.subtract(lo, c, out=out)
+    np.subtract(c, hi, out=tmp)
+    np.maximum(out, tmp, out=out)
+    np.maximum(out, 0.0, out=out)
+    np.multiply(out, out, out=out)
+
+
+def _lb_sum(u: np.ndarray, lox, loy, hix, hiy) -> np.ndarray:
+    """sum over stroke points u (k, 2) of the distance to boxes [lo, hi]: (N,) float32."""
+    out = np.zeros(len(lox), dtype=np.float32)
+    a, b, tmp = np.empty_like(out), np.empty_like(out), np.empty_like(out)
+    for ux, uy in u:
+        _gap2(lox, hix, ux, a, tmp)
+        _gap2(loy, hiy, uy, b, tmp)
+        a += b
+        np.sqrt(a, out=a)
+        out += a
+    return out
+
+
+def _lb_points(m: int) -> np.ndarray:
+    """Indices of the |I| = 12 evenly spaced stroke points of the box bound (all if m < 12)."""
+    return np.unique(np.round(np.linspace(0, m - 1, min(m, LB_POINTS))).astype(int))
+
+
+def box_lower_bound(
+    stroke_uv: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    valid: np.ndarray | None = None,
+    *,
+    roots: np.ndarray | None = None,
+    lambda_r: float = LAMBDA_R,
+) -> np.ndarray:
+    """§3.4 step 2: ``LB(S) = sum_{i in I} dist(u_i, box(S)) <= D(U, S)``.
+
+    Parameters
+    ----------
+    stroke_uv : (m, 2) float, px.
+    lo, hi : (S, 2) float, px, per-strand bounding boxes of the projected samples.
+    valid : (S,) bool or None; invalid strands get inf.
+    roots : (S, 2) px or None; if given, ``lambda_r ||u_1 - s_1||`` is added, which makes the
+        bound valid for the direction-aware variant (whose tangent term is >= 0).
+
+    Returns
+    -------
+    (S,) float64, px; shrunk by a relative 1e-5 (float rounding margin).
+    """
+    u = _as_stroke(stroke_uv, False, 0.0, 0.0).uv
+    lo = np.asarray(lo, dtype=np.float32)
+    hi = np.asarray(hi, dtype=np.float32)
+    cols = [np.ascontiguousarray(c) for c in (lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1])]
+    lb = _lb_sum(u[_lb_points(len(u))], *cols).astype(np.float64)
+    if roots is not None:
+        r = np.asarray(roots, dtype=np.float32) - u[0]
+        lb += lambda_r * np.sqrt(np.sum(r * r, axis=1, dtype=np.float32))
+    lb *= _LB_SHRINK
+    if valid is not None:
+        lb[~np.asarray(valid, dtype=bool)] = np.inf
+    return lb
+
+
+def subsample_bound(
+    full_uv: np.ndarray, kept_uv: np.ndarray, valid: np.ndarray | None = None
+) -> np.ndarray:
+    """§3.4 step 4: h_S, the largest distance from a full-resolution sample to its nearest
+    kept sample, so that ``D(U, S') - m h_S <= D(U, S) <= D(U, S')`` for every stroke.
+
+    Parameters
+    ----------
+    full_uv : (S, n, 2) float, px, projected full-resolution strands.
+    kept_uv : (S, n', 2) float, px, the same strands' kept samples as searched (the coarse
+        copy's own, rounded, samples: the left inequality then holds exactly).
+    valid : (S,) bool or None; invalid strands get inf.
+
+    Returns
+    -------
+    (S,) float64, px.
+    """
+    f = np.asarray(full_uv, dtype=np.float32)
+    k = np.asarray(kept_uv, dtype=np.float32)
+    if f.ndim != 3 or k.ndim != 3 or len(f) != len(k) or f.shape[2] != 2 or k.shape[2] != 2:
+        raise RetrievalError(f"subsample_bound: shapes {f.shape} / {k.shape} do not match")
+    out = np.empty(len(f), dtype=np.float64)
+    step = max(1, _BLOCK_ELEMENTS // max(1, f.shape[1] * k.shape[1]))
+    for a in range(0, len(f), step):
+        d = f[a:a + step, :, None, :] - k[a:a + step, None, :, :]
+        d2 = np.einsum("snkc,snkc->snk", d, d)
+        out[a:a + step] = np.sqrt(d2.min(axis=2).max(axis=1))
+    out[~np.isfinite(out)] = np.inf
+    if valid is not None:
+        out[~np.asarray(valid, dtype=bool)] = np.inf
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# Projected strand sets
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(eq=False)
+class _Set:
+    """G groups (examples) of B projected strands, flattened to N = G B (group-major)."""
+
+    uv: np.ndarray  # (N, n, 2) float32 px
+    valid: np.ndarray  # (N,) bool
+    block: int  # B
+    cols: tuple = ()  # lo_x, lo_y, hi_x, hi_y (N,) float32, contiguous
+    roots: np.ndarray = field(default=None)  # (N, 2) float32
+
+    @classmethod
+    def build(cls, uv: np.ndarray, valid: np.ndarray, block: int) -> _Set:
+        ok = np.asarray(valid, dtype=bool) & np.all(np.isfinite(uv), axis=(1, 2))
+        uv = np.where(ok[:, None, None], uv, np.float32(0.0)).astype(np.float32, copy=False)
+        lo, hi = uv.min(axis=1), uv.max(axis=1)
+        cols = tuple(np.ascontiguousarray(c) for c in (lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
+        return cls(uv, ok, block, cols, np.ascontiguousarray(uv[:, 0, :]))
+
+    def part(self, g: int) -> _Set:
+        """Group ``g`` alone (views)."""
+        s = slice(g * self.block, (g + 1) * self.block)
+        return _Set(self.uv[s], self.valid[s], self.block, tuple(c[s] for c in self.cols),
+                    self.roots[s])
+
+
+@dataclass(eq=False)
+class ProjectedDatabase:
+    """The coarse copy projected into one photo (§3.4 "per photo"); reused by every stroke.
+
+    Attributes
+    ----------
+    uv : (E, S', n', 2) float32, px, projected coarse samples (mirrors included).
+    lo, hi : (E, S', 2) float32, px, per-strand bounding boxes.
+    roots : (E, S', 2) float32, px, projected roots (first samples).
+    valid : (E, S') bool; False also where a projected sample is not finite (pinhole points
+        at depth <= 0).
+    root_index : (S',) int, the full-resolution root of each coarse strand.
+    sample_index : (n',) int, the full-resolution samples kept.
+    camera : the camera used (for the full-resolution refinement).
+    full_strands : callable ``e -> (X (R, n, 3) mm, valid (R,))`` or None (no refinement).
+    full_cache : how many projected full-resolution examples are kept.
+    """
+
+    uv: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    roots: np.ndarray
+    valid: np.ndarray
+    root_index: np.ndarray
+    sample_index: np.ndarray
+    camera: object
+    full_strands: FullStrands | None = None
+    full_cache: int = 8
+    _flat: _Set | None = field(default=None, repr=False)
+    _full: OrderedDict = field(default_factory=OrderedDict, repr=False)
+
+    @property
+    def examples(self) -> int:
+        return self.uv.shape[0]
+
+    def coarse_set(self) -> _Set:
+        return self._flat
+
+    def full_set(self, e: int) -> _Set:
+        """Example ``e``'s full-resolution strands, projected (memoised, LRU of full_cache)."""
+        if self.full_strands is None:
+            raise RetrievalError("no full-resolution strands were given for the refinement")
+        if e in self._full:
+            self._full.move_to_end(e)
+            return self._full[e]
+        x, valid = self.full_strands(e)
+        x = np.asarray(x, dtype=np.float32)
+        if x.ndim != 3 or x.shape[2] != 3 or np.shape(valid) != (len(x),):
+            raise RetrievalError(f"example {e}: full strands {x.shape} / valid "
+                                 f"{np.shape(valid)} are not (R, n, 3) / (R,)")
+        uv = self.camera.project(x)[0].astype(np.float32, copy=False)
+        sset = _Set.build(uv, valid, len(x))
+        self._full[e] = sset
+        while len(self._full) > max(1, self.full_cache):
+            self._full.popitem(last=False)
+        return sset
+
+    def subsample_bound(self, e: int) -> np.ndarray:
+        """(S',) float64 px: h_S of example ``e``'s coarse strands against their full-resolution
+        strands (§3.4 step 4), with the coarse copy's own samples as the kept ones."""
+        full = self.full_set(e)
+        ok = self.valid[e] & full.valid[self.root_index]
+        return subsample_bound(full.uv[self.root_index], self.uv[e], ok)
+
+
+def project_coarse(
+    camera,
+    coarse_points: np.ndarray,
+    valid: np.ndarray,
+    *,
+    root_index: np.ndarray | None = None,
+    sample_index: np.ndarray | None = None,
+    full_strands: FullStrands | None = None,
+    full_cache: int = 8,
+) -> ProjectedDatabase:
+    """§3.4 per photo: project the coarse copy, per-strand boxes and roots.
+
+    Parameters
+    ----------
+    camera : a :class:`hairgraph.hair.camera.Camera` (``project(X) -> (uv, depth)``).
+    coarse_points : (E, S', n', 3) float, mm, frame H, mirrored examples already x-negated
+        (``CoarseCopy.points``).
+    valid : (E, S') bool.
+    root_index : (S',) int full-resolution root of each coarse strand (default 0..S'-1).
+    sample_index : (n',) int full-resolution samples kept (default 0..n'-1).
+    full_strands : ``e -> (X (R, n, 3) mm, valid (R,))`` for the refinement (e.g.
+        ``Database.strands``), or None.
+    full_cache : projected full-resolution examples kept in memory.
+
+    Returns
+    -------
+    :class:`ProjectedDatabase`; one example is projected at a time (bounded temporaries).
+    """
+    p = np.asarray(coarse_points)
+    v = np.asarray(valid, dtype=bool)
+    if p.ndim != 4 or p.shape[3] != 3 or v.shape != p.shape[:2] or p.shape[2] < 1:
+        raise RetrievalError(f"coarse copy: points {p.shape} / valid {v.shape} are not "
+                             "(E, S', n', 3) / (E, S')")
+    e_count, s_count, n_count = p.shape[:3]
+    uv = np.empty((e_count, s_count, n_count, 2), dtype=np.float32)
+    for e in range(e_count):
+        uv[e] = camera.project(p[e].astype(np.float32, copy=False))[0]
+    flat = _Set.build(uv.reshape(-1, n_count, 2), v.reshape(-1), s_count)
+    uv = flat.uv.reshape(uv.shape)
+    shape2 = (e_count, s_count, 2)
+    lo = np.stack(flat.cols[:2], axis=-1).reshape(shape2)
+    hi = np.stack(flat.cols[2:], axis=-1).reshape(shape2)
+    ri = np.arange(s_count) if root_index is None else np.asarray(root_index, dtype=np.int64)
+    si = np.arange(n_count) if sample_index is None else np.asarray(sample_index, dtype=np.int64)
+    if ri.shape != (s_count,) or si.shape != (n_count,):
+        raise RetrievalError(f"coarse copy: root_index {ri.shape} / sample_index {si.shape} "
+                             f"do not match S' = {s_count}, n' = {n_count}")
+    return ProjectedDatabase(uv, lo, hi, flat.roots.reshape(shape2), flat.valid.reshape(v.shape),
+                             ri, si, camera, full_strands, full_cache, flat)
+
+
+# ----------------------------------------------------------------------------------------------
+# Exact best-first search
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(eq=False)
+class _Bests:
+    """Per-group best distance and flat strand index (ties: lowest index)."""
+
+    d: np.ndarray  # (G,) float64
+    arg: np.ndarray  # (G,) int64 flat index, N where unknown
+    evaluated: int = 0
+
+    def update(self, idx: np.ndarray, d: np.ndarray, block: int) -> None:
+        g = idx // block
+        o = np.lexsort((idx, d, g))
+        gs = g[o]
+        first = np.r_[True, gs[1:] != gs[:-1]]
+        gi, di, ii = gs[first], d[o][first], idx[o][first]
+        better = (di < self.d[gi]) | ((di == self.d[gi]) & (ii < self.arg[gi]))
+        self.d[gi[better]] = di[better]
+        self.arg[gi[better]] = ii[better]
+        self.evaluated += len(idx)
+
+    def threshold(self, keep: int) -> float:
+        """The keep-th smallest group best (inf while fewer are known)."""
+        return float(np.partition(self.d, keep - 1)[keep - 1])
+
+
+def _seeds(st: _Stroke, sset: _Set, extra) -> np.ndarray:
+    """§3.4 step 1: the SEED_COUNT nearest projected roots overall, each group's nearest root,
+    and ``extra`` flat indices; valid strands only."""
+    r = sset.roots - st.uv[0]
+    d = np.sum(r * r, axis=1)
+    d[~sset.valid] = np.inf
+    k = min(SEED_COUNT, len(d))
+    near = np.argpartition(d, k - 1)[:k]
+    per_group = np.argmin(d.reshape(-1, sset.block), axis=1)
+    per_group += np.arange(len(per_group)) * sset.block
+    idx = np.unique(np.r_[near, per_group, np.asarray(extra, dtype=np.int64)])
+    return idx[sset.valid[idx]]
+
+
+def _candidates(st: _Stroke, sset: _Set, thr: float, done: np.ndarray):
+    """§3.4 step 2: box bounds, in two rounds (3 stroke points on every strand, the other 9 on
+    the survivors); returns the strands with LB <= thr, sorted by LB, and their LBs."""
+    pts = st.uv[_lb_points(st.m)]
+    mask = np.zeros(len(pts), dtype=bool)
+    mask[:: max(1, len(pts) // _LB_FIRST)] = True
+    first, rest = pts[mask], pts[~mask]
+    lb = _lb_sum(first, *sset.cols).astype(np.float64)
+    if st.direction:
+        r = sset.roots - st.uv[0]
+        lb += st.lambda_r * np.sqrt(np.sum(r * r, axis=1, dtype=np.float32))
+    lb *= _LB_SHRINK
+    idx = np.flatnonzero(sset.valid & ~done & (lb <= thr))
+    if len(rest) and len(idx):
+        cols = tuple(c[idx] for c in sset.cols)
+        lb_idx = lb[idx] + _LB_SHRINK * _lb_sum(rest, *cols)
+        keep = lb_idx <= thr
+        idx, lb_sorted = idx[keep], lb_idx[keep]
+    else:
+        lb_sorted = lb[idx]
+    order = np.argsort(lb_sorted, kind="stable")
+    return idx[order], lb_sorted[order]
+
+
+def _search(st: _Stroke, sset: _Set, keep: int, extra=()) -> _Bests:
+    """§3.4 steps 1-3 on one strand set: the exact best strand of the ``keep`` best groups."""
+    groups = len(sset.valid) // sset.block
+    bests = _Bests(np.full(groups, np.inf), np.full(groups, len(sset.valid), dtype=np.int64))
+    live = int(np.count_nonzero(sset.valid.reshape(groups, -1).any(axis=1)))
+    keep = min(keep, live)
+    if keep == 0:
+        return bests
+    seeds = _seeds(st, sset, extra)
+    bests.update(seeds, _evaluate(st, sset.uv[seeds]), sset.block)
+    done = np.zeros(len(sset.valid), dtype=bool)
+    done[seeds] = True
+    thr = bests.threshold(keep)
+    order, lb = _candidates(st, sset, thr, done)
+    pos = 0
+    while pos < len(order) and lb[pos] <= thr:
+        end = min(pos + CHUNK, int(np.searchsorted(lb, thr, side="right")))
+        sel = order[pos:end]
+        bests.update(sel, _evaluate(st, sset.uv[sel]), sset.block)
+        thr = bests.threshold(keep)
+        pos = end
+    return bests
+
+
+# ----------------------------------------------------------------------------------------------
+# Retrieval
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One example's best strand for a stroke.
+
+    Attributes
+    ----------
+    example : database example index (mirrors included).
+    strand : full-resolution root index of the strand.
+    distance : D (px), Eq. 1 (or the direction-aware variant).
+    level : "full" (searched over every full-resolution strand) or "coarse" (coarse copy).
+    """
+
+    example: int
+    strand: int
+    distance: float
+    level: str
+
+
+@dataclass(frozen=True)
+class RetrievalResult:
+    """The label of one stroke (§3.1): example E_k and its best strand S_k.
+
+    Attributes
+    ----------
+    example, strand : the pick; ``strand`` is a full-resolution root index.
+    distance : D(U, S_k), px; ``mean_distance`` = D / m, px.
+    level : "full" or "coarse" (no full-resolution strands given).
+    coarse_strand : index into the coarse copy's S' of the example's best coarse strand.
+    candidates : the next examples, best first (refined ones, then coarse ones).
+    evaluated : strands whose distance was computed exactly (coarse + full).
+    """
+
+    example: int
+    strand: int
+    distance: float
+    mean_distance: float
+    level: str
+    coarse_strand: int
+    candidates: tuple[Candidate, ...]
+    evaluated: int
+
+
+def _coarse_ranking(projected: ProjectedDatabase, st: _Stroke, keep: int, pin: int | None):
+    """Exact coarse pass: [(example, coarse strand, D)] best first, and the evaluated count."""
+    sset = projected.coarse_set()
+    offset = 0
+    if pin is not None:
+        sset, offset, keep = sset.part(pin), pin, 1
+    bests = _search(st, sset, keep)
+    order = np.lexsort((np.arange(len(bests.d)), bests.d))[:keep]
+    ranked = [(int(g) + offset, int(bests.arg[g] % sset.block), float(bests.d[g]))
+              for g in order if np.isfinite(bests.d[g])]
+    return ranked, bests.evaluated
+
+
+def _refine(projected: ProjectedDatabase, st: _Stroke, ranked, refine: int):
+    """Full-resolution pass over the ``refine`` best examples: [Candidate], evaluated count."""
+    out, evaluated = [], 0
+    for e, s, _ in ranked[:refine]:
+        sset = projected.full_set(e)
+        root = int(projected.root_index[s])
+        extra = [root] if root < len(sset.valid) else []
+        bests = _search(st, sset, 1, extra)
+        evaluated += bests.evaluated
+        if np.isfinite(bests.d[0]):
+            out.append(Candidate(e, int(bests.arg[0]), float(bests.d[0]), "full"))
+    out.sort(key=lambda c: (c.distance, c.example))
+    return out, evaluated
+
+
+def retrieve(
+    stroke: np.ndarray,
+    projected: ProjectedDatabase,
+    *,
+    keep: int = 8,
+    refine: int = 4,
+    pin: int | None = None,
+    direction: bool = False,
+    lambda_o: float = LAMBDA_O,
+    lambda_r: float = LAMBDA_R,
+) -> RetrievalResult:
+    """Eq. 2 for one stroke: the best example and strand, by exact best-first search (§3.4).
+
+    Parameters
+    ----------
+    stroke : (m, 2) float, px, prepared (§3.2), root -> tip.
+    projected : the photo's :class:`ProjectedDatabase` (:func:`project_coarse`).
+    keep : examples whose exact coarse best strand is kept (the pick and the report).
+    refine : of those, how many are searched again over all full-resolution strands
+        (0, or no ``full_strands`` in ``projected``: the coarse result is returned).
+    pin : force this example index (only its strands are searched).
+    direction : the §3.3 direction-aware variant (``lambda_o``, ``lambda_r``).
+
+    Returns
+    -------
+    :class:`RetrievalResult`.
+
+    Raises
+    ------
+    RetrievalError : bad stroke, ``pin`` out of range, ``keep`` < 1, or no valid strand.
+    """
+    st = _as_stroke(stroke, direction, lambda_o, lambda_r)
+    if int(keep) < 1 or int(refine) < 0:
+        raise RetrievalError(f"keep must be >= 1 and refine >= 0, got {keep} / {refine}")
+    if pin is not None and not 0 <= int(pin) < projected.examples:
+        raise RetrievalError(f"pin {pin} is not an example index (0..{projected.examples - 1})")
+    ranked, evaluated = _coarse_ranking(projected, st, int(keep), pin)
+    if not ranked:
+        raise RetrievalError("no valid strand to retrieve from")
+    coarse = [Candidate(e, int(projected.root_index[s]), d, "coarse") for e, s, d in ranked]
+    full: list[Candidate] = []
+    if projected.full_strands is not None and refine > 0:
+        full, n_full = _refine(projected, st, ranked, int(refine))
+        evaluated += n_full
+    refined = {e for e, _, _ in ranked[:refine]} if full else set()
+    picks = full + [c for c in coarse if c.example not in refined]
+    best = picks[0]
+    coarse_strand = next(s for e, s, _ in ranked if e == best.example)
+    return RetrievalResult(best.example, best.strand, best.distance, best.distance / st.m,
+                           best.level, coarse_strand, tuple(picks[1:]), evaluated)

@@ -1,0 +1,339 @@
+"""Example retrieval (ALGORITHMS §3): Eq. 1, the box and sub-sampling bounds, the exact
+best-first search against brute force, refinement, pin and the direction-aware variant."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as hst
+
+from hairgraph.hair.camera import PinholeCamera, WeakPerspectiveCamera, camera_rotation
+from hairgraph.hair.grow import mirror_strands
+from hairgraph.hair.retrieval import (
+    RetrievalError,
+    box_lower_bound,
+    directed_tangents,
+    project_coarse,
+    retrieve,
+    stroke_distance,
+    subsample_bound,
+)
+
+HEAD_R = 90.0  # mm
+ORIGINALS, ROOTS, SAMPLES, STEP = 6, 1600, 100, 4  # 12 examples with mirrors, S' = 400
+
+
+def _roots(count: int, rng) -> tuple[np.ndarray, np.ndarray]:
+    """Mirror-symmetric scalp roots on the upper sphere: (count, 3) mm and the mirror map."""
+    half = count // 2
+    theta = np.arccos(rng.uniform(np.cos(np.radians(70)), 1.0, half))
+    phi = rng.uniform(-np.pi / 2, np.pi / 2, half)  # x = sin(theta) cos(phi) >= 0
+    r = HEAD_R * np.stack([np.sin(theta) * np.cos(phi), np.cos(theta),
+                           np.sin(theta) * np.sin(phi)], axis=1)
+    roots = np.concatenate([r, r * [-1, 1, 1]])
+    mirror = np.r_[np.arange(half, count), np.arange(half)]
+    return roots, mirror
+
+
+def _style(roots: np.ndarray, samples: int, rng) -> np.ndarray:
+    """Smooth strands of one random style: out along the normal, then falling with a
+    style-wide sideways drift and wave. (R, samples, 3) float32 mm."""
+    n = roots / np.linalg.norm(roots, axis=1, keepdims=True)
+    length = rng.uniform(120, 300)
+    drift = np.r_[rng.uniform(-0.8, 0.8), -1.0, rng.uniform(-0.6, 0.3)]
+    wave, freq, lift = rng.uniform(0, 12), rng.uniform(1, 4), rng.uniform(0.1, 0.6)
+    t = np.linspace(0, 1, samples)[None, :, None]
+    out = roots[:, None, :] + length * (lift * t * (1 - t) * 2 * n[:, None, :] + t ** 1.5 * drift)
+    out[..., 0] += wave * np.sin(freq * 2 * np.pi * t[..., 0] + roots[:, None, 2] / 30)
+    return out.astype(np.float32)
+
+
+class SynthDB:
+    """E = 12 examples (6 originals + x-negated mirrors) x 1600 strands x 100 samples, and the
+    coarse copy (every 4th strand and sample, plus the tip)."""
+
+    def __init__(self, seed: int = 0, invalid_fraction: float = 0.05):
+        rng = np.random.default_rng(seed)
+        roots, mirror = _roots(ROOTS, rng)
+        full, valid = [], []
+        for _ in range(ORIGINALS):
+            full.append(_style(roots, SAMPLES, rng))
+            valid.append(rng.random(ROOTS) >= invalid_fraction)
+        for i in range(ORIGINALS):
+            x, v = mirror_strands(full[i], valid[i], mirror)
+            full.append(x)
+            valid.append(v)
+        self.full, self.valid = np.stack(full), np.stack(valid)
+        self.root_index = np.arange(0, ROOTS, STEP)
+        self.sample_index = np.unique(np.r_[np.arange(0, SAMPLES, STEP), SAMPLES - 1])
+        self.coarse = self.full[:, self.root_index][:, :, self.sample_index]
+        self.coarse_valid = self.valid[:, self.root_index]
+
+    def strands(self, e: int):
+        return self.full[e], self.valid[e]
+
+    def project(self, camera, full=True):
+        return project_coarse(camera, self.coarse, self.coarse_valid, root_index=self.root_index,
+                              sample_index=self.sample_index,
+                              full_strands=self.strands if full else None)
+
+
+def weak_camera(yaw=0.0, pitch=0.0, roll=0.0, s=2.5):
+    return WeakPerspectiveCamera(camera_rotation(yaw, pitch, roll), [0, 0, 1000], s, 320, 260,
+                                 640, 520)
+
+
+def pinhole_camera(yaw=0.0, pitch=0.0, roll=0.0):
+    K = [[1300.0, 0.0, 330.0], [0.0, 1250.0, 230.0], [0.0, 0.0, 1.0]]
+    return PinholeCamera(K, camera_rotation(yaw, pitch, roll), [10.0, -20.0, 700.0], 640, 480)
+
+
+CAMERAS = [weak_camera(), weak_camera(30, -10, 5), weak_camera(-60, 20, -10, 3.0),
+           pinhole_camera(), pinhole_camera(-25, 15, 5), pinhole_camera(170, 5, 0)]
+
+
+@pytest.fixture(scope="module")
+def db():
+    return SynthDB(0)
+
+
+def _brute_coarse(db, proj, stroke, **kw):
+    """Eq. 2 by brute force over every coarse strand: (E,) best D and best coarse strand."""
+    e, s = proj.uv.shape[:2]
+    d = stroke_distance(stroke, proj.uv.reshape(e * s, -1, 2), proj.valid.reshape(-1), **kw)
+    d = d.reshape(e, s)
+    return d.min(axis=1), d.argmin(axis=1)
+
+
+def _brute_full(db, camera, stroke, e, **kw):
+    uv = camera.project(db.full[e])[0]
+    d = stroke_distance(stroke, uv, db.valid[e], **kw)
+    return float(d.min()), int(d.argmin())
+
+
+def _random_stroke(rng, proj, m=32):
+    """A noisy copy of part of a random projected coarse strand, resampled to m points."""
+    e = rng.integers(proj.uv.shape[0])
+    s = rng.choice(np.flatnonzero(proj.valid[e]))
+    p = proj.uv[e, s].astype(np.float64)
+    a = rng.integers(0, len(p) // 2)
+    t = np.linspace(a, len(p) - 1, m)
+    stroke = np.stack([np.interp(t, np.arange(len(p)), p[:, k]) for k in range(2)], axis=1)
+    stroke += np.cumsum(rng.normal(0, 1.5, stroke.shape), axis=0) + rng.normal(0, 8, 2)
+    return stroke.astype(np.float32)
+
+
+# ----------------------------------------------------------------------------------------------
+# Eq. 1
+# ----------------------------------------------------------------------------------------------
+
+
+def test_stroke_distance_matches_definition():
+    rng = np.random.default_rng(3)
+    u = rng.uniform(0, 100, (7, 2))
+    s = rng.uniform(0, 100, (30, 9, 2))
+    want = np.linalg.norm(u[None, :, None, :] - s[:, None, :, :], axis=-1).min(axis=2).sum(1)
+    for chunk in (1, 4, 4096):
+        np.testing.assert_allclose(stroke_distance(u, s, chunk=chunk), want, rtol=1e-5)
+    valid = np.ones(30, bool)
+    valid[[2, 5]] = False
+    s[7, 3] = np.nan
+    d = stroke_distance(u, s, valid)
+    assert np.isinf(d[[2, 5, 7]]).all() and np.isfinite(np.delete(d, [2, 5, 7])).all()
+
+
+def test_stroke_distance_is_asymmetric_and_ignores_overshoot():
+    u = np.stack([np.arange(10.0), np.zeros(10)], axis=1)
+    longer = np.stack([np.arange(40.0), np.zeros(40)], axis=1)
+    assert stroke_distance(u, longer[None])[0] == 0.0
+    assert stroke_distance(longer, u[None])[0] > 0.0
+
+
+def test_bad_inputs_are_retrieval_errors(db):
+    with pytest.raises(RetrievalError):
+        stroke_distance(np.zeros((3, 3)), np.zeros((2, 4, 2)))
+    with pytest.raises(RetrievalError):
+        stroke_distance(np.full((3, 2), np.nan), np.zeros((2, 4, 2)))
+    proj = db.project(weak_camera())
+    with pytest.raises(RetrievalError, match="pin"):
+        retrieve(np.zeros((4, 2)), proj, pin=12)
+    with pytest.raises(RetrievalError):
+        project_coarse(weak_camera(), np.zeros((2, 3, 4)), np.ones((2, 3), bool))
+
+
+# ----------------------------------------------------------------------------------------------
+# Bounds
+# ----------------------------------------------------------------------------------------------
+
+
+_coord = hst.floats(-500, 500, allow_nan=False, width=32)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=hst.integers(0, 2**32 - 1), m=hst.integers(1, 40), n=hst.integers(1, 30),
+       offset=_coord, spread=hst.floats(0.01, 300))
+def test_lower_bounds_never_exceed_distances(seed, m, n, offset, spread):
+    rng = np.random.default_rng(seed)
+    u = (offset + spread * rng.normal(size=(m, 2))).astype(np.float32)
+    s = np.cumsum(spread * 0.3 * rng.normal(size=(50, n, 2)), axis=1).astype(np.float32)
+    s += rng.uniform(-spread, spread, (50, 1, 2)).astype(np.float32) + np.float32(offset)
+    lo, hi = s.min(axis=1), s.max(axis=1)
+    assert np.all(box_lower_bound(u, lo, hi) <= stroke_distance(u, s))
+    lb = box_lower_bound(u, lo, hi, roots=s[:, 0])
+    assert np.all(lb <= stroke_distance(u, s, direction=True))
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=hst.integers(0, 2**32 - 1), m=hst.integers(1, 40), step=hst.integers(1, 7))
+def test_subsample_bound_brackets_the_full_distance(seed, m, step):
+    rng = np.random.default_rng(seed)
+    full = np.cumsum(rng.normal(0, 5, (40, 30, 2)), axis=1).astype(np.float32)
+    keep = np.unique(np.r_[np.arange(0, 30, step), 29])
+    kept = full[:, keep]
+    u = rng.normal(0, 40, (m, 2)).astype(np.float32)
+    h = subsample_bound(full, kept)
+    d_full, d_kept = stroke_distance(u, full), stroke_distance(u, kept)
+    assert np.all(d_kept - m * h <= d_full + 1e-3)
+    assert np.all(d_full <= d_kept + 1e-6)
+    assert np.all(h >= 0) and (keep.size < 30 or np.all(h == 0))
+
+
+def test_projected_subsample_bound(db):
+    proj = db.project(weak_camera(20, 5, 0))
+    h = proj.subsample_bound(3)
+    assert h.shape == (ROOTS // STEP,)
+    ok = np.isfinite(h)
+    assert ok.sum() == proj.valid[3].sum() and np.all(h[ok] > 0) and np.all(h[ok] < 50)
+    u = _random_stroke(np.random.default_rng(1), proj)
+    full = proj.full_set(3).uv[db.root_index]
+    d_full = stroke_distance(u, full, proj.valid[3])
+    d_coarse = stroke_distance(u, proj.uv[3], proj.valid[3])
+    assert np.all(d_coarse[ok] - len(u) * h[ok] <= d_full[ok])
+
+
+# ----------------------------------------------------------------------------------------------
+# Known answers: the stroke is a projected database strand
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("cam", range(len(CAMERAS)))
+def test_projected_strand_comes_back(db, cam):
+    camera = CAMERAS[cam]
+    proj = db.project(camera)
+    rng = np.random.default_rng(100 + cam)
+    examples = [cam % 6, 6 + (cam + 2) % 6, rng.integers(12), 6 + rng.integers(6)]
+    for e in examples:  # originals and mirrors
+        r = int(rng.choice(np.flatnonzero(db.valid[e])))
+        uv = camera.project(db.full[e, r])[0]
+        a = int(rng.integers(0, 40))
+        stroke = uv[np.round(np.linspace(a, SAMPLES - 1, 32)).astype(int)]
+        res = retrieve(stroke, proj)
+        assert (res.example, res.strand) == (e, r), (cam, e, r, res)
+        assert res.level == "full" and res.mean_distance < 1e-2
+        assert res.candidates and all(c.distance >= res.distance for c in res.candidates)
+
+
+def test_mirrored_copy_is_told_apart(db):
+    """A strand of a mirrored example (x-negated, roots permuted) matches the mirror, not
+    its original."""
+    camera = weak_camera(10, 0, 0)
+    proj = db.project(camera)
+    r = int(np.flatnonzero(db.valid[7] & (db.full[7, :, 0, 0] > 20))[0])
+    stroke = camera.project(db.full[7, r])[0][::3]
+    res = retrieve(stroke, proj)
+    assert (res.example, res.strand) == (7, r)
+    assert res.mean_distance < 1e-2
+
+
+# ----------------------------------------------------------------------------------------------
+# Exactness: search == brute force
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_search_equals_brute_force(seed):
+    sdb = SynthDB(10 + seed, invalid_fraction=0.2)
+    camera = CAMERAS[seed]
+    proj = sdb.project(camera)
+    rng = np.random.default_rng(seed)
+    for k in range(5):
+        stroke = _random_stroke(rng, proj, m=int(rng.integers(8, 40)))
+        direction = k == 4
+        best, arg = _brute_coarse(sdb, proj, stroke, direction=direction)
+        res = retrieve(stroke, proj, keep=5, refine=0, direction=direction)
+        order = np.lexsort((np.arange(12), best))[:5]
+        got = [(res.example, res.strand, res.distance)]
+        got += [(c.example, c.strand, c.distance) for c in res.candidates]
+        want = [(int(e), int(sdb.root_index[arg[e]]), float(best[e])) for e in order]
+        assert got == want
+        assert res.evaluated < proj.valid.sum()  # the bounds pruned something
+
+        res = retrieve(stroke, proj, keep=5, refine=3, direction=direction)
+        full = sorted((_brute_full(sdb, camera, stroke, int(e), direction=direction), int(e))
+                      for e in order[:3])
+        got = [(res.example, res.strand, res.distance)]
+        got += [(c.example, c.strand, c.distance) for c in res.candidates[:2]]
+        assert got == [(e, s, d) for (d, s), e in full]
+        assert [c.level for c in res.candidates] == ["full"] * 2 + ["coarse"] * 2
+
+
+def test_search_handles_empty_examples_and_small_keep():
+    sdb = SynthDB(5)
+    sdb.coarse_valid[[2, 9]] = False
+    camera = CAMERAS[1]
+    proj = sdb.project(camera, full=False)
+    stroke = _random_stroke(np.random.default_rng(0), proj)
+    res = retrieve(stroke, proj, keep=12, refine=2)
+    assert res.level == "coarse" and len(res.candidates) == 9
+    assert {2, 9}.isdisjoint([res.example] + [c.example for c in res.candidates])
+    best, _ = _brute_coarse(sdb, proj, stroke)
+    assert res.distance == best.min()
+
+
+# ----------------------------------------------------------------------------------------------
+# Pin and direction
+# ----------------------------------------------------------------------------------------------
+
+
+def test_pin_forces_the_example(db):
+    camera = CAMERAS[2]
+    proj = db.project(camera)
+    rng = np.random.default_rng(7)
+    stroke = _random_stroke(rng, proj)
+    free = retrieve(stroke, proj)
+    for pin in {(free.example + 1) % 12, (free.example + 5) % 12, free.example}:
+        res = retrieve(stroke, proj, pin=pin)
+        d, s = _brute_full(db, camera, stroke, pin)
+        assert (res.example, res.strand, res.distance) == (pin, s, d)
+        assert res.candidates == ()
+        coarse = retrieve(stroke, proj, pin=pin, refine=0)
+        best, arg = _brute_coarse(db, proj, stroke)
+        assert (coarse.example, coarse.strand) == (pin, int(db.root_index[arg[pin]]))
+
+
+def test_direction_prefers_root_to_tip():
+    t = np.linspace(0, 1, 25)
+    strand = np.stack([100 + 200 * t, 50 + 80 * np.sin(2 * t)], axis=1).astype(np.float32)
+    pair = np.stack([strand[::-1], strand])  # tip -> root, root -> tip
+    stroke = strand[::2] + np.float32(1.0)
+    plain = stroke_distance(stroke, pair)
+    assert plain[0] == plain[1]
+    d = stroke_distance(stroke, pair, direction=True)
+    assert d[1] < d[0]
+    assert d[1] - plain[1] < 0.1 * (d[0] - plain[0])  # tangents agree: mostly the root term
+
+    # Through retrieve: two examples holding the reversed and the forward strand, drawn in 3D
+    # on the z = 0 plane of a frontal orthographic camera.
+    camera = WeakPerspectiveCamera(camera_rotation(0, 0, 0), [0, 0, 1000], 1.0, 0, 0, 640, 480)
+    xyz = np.concatenate([pair * [1, -1], np.zeros((2, 25, 1))], axis=2).astype(np.float32)
+    proj = project_coarse(camera, xyz[:, None], np.ones((2, 1), bool))
+    assert retrieve(stroke, proj).example == 0  # a tie: the lower example index
+    res = retrieve(stroke, proj, direction=True)
+    assert res.example == 1 and res.candidates[0].example == 0
+
+
+def test_directed_tangents():
+    p = np.array([[0, 0], [1, 0], [1, 0], [1, 2]], np.float32)
+    t = directed_tangents(p)
+    np.testing.assert_allclose(np.linalg.norm(t, axis=1), 1, rtol=1e-6)
+    assert t[0, 0] == 1 and t[-1, 1] == 1
+    assert np.all(directed_tangents(np.zeros((3, 2))) == 0)
