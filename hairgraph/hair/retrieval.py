@@ -121,40 +121,71 @@ def _as_stroke(stroke_uv, direction: bool, lambda_o: float, lambda_r: float) -> 
     return _Stroke(u, True, directed_tangents(u), float(lambda_o) * rho, float(lambda_r))
 
 
-def _chunk_plain(u: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """Eq. 1 of one stroke (m, 2) against a chunk of strands g (C, n, 2): (C,) float64."""
-    sx = np.ascontiguousarray(g[..., 0])
-    sy = np.ascontiguousarray(g[..., 1])
+def _point_terms(st: _Stroke, g: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Per stroke point i in ``pts``, ``min_j`` of the Eq. 1 (or §3.3) term against each strand
+    of a chunk g (C, n, 2): (C, len(pts)) float32. Samples are laid out (n, C) so the min over
+    j is an elementwise minimum across rows."""
+    sx, sy = np.ascontiguousarray(g[..., 0].T), np.ascontiguousarray(g[..., 1].T)
     dx, dy = np.empty_like(sx), np.empty_like(sy)
-    total = np.zeros(len(g), dtype=np.float64)
-    for ux, uy in u:
+    out = np.empty((len(pts), len(g)), dtype=np.float32)
+    if st.direction:
+        tg = directed_tangents(g)
+        tx, ty = np.ascontiguousarray(tg[..., 0].T), np.ascontiguousarray(tg[..., 1].T)
+        w = np.float32(st.w_orient)
+    for k, i in enumerate(pts):
+        ux, uy = st.uv[i]
         np.subtract(sx, ux, out=dx)
         np.multiply(dx, dx, out=dx)
         np.subtract(sy, uy, out=dy)
         np.multiply(dy, dy, out=dy)
         dx += dy
-        total += np.sqrt(dx.min(axis=1))
-    return total
+        if st.direction:
+            np.sqrt(dx, out=dx)
+            vx, vy = st.tangent[i]
+            np.multiply(tx, -w * vx, out=dy)
+            dy -= (w * vy) * ty
+            dy += w
+            dx += dy
+            np.min(dx, axis=0, out=out[k])
+        else:
+            np.min(dx, axis=0, out=out[k])
+            np.sqrt(out[k], out=out[k])
+    return out.T
 
 
-def _chunk_direction(st: _Stroke, g: np.ndarray) -> np.ndarray:
-    """§3.3 direction-aware distance of a chunk of strands g (C, n, 2): (C,) float64."""
-    tg = directed_tangents(g)
-    sx, sy = np.ascontiguousarray(g[..., 0]), np.ascontiguousarray(g[..., 1])
-    tx, ty = np.ascontiguousarray(tg[..., 0]), np.ascontiguousarray(tg[..., 1])
-    w = np.float32(st.w_orient)
-    total = np.zeros(len(g), dtype=np.float64)
-    for (ux, uy), (vx, vy) in zip(st.uv, st.tangent, strict=True):
-        d = np.sqrt((sx - ux) ** 2 + (sy - uy) ** 2)
-        d += w * (np.float32(1.0) - (tx * vx + ty * vy))
-        total += d.min(axis=1)
-    root = g[:, 0, :] - st.uv[0]
-    total += st.lambda_r * np.sqrt(np.sum(root * root, axis=1, dtype=np.float32))
-    return total
+def _root_term(st: _Stroke, g: np.ndarray) -> np.ndarray:
+    """§3.3 root term ``lambda_r ||u_1 - s_1||`` of a chunk (C, n, 2): (C,) float64."""
+    r = g[:, 0, :] - st.uv[0]
+    return st.lambda_r * np.sqrt(np.sum(r * r, axis=1, dtype=np.float32)).astype(np.float64)
 
 
-def _evaluate(st: _Stroke, g: np.ndarray) -> np.ndarray:
-    return _chunk_direction(st, g) if st.direction else _chunk_plain(st.uv, g)
+def _stages(m: int) -> list[np.ndarray]:
+    """Stroke point order of :func:`_evaluate`: the |I| = 12 bound points, then the rest
+    (the partial sum over the first can stop a strand)."""
+    pts = _lb_points(m)
+    return [p for p in (pts, np.setdiff1d(np.arange(m), pts)) if len(p)]
+
+
+def _evaluate(st: _Stroke, g: np.ndarray, thr: float = np.inf) -> np.ndarray:
+    """Exact distances of a chunk of strands g (C, n, 2): (C,) float64, px.
+
+    With a finite ``thr``, the stroke points are taken in stages (:func:`_stages`) and a
+    strand whose partial sum already exceeds ``thr`` gets inf (its distance is > thr); the
+    others get their exact distance, summed in the same order as without ``thr``."""
+    terms = np.zeros((len(g), st.m), dtype=np.float32)
+    base = _root_term(st, g) if st.direction else np.zeros(len(g))
+    live = np.arange(len(g))
+    for k, pts in enumerate(_stages(st.m)):
+        if k and np.isfinite(thr):
+            partial = base[live] + np.sum(terms[live], axis=1, dtype=np.float64)
+            live = live[partial * _LB_SHRINK <= thr]
+        if len(live) == len(g):
+            terms[:, pts] = _point_terms(st, g, pts)
+        elif len(live):
+            terms[np.ix_(live, pts)] = _point_terms(st, g[live], pts)
+    out = np.full(len(g), np.inf)
+    out[live] = base[live] + np.sum(terms[live].astype(np.float64), axis=1)
+    return out
 
 
 def stroke_distance(
@@ -525,7 +556,7 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=()) -> _Bests:
     while pos < len(order) and lb[pos] <= thr:
         end = min(pos + CHUNK, int(np.searchsorted(lb, thr, side="right")))
         sel = order[pos:end]
-        bests.update(sel, _evaluate(st, sset.uv[sel]), sset.block)
+        bests.update(sel, _evaluate(st, sset.uv[sel], thr), sset.block)
         thr = bests.threshold(keep)
         pos = end
     return bests
@@ -565,7 +596,8 @@ class RetrievalResult:
     level : "full" or "coarse" (no full-resolution strands given).
     coarse_strand : index into the coarse copy's S' of the example's best coarse strand.
     candidates : the next examples, best first (refined ones, then coarse ones).
-    evaluated : strands whose distance was computed exactly (coarse + full).
+    evaluated : strands evaluated in chunks (coarse + full; some stopped after the 12 bound
+        points once their partial sum exceeded the threshold).
     """
 
     example: int
@@ -610,7 +642,7 @@ def retrieve(
     stroke: np.ndarray,
     projected: ProjectedDatabase,
     *,
-    keep: int = 8,
+    keep: int = 4,
     refine: int = 4,
     pin: int | None = None,
     direction: bool = False,
