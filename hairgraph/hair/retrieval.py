@@ -20,9 +20,10 @@ Search (§3.4), exact on the data searched:
    projected root is nearest u_1 plus each example's nearest-root strand, bounds every strand
    from below by its box (``LB = sum_{i in I} dist(u_i, box)`` on |I| = 12 evenly spaced stroke
    points, computed on 3 of them first to drop the hopeless strands), evaluates Eq. 1 best-first
-   in chunks of 4096 sorted by LB, and stops when the next LB exceeds the K-th best example
-   distance, so the K best examples and each one's best strand are exactly those of brute force
-   over the coarse copy (ties go to the lowest example, then strand index);
+   in chunks of 4096 sorted by LB (a strand whose exact partial sum over the 12 bound points
+   already exceeds the threshold is not finished), and stops when the next LB exceeds the
+   K-th best example distance, so the K best examples and each one's best strand are exactly
+   those of brute force over the coarse copy (ties go to the lowest example, then strand index);
 3. the best ``refine`` examples are searched again over all their full-resolution strands
    (projected once per example and memoised in the :class:`ProjectedDatabase`) with the same
    bounds, one example at a time.
@@ -30,6 +31,11 @@ Search (§3.4), exact on the data searched:
 Dropping strands in the coarse copy has no bound (neighbouring roots carry near-identical
 strands, §3.4 step 5); dropping samples does: :func:`subsample_bound` gives the exact h_S with
 ``D(U, S') - m h_S <= D(U, S)`` (§3.4 step 4), see :meth:`ProjectedDatabase.subsample_bound`.
+
+Measured (benchmarks/retrieve.py, 128 x 2,500 x 26 coarse, one core): 1.1 s per photo, about
+160 ms per stroke for the coarse pass (the box bound of a long strand is loose, so 15-45 % of
+the strands reach the exact evaluation, which takes 60 % of the time) and 40 ms more for
+refining 4 examples of 10,000 x 100 once their projections are memoised.
 
 Arithmetic is float32 on samples, sums in float64; box bounds are shrunk by a relative 1e-5 so
 float rounding can never make a bound exceed the distance it bounds.
