@@ -1,0 +1,105 @@
+"""Benchmark: 6-label hairstyle combination (ALGORITHMS §4.5) on a 2 mm grid around the
+standard head: the 8 mm α-expansion, the 2 mm band re-solve, energies, cycles, peak memory.
+
+Plain script (no asserts), synthetic data only:
+
+    .venv/bin/python benchmarks/combine.py
+
+Labels: six hair shells over the standard head's implicit surface (thickness 20-45 mm, cut
+at label-dependent heights, long at the back), each with a smooth directed field: downward
+along the head with a label-dependent swirl about the vertical axis (labels 0-2 turn one way,
+3-5 the other, so some label pairs are incompatible). Each label's "best strand" is 100
+samples along a meridian at azimuth 60 k degrees.
+"""
+
+from __future__ import annotations
+
+import resource
+import time
+
+import numpy as np
+
+from hairgraph.hair.combine import combine_fields
+from hairgraph.hair.grid import Grid
+from hairgraph.hair.head import head_implicit
+
+K = 6
+
+
+def scene():
+    """Grid, head interior, K directions, K occupancies, K strands (setup, not timed)."""
+    corners = np.array([[-130.0, -150.0, -140.0], [130.0, 150.0, 140.0]])
+    grid = Grid.around(corners, 2.0, pad_mm=0.0)
+    centres = grid.voxel_centres().reshape(-1, 3)
+    sdf = head_implicit(centres).reshape(grid.shape).astype(np.float32)
+    head_inside = sdf < 0
+    x, y, z = (centres[:, a].reshape(grid.shape).astype(np.float32) for a in range(3))
+    azim = np.arctan2(x, z)
+    tangential = np.stack([np.cos(azim), np.zeros_like(azim), -np.sin(azim)], axis=-1)
+    down = np.array([0.0, -1.0, 0.0], dtype=np.float32)
+    r_h = np.sqrt(x * x + z * z) + 1e-6
+    outward = np.stack([x / r_h, np.zeros_like(x), z / r_h], axis=-1)
+    directions, occupancies, strands = [], [], []
+    for k in range(K):
+        swirl = (0.25 + 0.3 * (k % 3)) * (1.0 if k < 3 else -1.0)
+        d = down + swirl * tangential + 0.3 * outward * (y[..., None] > 40)
+        d /= np.linalg.norm(d, axis=-1, keepdims=True)
+        directions.append(d.astype(np.float32))
+        thick = 20.0 + 5.0 * k
+        cut = -20.0 - 60.0 * (0.5 + 0.5 * np.cos(azim)) - 10.0 * k  # longer at the back
+        occupancies.append((sdf >= 0) & (sdf < thick) & (y > cut))
+        phi = np.radians(60.0 * k)
+        t = np.linspace(0.0, 1.0, 100)
+        polar = 0.2 + 1.2 * t
+        r = 100.0
+        strands.append(
+            np.stack(
+                [
+                    r * np.sin(polar) * np.sin(phi),
+                    40 + r * np.cos(polar),
+                    r * np.sin(polar) * np.cos(phi),
+                ],
+                axis=1,
+            )
+        )
+    return grid, head_inside, directions, occupancies, strands
+
+
+def main() -> None:
+    t0 = time.perf_counter()
+    grid, head_inside, directions, occupancies, strands = scene()
+    setup = time.perf_counter() - t0
+    print(f"setup: grid {grid.shape} ({grid.size / 1e6:.2f} M voxels), {setup:.1f} s")
+    t1 = time.perf_counter()
+    res = combine_fields(directions, occupancies, strands, grid, head_inside=head_inside)
+    total = time.perf_counter() - t1
+    r = res.report
+    sec = r["seconds"]
+    print(f"fine sites {r['sites']:,}  edges {r['edges']:,}")
+    print(f"coarse (8 mm) sites {r['coarse_sites']:,}  edges {r['coarse_edges']:,}")
+    print(
+        f"band (2 mm) sites {r['band_sites']:,} ({r['band_sites'] / r['sites']:.0%})"
+        f"  edges {r['band_edges']:,}"
+    )
+    c, b = r["coarse"], r["band"]
+    print(
+        f"coarse solve: {c.seconds:.2f} s, {c.cycles} cycles, {c.moves_accepted}/"
+        f"{c.moves_tried} moves, energy {c.initial_energy:.0f} -> {c.energy:.0f}"
+    )
+    if b is not None:
+        print(
+            f"band solve:   {b.seconds:.2f} s, {b.cycles} cycles, {b.moves_accepted}/"
+            f"{b.moves_tried} moves, energy {b.initial_energy:.0f} -> {b.energy:.0f}"
+        )
+    print(f"fine Eq. 3 energy: upsampled {r['energy_upsampled']:.0f} -> final {r['energy']:.0f}")
+    print("stage seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in sec.items()))
+    no_energy = total - sec["energy_upsampled"] - sec["energy"]
+    print(f"total {total:.2f} s (without the two energy reports {no_energy:.2f} s)")
+    counts = np.bincount(res.labels[res.labels >= 0], minlength=K)
+    print(f"label counts {counts.tolist()}, occ_c voxels {int(res.occupancy.sum()):,}")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"peak RSS {peak:.0f} MB")
+
+
+if __name__ == "__main__":
+    main()

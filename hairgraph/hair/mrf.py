@@ -1,0 +1,595 @@
+"""Multi-label MRF of the hairstyle combination (ALGORITHMS.md §4.1-§4.4): sites and edges,
+the energy of Eq. 3-5 and a vectorised α-expansion on OR-Tools' max-flow.
+
+Sites are the voxels of ⋃_k dilate(occ_k, 2 voxels) minus the head interior, numbered in C
+order of the grid; edges are the 6-neighbour pairs ``(p, q)`` with ``p < q``.
+
+Energy (Eq. 3)::
+
+    E(l) = sum_p E_d(p, l_p) + pair_factor * sum_{(p, q) edge} E_s(p, q, l_p, l_q)
+
+with Eq. 5: ``E_s = c_same`` (0) when ``l_p == l_q``, ``c_compatible`` (5) when
+``F_{l_p}(g_p) . F_{l_q}(g_q) > tau`` (0.7) and ``c_incompatible`` (100) otherwise. The dot is
+signed by default (directed fields, §4.2) and compares label l_p's field at g_p with label
+l_q's field at g_q (the paper's form, symmetric in the two ends). Reading of the sum: Eq. 3
+sums over ordered neighbour pairs (i, j in N(i)), which counts each unordered edge twice;
+``pair_factor=1`` (default) counts each unordered edge once, ``pair_factor=2`` is the literal
+ordered-pairs reading (costs 0 / 10 / 200 per edge).
+
+Eq. 5 is not a metric, so an expansion move can be non-submodular (A > B + C). The move is
+built with the truncation A <- min(A, B + C) (Rother et al. 2005); the true Eq. 3 energy of
+the result is evaluated and the move is kept only if it lowers the energy, which keeps the
+iteration monotone (§4.3).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from ortools.graph.python import max_flow
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+__all__ = [
+    "BinaryMove",
+    "ExpansionReport",
+    "MRFProblem",
+    "SiteGraph",
+    "Smoothness",
+    "alpha_expansion",
+    "build_sites",
+    "data_costs",
+    "grid_edges",
+    "min_cut",
+    "solve_binary",
+    "voronoi_labels",
+]
+
+
+# ---------------------------------------------------------------------------------------------
+# Sites and edges (§4.1)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(eq=False)
+class SiteGraph:
+    """MRF sites on a grid and their 6-neighbour edges.
+
+    Attributes
+    ----------
+    site_ijk : (N, 3) int32 voxel indices of the sites, in C order of the grid.
+    site_id : (Nx, Ny, Nz) int32, the site number of each voxel, -1 for non-sites.
+    edges : (E, 2) int64 pairs (p, q) of 6-neighbour sites, p < q.
+    """
+
+    site_ijk: np.ndarray
+    site_id: np.ndarray
+    edges: np.ndarray
+
+    @property
+    def n_sites(self) -> int:
+        return int(self.site_ijk.shape[0])
+
+    @classmethod
+    def from_mask(cls, mask: np.ndarray) -> SiteGraph:
+        """Sites = the True voxels of a (Nx, Ny, Nz) bool mask."""
+        mask = np.asarray(mask, dtype=bool)
+        flat = np.flatnonzero(mask)
+        site_id = np.full(mask.shape, -1, dtype=np.int32)
+        site_id.reshape(-1)[flat] = np.arange(flat.size, dtype=np.int32)
+        ijk = np.stack(np.unravel_index(flat, mask.shape), axis=1).astype(np.int32)
+        return cls(ijk, site_id, grid_edges(site_id))
+
+
+def _ball(radius: float) -> np.ndarray:
+    r = int(np.floor(radius))
+    d = np.arange(-r, r + 1)
+    sq = d[:, None, None] ** 2 + d[None, :, None] ** 2 + d[None, None, :] ** 2
+    return sq <= radius * radius + 1e-9
+
+
+def build_sites(
+    occupancies: np.ndarray,
+    head_inside: np.ndarray | None = None,
+    dilate_vox: float = 2.0,
+) -> SiteGraph:
+    """Sites of §4.1: ⋃_k dilate(occ_k, ``dilate_vox``) minus the head interior.
+
+    Parameters
+    ----------
+    occupancies : (K, Nx, Ny, Nz) bool, the labels' hair volumes on one grid.
+    head_inside : (Nx, Ny, Nz) bool or None.
+    dilate_vox : radius of the Euclidean ball of the dilation, voxels (0: none).
+
+    Returns
+    -------
+    SiteGraph.
+    """
+    occ = np.asarray(occupancies, dtype=bool)
+    if occ.ndim != 4:
+        raise ValueError(f"build_sites: occupancies must be (K, Nx, Ny, Nz), got {occ.shape}")
+    union = occ.any(axis=0)
+    if dilate_vox >= 1:
+        union = ndimage.binary_dilation(union, structure=_ball(dilate_vox))
+    if head_inside is not None:
+        if np.shape(head_inside) != union.shape:
+            raise ValueError(
+                f"build_sites: head_inside has shape {np.shape(head_inside)}, want {union.shape}"
+            )
+        union &= ~np.asarray(head_inside, dtype=bool)
+    return SiteGraph.from_mask(union)
+
+
+def grid_edges(site_id: np.ndarray) -> np.ndarray:
+    """(E, 2) int64 6-neighbour site pairs (p, q), p < q, by shifted comparisons of a site-id
+    volume (-1 = no site); grouped by axis (x, y, z), C order within each group."""
+    parts = []
+    for axis in range(3):
+        lo = [slice(None)] * 3
+        hi = [slice(None)] * 3
+        lo[axis] = slice(None, -1)
+        hi[axis] = slice(1, None)
+        a = site_id[tuple(lo)]
+        b = site_id[tuple(hi)]
+        ok = (a >= 0) & (b >= 0)
+        parts.append(np.stack([a[ok], b[ok]], axis=1).astype(np.int64))
+    return np.concatenate(parts, axis=0)
+
+
+def data_costs(
+    strand_samples,
+    centres: np.ndarray,
+    d_max: float | None = None,
+    scale: float = 1.0,
+    workers: int = 2,
+) -> np.ndarray:
+    """Data term of Eq. 4: E_d(g, l) = scale * min_j ||g - s_j|| over the label's strand
+    samples, by cKDTree (exact to the samples).
+
+    Parameters
+    ----------
+    strand_samples : sequence of K arrays (n_k, 3) float, mm (each label's strand, n = 100).
+    centres : (N, 3) float, mm; the site centres.
+    d_max : optional cap of the distance, mm (applied before ``scale``).
+    scale : the grid factor h / 2 mm (§4.2 grid scaling; 1 on the 2 mm grid).
+    workers : threads of the KD-tree queries.
+
+    Returns
+    -------
+    (N, K) float64.
+    """
+    centres = np.asarray(centres, dtype=np.float64).reshape(-1, 3)
+    out = np.empty((centres.shape[0], len(strand_samples)), dtype=np.float64)
+    for k, samples in enumerate(strand_samples):
+        pts = np.asarray(samples, dtype=np.float64).reshape(-1, 3)
+        if pts.shape[0] == 0:
+            raise ValueError(f"data_costs: label {k} has no strand samples")
+        bound = np.inf if d_max is None else float(d_max)
+        dist, _ = cKDTree(pts).query(centres, distance_upper_bound=bound, workers=workers)
+        out[:, k] = np.minimum(dist, bound)
+    if scale != 1.0:
+        out *= scale
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Energy (§4.2)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Smoothness:
+    """Parameters of Eq. 5 and of the edge reading of Eq. 3.
+
+    costs : (same label, compatible, incompatible) = (0, 5, 100) [paper].
+    tau : compatibility threshold on the dot product, 0.7 [paper].
+    signed : signed dot (directed fields, default) or |dot| (line fields).
+    pair_factor : 1 = each unordered edge once; 2 = Eq. 3's literal sum over ordered pairs.
+    """
+
+    costs: tuple[float, float, float] = (0.0, 5.0, 100.0)
+    tau: float = 0.7
+    signed: bool = True
+    pair_factor: float = 1.0
+
+
+@dataclass(eq=False)
+class MRFProblem:
+    """An instance of Eq. 3 on N sites and K labels.
+
+    Attributes
+    ----------
+    unary : (N, K) float64 data costs E_d (plus any folded pairwise costs).
+    fields : (K, N, 3) float32, label k's field at site p (unit vectors or zeros).
+    edges : (E, 2) int64 pairs (p, q).
+    smooth : Smoothness parameters.
+    """
+
+    unary: np.ndarray
+    fields: np.ndarray
+    edges: np.ndarray
+    smooth: Smoothness = field(default_factory=Smoothness)
+
+    def __post_init__(self) -> None:
+        self.unary = np.ascontiguousarray(self.unary, dtype=np.float64)
+        self.fields = np.ascontiguousarray(self.fields, dtype=np.float32)
+        self.edges = np.asarray(self.edges, dtype=np.int64).reshape(-1, 2)
+        n, k = self.unary.shape
+        if self.fields.shape != (k, n, 3):
+            raise ValueError(f"MRFProblem: fields {self.fields.shape}, want {(k, n, 3)}")
+        self.p = np.ascontiguousarray(self.edges[:, 0])
+        self.q = np.ascontiguousarray(self.edges[:, 1])
+
+    @property
+    def n_sites(self) -> int:
+        return int(self.unary.shape[0])
+
+    @property
+    def n_labels(self) -> int:
+        return int(self.unary.shape[1])
+
+    def pair_cost(self, la, lb, p: np.ndarray | None = None, q: np.ndarray | None = None):
+        """E_s (times pair_factor) of edges (p, q) (default: all) with labels ``la`` at p and
+        ``lb`` at q; each label an int or an array over the edges. (E,) float64."""
+        p = self.p if p is None else p
+        q = self.q if q is None else q
+        flat = self.fields.reshape(-1, 3)
+        n = self.n_sites
+        fa = np.take(flat, np.asarray(la, dtype=np.int64) * n + p, axis=0)
+        fb = np.take(flat, np.asarray(lb, dtype=np.int64) * n + q, axis=0)
+        return self._cost_of_dot(np.einsum("ij,ij->i", fa, fb), la, lb)
+
+    def energy(self, labels: np.ndarray) -> float:
+        """Eq. 3 of a labelling (N,) int, as a float."""
+        labels = np.asarray(labels)
+        data = self.unary[np.arange(self.n_sites), labels].sum()
+        if self.p.size == 0:
+            return float(data)
+        return float(data + self.pair_cost(labels[self.p], labels[self.q]).sum())
+
+    def energy_change(self, labels: np.ndarray, new: np.ndarray) -> float:
+        """E(new) - E(labels), evaluated on the changed sites and their edges only."""
+        changed = labels != new
+        idx = np.flatnonzero(changed)
+        delta = self.unary[idx, new[idx]].sum() - self.unary[idx, labels[idx]].sum()
+        touch = changed[self.p] | changed[self.q]
+        p, q = self.p[touch], self.q[touch]
+        if p.size:
+            delta += self.pair_cost(new[p], new[q], p, q).sum()
+            delta -= self.pair_cost(labels[p], labels[q], p, q).sum()
+        return float(delta)
+
+    def expansion_move(self, labels: np.ndarray, alpha: int, mode: str = "truncate"):
+        """The binary problem of expanding ``alpha`` from ``labels`` (§4.4), a BinaryMove:
+        x_p = 0 keeps l_p, x_p = 1 switches to alpha (:meth:`fusion_move` with a constant
+        proposal; D = V(α, α) = 0)."""
+        return self.fusion_move(labels, alpha, mode)
+
+    def swap_move(self, labels: np.ndarray, alpha: int, beta: int) -> tuple:
+        """The α-β swap of ``labels`` (Boykov et al. 2001): the sites labelled alpha or beta
+        choose between alpha (x = 0) and beta (x = 1); always regular, never truncated.
+
+        Returns
+        -------
+        move : BinaryMove; base, prop : (N,) int64, the labels of x = 0 and x = 1.
+        """
+        active = (labels == alpha) | (labels == beta)
+        base = np.where(active, alpha, labels)
+        prop = np.where(active, beta, labels)
+        return self.fusion_move(base, prop), base, prop
+
+    def fusion_move(self, base: np.ndarray, prop, mode: str = "truncate") -> BinaryMove:
+        """The binary problem x_p = 0 -> base_p, x_p = 1 -> prop_p (prop an array or one label).
+
+        Per edge: A = V(a, b), B = V(a, d), C = V(c, b), D = V(c, d) with (a, b) the base and
+        (c, d) the proposed labels of (p, q), made regular (A + D <= B + C) by ``mode``:
+        ``"truncate"`` A <- min(A, B + C - D) (§4.3, a lower bound of the move energy), or
+        ``"majorize"`` raise B and C by half the excess A + D - B - C each (an upper bound,
+        exact at x = 0: its minimum never raises the energy). Then the decomposition
+        A + (C - A) x_p + (D - C) x_q + (B + C - A - D) x_q (1 - x_p): the constant A goes
+        to ``const``, (C - A) to u1_p, (D - C) to u1_q, the last term is the arc p -> q.
+        """
+        n = self.n_sites
+        base = np.asarray(base, dtype=np.int64)
+        f_base = self.site_vectors(base)
+        a, b = base[self.p], base[self.q]
+        if np.ndim(prop) == 0:
+            c = d = int(prop)
+            f_prop = self.fields[c]
+            D = np.zeros(self.p.size)
+            u1 = self.unary[:, c].copy()
+        else:
+            prop = np.asarray(prop, dtype=np.int64)
+            c, d = prop[self.p], prop[self.q]
+            f_prop = self.site_vectors(prop)
+            D = self._edge_cost(c, d, f_prop, f_prop)
+            u1 = self.unary[np.arange(n), prop]
+        A = self._edge_cost(a, b, f_base, f_base)
+        B = self._edge_cost(a, d, f_base, f_prop)
+        C = self._edge_cost(c, b, f_prop, f_base)
+        if mode == "truncate":
+            np.minimum(A, B + C - D, out=A)
+        elif mode == "majorize":
+            half = 0.5 * np.maximum(A + D - B - C, 0.0)
+            B += half
+            C += half
+        else:
+            raise ValueError(f"fusion_move: unknown mode '{mode}'")
+        u0 = self.unary[np.arange(n), base]
+        u1 += np.bincount(self.p, weights=C - A, minlength=n)
+        u1 += np.bincount(self.q, weights=D - C, minlength=n)
+        w = B + C - A - D
+        keep = w > 0
+        return BinaryMove(u0, u1, self.p[keep], self.q[keep], w[keep], float(A.sum()))
+
+    def site_vectors(self, labels: np.ndarray) -> np.ndarray:
+        """(N, 3) float32: each site's field under its label, F_{l_p}(g_p)."""
+        n = self.n_sites
+        flat = self.fields.reshape(-1, 3)
+        return np.take(flat, np.asarray(labels, dtype=np.int64) * n + np.arange(n), axis=0)
+
+    def _edge_cost(self, la, lb, fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
+        """E_s of all edges from per-site vectors fa (at p) and fb (at q) and labels."""
+        dot = np.einsum("ij,ij->i", np.take(fa, self.p, axis=0), np.take(fb, self.q, axis=0))
+        return self._cost_of_dot(dot, la, lb)
+
+    def _cost_of_dot(self, dot: np.ndarray, la, lb) -> np.ndarray:
+        if not self.smooth.signed:
+            dot = np.abs(dot)
+        c0, c1, c2 = (self.smooth.pair_factor * float(c) for c in self.smooth.costs)
+        cost = np.where(dot > self.smooth.tau, c1, c2)
+        return np.where(np.asarray(la) == np.asarray(lb), c0, cost)
+
+
+# ---------------------------------------------------------------------------------------------
+# Binary moves and max-flow (§4.4)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(eq=False)
+class BinaryMove:
+    """A submodular binary energy
+    ``const + sum_p (u0_p (1 - x_p) + u1_p x_p) + sum_arcs w x_q (1 - x_p)``, w >= 0.
+
+    Attributes
+    ----------
+    u0, u1 : (N,) float64 unary costs of x = 0 and x = 1.
+    p, q : (M,) int64 arc ends; w : (M,) float64 >= 0.
+    const : constant term.
+    """
+
+    u0: np.ndarray
+    u1: np.ndarray
+    p: np.ndarray
+    q: np.ndarray
+    w: np.ndarray
+    const: float = 0.0
+
+    def energy(self, x: np.ndarray) -> float:
+        """The binary energy of x (N,) bool/int."""
+        x = np.asarray(x, dtype=bool)
+        un = np.where(x, self.u1, self.u0).sum()
+        return float(self.const + un + (self.w * (x[self.q] & ~x[self.p])).sum())
+
+    def solve(self, scale: float = 1000.0) -> tuple[np.ndarray, float]:
+        """Minimise by one min cut; see :func:`solve_binary`."""
+        return solve_binary(self.u0, self.u1, self.p, self.q, self.w, scale)
+
+
+def solve_binary(
+    u0: np.ndarray,
+    u1: np.ndarray,
+    p: np.ndarray,
+    q: np.ndarray,
+    w: np.ndarray,
+    scale: float = 1000.0,
+) -> tuple[np.ndarray, float]:
+    """Minimise ``sum u0 (1 - x) + u1 x + sum w x_q (1 - x_p)`` (w >= 0) by one min cut.
+
+    First the nodes whose unary preference outweighs all their arcs are fixed (x_p = 0 when
+    u1_p - u0_p >= the sum of the arc weights at p, x_p = 1 when u0_p - u1_p >= it: an
+    optimal choice whatever the neighbours do), their arcs folded into the free ends'
+    unaries; the free nodes go to OR-Tools' SimpleMaxFlow (:func:`min_cut`).
+
+    Returns
+    -------
+    x : (N,) bool, a minimiser (exact up to the integer rounding of the capacities).
+    value : the binary energy of x (float, from the unscaled costs).
+    """
+    u0 = np.asarray(u0, dtype=np.float64)
+    u1 = np.asarray(u1, dtype=np.float64)
+    p = np.asarray(p, dtype=np.int64)
+    q = np.asarray(q, dtype=np.int64)
+    w = np.asarray(w, dtype=np.float64)
+    n = u0.shape[0]
+    total = np.bincount(p, weights=w, minlength=n) + np.bincount(q, weights=w, minlength=n)
+    fix1 = u0 - u1 >= total
+    fix0 = (u1 - u0 >= total) & ~fix1
+    free = ~(fix0 | fix1)
+    x = fix1.copy()
+    idx = np.flatnonzero(free)
+    if idx.size:
+        sub = np.full(n, -1, dtype=np.int64)
+        sub[idx] = np.arange(idx.size)
+        a0, a1 = u0[idx].copy(), u1[idx].copy()
+        both = free[p] & free[q]
+        to_q = free[q] & fix0[p]  # tail fixed to 0: the arc costs w iff x_q = 1
+        from_p = free[p] & fix1[q]  # head fixed to 1: the arc costs w iff x_p = 0
+        a1 += np.bincount(sub[q[to_q]], weights=w[to_q], minlength=idx.size)
+        a0 += np.bincount(sub[p[from_p]], weights=w[from_p], minlength=idx.size)
+        x[idx] = min_cut(a0, a1, sub[p[both]], sub[q[both]], w[both], scale)
+    value = np.where(x, u1, u0).sum() + (w * (x[q] & ~x[p])).sum()
+    return x, float(value)
+
+
+def min_cut(
+    u0: np.ndarray,
+    u1: np.ndarray,
+    p: np.ndarray,
+    q: np.ndarray,
+    w: np.ndarray,
+    scale: float = 1000.0,
+) -> np.ndarray:
+    """The min-cut minimiser x (N,) bool of the binary energy of :func:`solve_binary`.
+
+    Capacities are the costs times ``scale`` rounded to int64. Terminals s = N and t = N + 1:
+    arcs s -> p with Q (u1_p - m_p), p -> t with Q (u0_p - m_p) (m = min(u0, u1)) and p -> q
+    with Q w, added in bulk; x_p = 1 iff p is not on the source side of the min cut.
+    """
+    n = u0.shape[0]
+    m = np.minimum(u0, u1)
+    nodes = np.arange(n, dtype=np.int64)
+    s, t = n, n + 1
+    tails = np.concatenate([np.full(n, s), nodes, p, [s]])
+    heads = np.concatenate([nodes, np.full(n, t), q, [t]])
+    caps = np.rint(np.concatenate([u1 - m, u0 - m, w, [0.0]]) * scale).astype(np.int64)
+    keep = caps > 0
+    keep[-1] = True  # a zero arc s -> t keeps both terminals in the graph
+    flow = max_flow.SimpleMaxFlow()
+    flow.add_arcs_with_capacity(tails[keep], heads[keep], caps[keep])
+    status = flow.solve(s, t)
+    if status != flow.OPTIMAL:
+        raise RuntimeError(f"min_cut: max-flow failed with status {status}")
+    source = np.asarray(flow.get_source_side_min_cut(), dtype=np.int64)
+    x = np.ones(n, dtype=bool)
+    x[source[source < n]] = False
+    return x
+
+
+# ---------------------------------------------------------------------------------------------
+# α-expansion (§4.3-§4.5)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class ExpansionReport:
+    """What :func:`alpha_expansion` did.
+
+    initial_energy : Eq. 3 of the starting labelling.
+    cycle_energies : Eq. 3 after each cycle (exact, recomputed).
+    move_energies : energy after each move (attempted moves included; never increasing).
+    moves_accepted, moves_tried : counts.
+    seconds : wall time.
+    """
+
+    initial_energy: float = 0.0
+    cycle_energies: list[float] = field(default_factory=list)
+    move_energies: list[float] = field(default_factory=list)
+    moves_accepted: int = 0
+    moves_tried: int = 0
+    seconds: float = 0.0
+
+    @property
+    def cycles(self) -> int:
+        return len(self.cycle_energies)
+
+    @property
+    def energy(self) -> float:
+        return self.cycle_energies[-1] if self.cycle_energies else self.initial_energy
+
+
+def voronoi_labels(unary: np.ndarray) -> np.ndarray:
+    """The initial labelling argmin_k E_d (§4.5 step 1), (N,) int64."""
+    return np.argmin(unary, axis=1).astype(np.int64)
+
+
+def _accept(problem: MRFProblem, labels, new, energy):
+    """(new, energy) if the labelling ``new`` has a lower Eq. 3 energy, else None."""
+    if np.array_equal(new, labels):
+        return None
+    delta = problem.energy_change(labels, new)
+    if delta < -1e-9 * max(1.0, abs(energy)):
+        return new, energy + delta
+    return None
+
+
+def _try_expansion(problem: MRFProblem, labels, alpha, energy, scale, mode):
+    """One expansion of ``alpha``: the new (labels, energy) if it lowers the energy."""
+    x, _ = problem.expansion_move(labels, alpha, mode).solve(scale)
+    return _accept(problem, labels, np.where(x, alpha, labels), energy)
+
+
+def _try_swap(problem: MRFProblem, labels, alpha, beta, energy, scale):
+    """One α-β swap: the new (labels, energy) if it lowers the energy."""
+    if not ((labels == alpha).any() or (labels == beta).any()):
+        return None
+    move, base, prop = problem.swap_move(labels, alpha, beta)
+    x, _ = move.solve(scale)
+    return _accept(problem, labels, np.where(x, prop, base), energy)
+
+
+def _moves(n_labels: int, fallback: bool, swaps: bool):
+    """The moves of one cycle: ("expand", α, mode) and ("swap", α, β)."""
+    for alpha in range(n_labels):
+        yield ("expand", alpha, "truncate")
+        if fallback:
+            yield ("expand", alpha, "majorize")
+    if swaps:
+        for alpha in range(n_labels):
+            for beta in range(alpha + 1, n_labels):
+                yield ("swap", alpha, beta)
+
+
+def alpha_expansion(
+    problem: MRFProblem,
+    labels: np.ndarray | None = None,
+    max_cycles: int = 20,
+    scale: float = 1000.0,
+    fallback: bool = False,
+    swaps: bool = False,
+) -> tuple[np.ndarray, ExpansionReport]:
+    """Minimise Eq. 3 by α-expansion with truncated moves and the accept-if-lower rule.
+
+    Parameters
+    ----------
+    problem : the MRF.
+    labels : (N,) int initial labelling; default the Voronoi labelling argmin_k E_d.
+    max_cycles : cap on the cycles (a cycle expands every label once); iteration stops
+        earlier after a cycle without an accepted move.
+    scale : Q, the integer scale of the max-flow capacities.
+    fallback : when the truncated move of a label is rejected, try the majorised move of
+        the same label (``expansion_move(mode="majorize")``) before going on; it reaches
+        minima the truncated moves alone miss (rarely: none seen on 12-site instances).
+    swaps : after the expansions of a cycle, also run the K (K - 1) / 2 α-β swaps (always
+        regular, exact moves). Expansion is a local method: on 12-site, 3-label instances with
+        uniform random data costs in [0, 60] it reaches the brute-force optimum on 194 of 200
+        seeds, stuck in the other six at a one-label state from which only a two-label move
+        helps (swaps do not rescue those either).
+
+    Returns
+    -------
+    labels : (N,) int64.
+    report : ExpansionReport.
+    """
+    t0 = time.perf_counter()
+    labels = voronoi_labels(problem.unary) if labels is None else np.array(labels, np.int64)
+    energy = problem.energy(labels)
+    report = ExpansionReport(initial_energy=energy)
+    if problem.n_sites == 0:
+        report.seconds = time.perf_counter() - t0
+        return labels, report
+    for _ in range(max_cycles):
+        accepted = 0
+        skip = -1
+        for kind, alpha, extra in _moves(problem.n_labels, fallback, swaps):
+            if kind == "expand" and extra == "majorize" and skip == alpha:
+                continue  # the truncated move of this label was accepted
+            if kind == "expand":
+                result = _try_expansion(problem, labels, alpha, energy, scale, extra)
+            else:
+                result = _try_swap(problem, labels, alpha, extra, energy, scale)
+            report.moves_tried += 1
+            if result is not None:
+                labels, energy = result
+                accepted += 1
+                skip = alpha if kind == "expand" else -1
+            report.move_energies.append(energy)
+        energy = problem.energy(labels)
+        report.cycle_energies.append(energy)
+        report.moves_accepted += accepted
+        if accepted == 0:
+            break
+    report.seconds = time.perf_counter() - t0
+    return labels, report

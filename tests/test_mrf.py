@@ -1,0 +1,270 @@
+"""Multi-label MRF of the combination (hairgraph.hair.mrf, hairgraph.hair.combine): known
+answers against brute force, monotone moves, a known boundary, site and edge counts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hairgraph.hair.combine import combine_fields, combined_outputs, label_volume
+from hairgraph.hair.grid import Grid
+from hairgraph.hair.mrf import (
+    MRFProblem,
+    SiteGraph,
+    Smoothness,
+    alpha_expansion,
+    build_sites,
+    data_costs,
+    grid_edges,
+    solve_binary,
+)
+
+
+def random_problem(seed: int, shape=(2, 2, 3), k: int = 3, smooth: Smoothness | None = None):
+    """12 sites, 3 labels: fields scattered around one random direction per label (so some
+    label pairs are compatible), uniform random data costs in [0, 60]."""
+    rng = np.random.default_rng(seed)
+    sites = SiteGraph.from_mask(np.ones(shape, dtype=bool))
+    n = sites.n_sites
+    f = rng.normal(size=(k, 1, 3)) + 0.6 * rng.normal(size=(k, n, 3))
+    f /= np.linalg.norm(f, axis=-1, keepdims=True)
+    unary = rng.uniform(0.0, 60.0, size=(n, k))
+    return MRFProblem(unary, f, sites.edges, smooth or Smoothness())
+
+
+def brute_force(problem: MRFProblem) -> tuple[float, np.ndarray]:
+    """Minimum of Eq. 3 over all K^N labellings, written independently of the module."""
+    n, k = problem.unary.shape
+    all_l = np.indices((k,) * n).reshape(n, -1).T  # (K^N, N)
+    e = problem.unary[np.arange(n), all_l].sum(axis=1)
+    sm = problem.smooth
+    for p, q in problem.edges:
+        dot = problem.fields[:, p] @ problem.fields[:, q].T  # (K, K): F_a(p) . F_b(q)
+        if not sm.signed:
+            dot = np.abs(dot)
+        table = np.where(dot > sm.tau, sm.costs[1], sm.costs[2])
+        np.fill_diagonal(table, sm.costs[0])
+        e += sm.pair_factor * table[all_l[:, p], all_l[:, q]]
+    best = int(np.argmin(e))
+    return float(e[best]), all_l[best]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_expansion_reaches_brute_force_optimum(seed):
+    # α-expansion is local; on this distribution it misses the optimum on 6 of 200 seeds
+    # (see alpha_expansion's docstring); seeds 0-5 are not among them.
+    problem = random_problem(seed)
+    labels, report = alpha_expansion(problem)
+    best, _ = brute_force(problem)
+    assert report.energy == pytest.approx(best, abs=1e-9)
+    assert problem.energy(labels) == pytest.approx(best, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    "smooth",
+    [Smoothness(pair_factor=2.0), Smoothness(signed=False), Smoothness(costs=(0, 20, 60))],
+)
+def test_expansion_optimum_other_parameters(smooth):
+    problem = random_problem(3, smooth=smooth)
+    labels, report = alpha_expansion(problem)
+    best, _ = brute_force(problem)
+    assert problem.energy(labels) == pytest.approx(best, abs=1e-9)
+
+
+def test_energy_matches_brute_force_definition():
+    problem = random_problem(1)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        labels = rng.integers(0, 3, problem.n_sites)
+        e = problem.unary[np.arange(problem.n_sites), labels].sum()
+        for p, q in problem.edges:
+            a, b = labels[p], labels[q]
+            dot = problem.fields[a, p] @ problem.fields[b, q]
+            e += 0.0 if a == b else (5.0 if dot > 0.7 else 100.0)
+        assert problem.energy(labels) == pytest.approx(e, rel=1e-12)
+
+
+@pytest.mark.parametrize("options", [{}, {"fallback": True, "swaps": True}])
+def test_energy_never_increases(options):
+    for seed in range(4):
+        problem = random_problem(seed, shape=(4, 4, 4), k=4)
+        start = np.random.default_rng(seed).integers(0, 4, problem.n_sites)
+        labels, report = alpha_expansion(problem, labels=start, **options)
+        seq = np.array([report.initial_energy, *report.move_energies])
+        assert np.all(np.diff(seq) <= 1e-9 * abs(seq[0]))
+        assert np.all(np.diff([report.initial_energy, *report.cycle_energies]) <= 1e-6)
+        assert report.energy == pytest.approx(problem.energy(labels), rel=1e-12)
+        assert report.energy < report.initial_energy
+        assert report.moves_accepted >= 1 and report.seconds > 0
+
+
+def test_two_regions_known_boundary():
+    # Two incompatible fields (+x and -x), data favouring label 0 on i < 4 and 1 on i >= 4.
+    shape = (8, 3, 3)
+    sites = SiteGraph.from_mask(np.ones(shape, dtype=bool))
+    n = sites.n_sites
+    f = np.zeros((2, n, 3), dtype=np.float32)
+    f[0, :, 0] = 1.0
+    f[1, :, 0] = -1.0
+    left = sites.site_ijk[:, 0] < 4
+    unary = np.where(left[:, None], [0.0, 50.0], [50.0, 0.0])
+    problem = MRFProblem(unary, f, sites.edges)
+    start = np.zeros(n, dtype=np.int64)  # all label 0: expansion must find the boundary
+    labels, report = alpha_expansion(problem, labels=start)
+    np.testing.assert_array_equal(labels, np.where(left, 0, 1))
+    assert report.energy == pytest.approx(9 * 100.0)  # one 3 x 3 cut of cost 100
+
+
+def binary_brute_force(move) -> float:
+    """Minimum over all 2^N x of the truncated move energy, from its tables A, B, C, D."""
+    n = move["u0"].size
+    xs = ((np.arange(2**n)[:, None] >> np.arange(n)) & 1).astype(bool)
+    e = np.where(xs, move["u1"], move["u0"]).sum(axis=1)
+    for (p, q), tab in zip(move["edges"], move["tables"], strict=True):
+        e += tab[xs[:, p].astype(int), xs[:, q].astype(int)]
+    return float(e.min())
+
+
+def truncated_tables(problem: MRFProblem, labels, alpha):
+    """The expansion move of ``alpha`` written as per-edge 2x2 tables (independent code)."""
+    sm = problem.smooth
+    n = problem.n_sites
+    tables = []
+    for p, q in problem.edges:
+
+        def v(a, b, p=p, q=q):
+            if a == b:
+                return sm.costs[0]
+            dot = problem.fields[a, p] @ problem.fields[b, q]
+            return sm.costs[1] if dot > sm.tau else sm.costs[2]
+
+        a, b = labels[p], labels[q]
+        A, B, C, D = v(a, b), v(a, alpha), v(alpha, b), 0.0
+        tables.append(np.array([[min(A, B + C), B], [C, D]]))
+    u0 = problem.unary[np.arange(n), labels]
+    u1 = problem.unary[:, alpha]
+    return {"u0": u0, "u1": u1, "edges": problem.edges, "tables": tables}
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_move_graph_min_cut_equals_binary_brute_force(seed):
+    problem = random_problem(seed, shape=(2, 2, 3), k=3)
+    rng = np.random.default_rng(seed + 10)
+    labels = rng.integers(0, 3, problem.n_sites)
+    for alpha in range(3):
+        move = problem.expansion_move(labels, alpha)
+        x, value = move.solve()
+        tabs = truncated_tables(problem, labels, alpha)
+        best = binary_brute_force(tabs)
+        # the decomposition reproduces the tables on every x, and the cut finds their minimum
+        for xs in rng.integers(0, 2, (20, problem.n_sites)).astype(bool):
+            direct = np.where(xs, tabs["u1"], tabs["u0"]).sum() + sum(
+                t[int(xs[p]), int(xs[q])]
+                for (p, q), t in zip(problem.edges, tabs["tables"], strict=True)
+            )
+            assert move.energy(xs) == pytest.approx(direct, abs=1e-9)
+        assert move.energy(x) == pytest.approx(best, abs=1e-2)  # capacities rounded at Q=1000
+        assert value == pytest.approx(move.energy(x) - move.const, abs=1e-9)
+
+
+def test_solve_binary_random_against_enumeration():
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        n = 10
+        u0, u1 = rng.uniform(0, 10, n), rng.uniform(0, 10, n)
+        p = rng.integers(0, n, 25)
+        q = rng.integers(0, n, 25)
+        w = rng.uniform(0, 8, 25) * (p != q)
+        x, value = solve_binary(u0, u1, p, q, w, scale=1e6)
+        xs = ((np.arange(2**n)[:, None] >> np.arange(n)) & 1).astype(bool)
+        e = np.where(xs, u1, u0).sum(axis=1) + (w * (xs[:, q] & ~xs[:, p])).sum(axis=1)
+        assert value == pytest.approx(e.min(), abs=1e-4)
+
+
+def test_sites_and_edges_of_a_box():
+    occ = np.zeros((1, 14, 15, 16), dtype=bool)
+    a, b, c = 4, 5, 6
+    occ[0, 5 : 5 + a, 5 : 5 + b, 5 : 5 + c] = True
+    plain = build_sites(occ, dilate_vox=0)
+    assert plain.n_sites == a * b * c
+    assert plain.edges.shape[0] == (a - 1) * b * c + a * (b - 1) * c + a * b * (c - 1)
+    # dilation by a Euclidean ball of radius 2: faces +2 layers, edges +1, corners +1
+    sites = build_sites(occ, dilate_vox=2)
+    want = a * b * c + 4 * (a * b + b * c + c * a) + 4 * (a + b + c) + 8
+    assert sites.n_sites == want
+    e = sites.edges
+    assert np.all(e[:, 0] < e[:, 1])
+    assert np.all(np.abs(sites.site_ijk[e[:, 0]] - sites.site_ijk[e[:, 1]]).sum(axis=1) == 1)
+    # every 6-adjacent pair of sites is an edge, once
+    mask = sites.site_id >= 0
+    pairs = sum(
+        int((mask[:-1] & mask[1:]).sum())
+        for mask in (mask, mask.transpose(1, 0, 2), mask.transpose(2, 1, 0))
+    )
+    assert e.shape[0] == pairs == len({tuple(r) for r in e.tolist()})
+    # the head interior is removed
+    head = np.zeros(occ.shape[1:], dtype=bool)
+    head[5:9, 5:10, 5:11] = True
+    cut = build_sites(occ, head_inside=head, dilate_vox=2)
+    assert cut.n_sites == want - a * b * c
+    assert (cut.site_id[head] == -1).all()
+    np.testing.assert_array_equal(grid_edges(cut.site_id), cut.edges)
+
+
+def test_data_costs_match_brute_force():
+    rng = np.random.default_rng(2)
+    strands = [rng.uniform(-20, 20, (100, 3)) for _ in range(3)]
+    centres = rng.uniform(-30, 30, (200, 3))
+    d = data_costs(strands, centres, d_max=15.0, scale=4.0)
+    for k, s in enumerate(strands):
+        want = np.linalg.norm(centres[:, None] - s[None], axis=-1).min(axis=1)
+        np.testing.assert_allclose(d[:, k], 4.0 * np.minimum(want, 15.0), rtol=1e-12)
+
+
+def two_label_scene():
+    """A 48 x 16 x 16 mm slab at 2 mm: label 0 flows +x with its strand on the left, label 1
+    flows -x with its strand on the right."""
+    grid = Grid(origin=np.array([1.0, 1.0, 1.0]), spacing=2.0, dims=np.array([32, 16, 16]))
+    occ = np.zeros(grid.shape, dtype=bool)
+    occ[4:28, 4:12, 4:12] = True
+    d0 = np.zeros(grid.shape + (3,), dtype=np.float32)
+    d0[..., 0] = 1.0
+    t = np.linspace(0, 1, 100)[:, None]
+    s0 = np.hstack([10 + 10 * t, np.full_like(t, 16), np.full_like(t, 16)])
+    s1 = np.hstack([44 + 10 * t, np.full_like(t, 16), np.full_like(t, 16)])
+    return grid, [d0, -d0], [occ, occ.copy()], [s0, s1]
+
+
+@pytest.mark.parametrize("factor", [1, 4])
+def test_combine_fields_two_labels(factor):
+    grid, dirs, occs, strands = two_label_scene()
+    res = combine_fields(dirs, occs, strands, grid, factor=factor, band_coarse_vox=1.0)
+    r = res.report
+    lab = res.labels
+    assert lab.dtype == np.int8
+    sites = lab >= 0
+    assert r["sites"] == int(sites.sum())
+    x = grid.axis_coords(0)[:, None, None] * np.ones(grid.shape)
+    # E_d is the distance to the strands: label 0 wins left of the midpoint x = 32 mm
+    np.testing.assert_array_equal(lab[sites], np.where(x[sites] < 32.0, 0, 1))
+    np.testing.assert_array_equal(res.direction[sites][:, 0], np.where(x[sites] < 32, 1, -1))
+    assert not res.direction[~sites].any()
+    np.testing.assert_array_equal(res.occupancy, occs[0])
+    assert r["energy"] <= r["energy_upsampled"] + 1e-6
+    if factor == 4:
+        assert 0 < r["band_sites"] < r["sites"]
+
+
+def test_combined_outputs_gather():
+    rng = np.random.default_rng(0)
+    shape = (3, 4, 5)
+    dirs = rng.normal(size=(3,) + shape + (3,)).astype(np.float32)
+    occs = rng.random((3,) + shape) > 0.5
+    sites = SiteGraph.from_mask(rng.random(shape) > 0.3)
+    labels = rng.integers(0, 3, sites.n_sites)
+    vol = label_volume(sites, labels, 3)
+    direction, occ = combined_outputs(vol, dirs, occs)
+    for (i, j, k), lab in zip(sites.site_ijk, labels, strict=True):
+        np.testing.assert_array_equal(direction[i, j, k], dirs[lab, i, j, k])
+        assert occ[i, j, k] == occs[lab, i, j, k]
+    assert (vol[sites.site_id < 0] == -1).all() and not occ[sites.site_id < 0].any()
