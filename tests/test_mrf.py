@@ -235,10 +235,12 @@ def two_label_scene():
     return grid, [d0, -d0], [occ, occ.copy()], [s0, s1]
 
 
-@pytest.mark.parametrize("factor", [1, 4])
-def test_combine_fields_two_labels(factor):
+@pytest.mark.parametrize(("factor", "restrict"), [(1, True), (4, True), (4, False)])
+def test_combine_fields_two_labels(factor, restrict):
     grid, dirs, occs, strands = two_label_scene()
-    res = combine_fields(dirs, occs, strands, grid, factor=factor, band_coarse_vox=1.0)
+    res = combine_fields(
+        dirs, occs, strands, grid, factor=factor, band_coarse_vox=1.0, restrict_labels=restrict
+    )
     r = res.report
     lab = res.labels
     assert lab.dtype == np.int8

@@ -200,29 +200,35 @@ def _fold_fixed(problem_unary, band_fields, sites, in_band, band_index, labels, 
 FORBIDDEN = 1e15  # unary cost of a label out of a band site's reach (never chosen)
 
 
-def _restrict_labels(unary, ijk, coarse: SiteGraph, coarse_labels, factor: int, width: float):
-    """Forbid label l at the band sites whose block lies farther than ``width`` coarse voxels
-    from the coarse region of l (the coarse solve decided those; the α-expansions of the
-    band then only touch the sites near α's region, and the max-flow graphs stay small)."""
+def _allowed_labels(ijk, coarse: SiteGraph, coarse_labels, factor: int, width: float):
+    """(N, K) bool: label l is allowed at the band sites whose block lies within ``width``
+    coarse voxels of the coarse region of l (the coarse solve ruled out the others; the
+    α-expansions of the band then only touch the sites near α's region, and the max-flow
+    graphs stay small). Forbidden labels get the unary cost FORBIDDEN."""
     blocks = tuple((ijk // factor).T)
-    for lab in range(unary.shape[1]):
+    n_labels = int(coarse_labels.max()) + 1 if coarse_labels.size else 0
+    allowed = np.zeros((ijk.shape[0], n_labels), dtype=bool)
+    for lab in range(n_labels):
         region = np.zeros(coarse.site_id.shape, dtype=bool)
         region[tuple(coarse.site_ijk[coarse_labels == lab].T)] = True
-        if not region.any():
-            unary[:, lab] = FORBIDDEN
-            continue
-        near = ndimage.distance_transform_edt(~region) <= width
-        unary[~near[blocks], lab] = FORBIDDEN
+        if region.any():
+            allowed[:, lab] = (ndimage.distance_transform_edt(~region) <= width)[blocks]
+    return allowed
 
 
-def _band_problem(sites, in_band, labels, directions, strand_samples, grid, sm, d_max, es):
-    """The MRF of the band sites with the fixed neighbours folded in; and the band ids."""
+def _band_problem(sites, in_band, labels, directions, strands, grid, sm, d_max, es, allowed):
+    """The MRF of the band sites with the fixed neighbours folded in; and the band ids.
+    ``allowed(ijk)`` gives the (N_band, K) allowed labels, or is None (all)."""
     idx = np.flatnonzero(in_band)
     band_index = np.full(sites.n_sites, -1, dtype=np.int64)
     band_index[idx] = np.arange(idx.size)
     ijk = sites.site_ijk[idx]
     fields = _site_fields(directions, ijk)
-    unary = data_costs(strand_samples, grid.index_to_world(ijk), d_max, es(grid.spacing))
+    mask = None if allowed is None else allowed(ijk)
+    if mask is not None and mask.shape[1] < len(strands):
+        mask = np.pad(mask, ((0, 0), (0, len(strands) - mask.shape[1])))
+    centres = grid.index_to_world(ijk)
+    unary = data_costs(strands, centres, d_max, es(grid.spacing), mask=mask, fill=FORBIDDEN)
     _fold_fixed(unary, fields, sites, in_band, band_index, labels, directions, sm)
     p, q = sites.edges[:, 0], sites.edges[:, 1]
     inside = in_band[p] & in_band[q]
@@ -351,9 +357,15 @@ def _solve_band(sites, labels, directions, strands, grid, sm, d_max, es, cycles,
     if not in_band.any():
         rep.update(band_edges=0, band=None)
         return labels
-    problem, idx = _band_problem(sites, in_band, labels, directions, strands, grid, sm, d_max, es)
+    allowed = None
     if restrict:
-        _restrict_labels(problem.unary, sites.site_ijk[idx], coarse, coarse_labels, factor, width)
+
+        def allowed(ijk):
+            return _allowed_labels(ijk, coarse, coarse_labels, factor, width)
+
+    problem, idx = _band_problem(
+        sites, in_band, labels, directions, strands, grid, sm, d_max, es, allowed
+    )
     rep["band_edges"] = int(problem.edges.shape[0])
     band_labels, report = alpha_expansion(problem, labels[idx], max_cycles=cycles)
     rep["band"] = report

@@ -144,6 +144,8 @@ def data_costs(
     d_max: float | None = None,
     scale: float = 1.0,
     workers: int = 2,
+    mask: np.ndarray | None = None,
+    fill: float = 0.0,
 ) -> np.ndarray:
     """Data term of Eq. 4: E_d(g, l) = scale * min_j ||g - s_j|| over the label's strand
     samples, by cKDTree (exact to the samples).
@@ -155,22 +157,23 @@ def data_costs(
     d_max : optional cap of the distance, mm (applied before ``scale``).
     scale : the grid factor h / 2 mm (§4.2 grid scaling; 1 on the 2 mm grid).
     workers : threads of the KD-tree queries.
+    mask : optional (N, K) bool; only the True entries are computed, the others get ``fill``.
 
     Returns
     -------
     (N, K) float64.
     """
     centres = np.asarray(centres, dtype=np.float64).reshape(-1, 3)
-    out = np.empty((centres.shape[0], len(strand_samples)), dtype=np.float64)
+    out = np.full((centres.shape[0], len(strand_samples)), fill, dtype=np.float64)
+    bound = np.inf if d_max is None else float(d_max)
     for k, samples in enumerate(strand_samples):
         pts = np.asarray(samples, dtype=np.float64).reshape(-1, 3)
         if pts.shape[0] == 0:
             raise ValueError(f"data_costs: label {k} has no strand samples")
-        bound = np.inf if d_max is None else float(d_max)
-        dist, _ = cKDTree(pts).query(centres, distance_upper_bound=bound, workers=workers)
-        out[:, k] = np.minimum(dist, bound)
-    if scale != 1.0:
-        out *= scale
+        rows = slice(None) if mask is None else mask[:, k]
+        tree = cKDTree(pts)
+        dist, _ = tree.query(centres[rows], distance_upper_bound=bound, workers=workers)
+        out[rows, k] = np.minimum(dist, bound) * scale
     return out
 
 
