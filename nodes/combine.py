@@ -1,0 +1,287 @@
+"""Combine: the retrieved examples merged into one directed 3D field by the multi-label MRF
+of Eq. 3-5 (ALGORITHMS §4), solved coarse-to-fine; the solver is
+:func:`hairgraph.hair.combine.combine_fields`, this node gathers its inputs and reports.
+
+* **Labels (§4.1).** One label per stroke: the (example, strand) the stroke retrieved. Two
+  strokes that retrieved the same example stay separate labels (with their own strands for
+  the data term); they share the example's field in memory.
+* **Common grid.** Every example's field lives on its own box of the database lattice
+  (corners on multiples of ``coarse_factor x grid_mm``, symmetric about x = 0; mirrored
+  examples are flipped on load), so the fields are pasted without resampling into the union
+  of the boxes: the database grid (2 mm), or its 8 mm preview lattice with ``preview``.
+* **Data term (Eq. 4).** Distance to the label's strand, ``Database.strands(example)`` at the
+  retrieved root index (the database's ``samples`` points, 100 by default).
+* **Head interior.** Removed from the sites: the voxel centres where the signed distance of
+  the head the database was built with is negative. That head is rebuilt (or found in the
+  memo store) by :func:`hairgraph.standard.standard_geometry` from the database's recorded
+  build params (root count and seed, custom head description); it is the head the database
+  stores as ``head.usdc``, whose SDF is not stored.
+* **Schedule (§4.5).** The coarse level is the database's preview grid (block factor
+  ``coarse_factor``, 4: 8 mm), then a band of ``band`` coarse voxels around the coarse label
+  boundaries is re-solved at 2 mm. With ``grid_scale``, E_d is multiplied by h / grid_mm (4
+  at 8 mm). ``preview`` solves the 8 mm fields directly (sites dilated by one 8 mm voxel,
+  the 2 mm schedule's 2-voxel dilation rounded up) and outputs the 8 mm field.
+* **Edge reading of Eq. 3.** ``pair_factor`` 1 counts each unordered neighbour pair once
+  (costs 0 / 5 / 100 per edge); 2 is the literal sum over ordered pairs (0 / 10 / 200).
+* **Outputs (§4.6).** ``field``: F_c and occ_c on the common grid (known = occ_c,
+  coherence 1 inside occ_c, 0 elsewhere); ``labels``: the label volume (-1 off the sites),
+  the label table and the energy report. Extras: ``report.json`` (sizes, per-level cycle
+  energies, moves, seconds) and ``labels_front.png``, ``labels_side.png``, ``labels_top.png``
+  (slices through the middle of the occupied box in label colours; hair volume bright, sites
+  outside it dimmed).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from hairgraph.errors import DataError, NodeFailure
+from hairgraph.node import Context, Input, Node, Output
+from hairgraph.params import Param
+
+#: Target size of the longer side of the PNG slices (nearest-neighbour upscaling), px.
+SLICE_PX = 512
+#: Brightness of sites outside the combined hair volume in the slices.
+DIM_OUTSIDE = 0.45
+#: Background of the slices (linear grey), off the sites.
+BACKGROUND = 0.02
+#: Bytes per voxel per distinct example (direction float32 x 3, occupancy) plus the outputs.
+BYTES_PER_VOXEL_EXAMPLE = 13
+BYTES_PER_VOXEL_COMMON = 40
+
+
+class Combine(Node):
+    """Combine the retrieved examples into one directed 3D field by the MRF of Eq. 3-5."""
+
+    version = 1
+    inputs = [
+        Input("retrieval", "Retrieval", "per stroke the retrieved example and strand (the "
+              "labels)"),
+        Input("database", "Database", "the database the retrieval searched"),
+    ]
+    outputs = [
+        Output("field", "Field3D", "the combined directed field F_c and hair volume occ_c on "
+               "the common grid (2 mm; 8 mm with preview)"),
+        Output("labels", "Labels", "the label volume, the label table (one label per stroke) "
+               "and the energy report"),
+    ]
+    params = [
+        Param("costs", "ints", default=[0, 5, 100], length=3, minimum=0,
+              doc="Eq. 5 smoothness costs: same label, compatible (dot > tau), incompatible"),
+        Param("tau", "float", default=0.7, minimum=-1.0, maximum=1.0,
+              doc="Eq. 5 compatibility threshold on the dot of the two labels' directions"),
+        Param("signed", "bool", default=True,
+              doc="the signed dot (directed fields, opposite flows incompatible); false: "
+                  "|dot|, the line-field reading"),
+        Param("pair_factor", "int", default=1, minimum=1, maximum=2,
+              doc="edge reading of Eq. 3: 1 counts each neighbour pair once, 2 is the "
+                  "literal sum over ordered pairs (doubles the smoothness costs)"),
+        Param("grid_scale", "bool", default=True,
+              doc="multiply E_d by h / grid_mm (x4 at 8 mm) so coarse solves weigh data "
+                  "against smoothness as the 2 mm solve does"),
+        Param("max_cycles", "int", default=20, minimum=1, maximum=1000, unit="cycles",
+              doc="alpha-expansion cycle cap per level (it stops earlier at convergence)"),
+        Param("band", "float", default=3.0, minimum=0.0, maximum=64.0, unit="coarse voxels",
+              doc="half-width of the 2 mm re-solve band around the coarse label boundaries"),
+        Param("preview", "bool", default=False,
+              doc="solve on the 8 mm grid only (the interactive mode); the field is 8 mm"),
+    ]
+
+    @classmethod
+    def validate(cls, params: dict, inputs: dict) -> None:
+        c_same, c_compatible, c_incompatible = params.get("costs", (0, 5, 100))
+        if not c_same <= c_compatible <= c_incompatible:
+            raise DataError(f"costs must not decrease (same <= compatible <= incompatible), "
+                            f"got {[c_same, c_compatible, c_incompatible]}",
+                            field="params.costs")
+
+    def compute(self, ctx: Context) -> dict:
+        from hairgraph.artifacts.labels import Label, Labels
+        from hairgraph.hair.combine import combine_fields
+        from hairgraph.hair.field import OrientationField
+        from hairgraph.hair.mrf import Smoothness
+
+        p = ctx.params
+        retrieval, db = ctx.inputs["retrieval"], ctx.inputs["database"]
+        check_retrieval(retrieval, db)
+        build = db.manifest["build"]
+        factor = int(build["coarse_factor"])
+        ctx.progress(0.0, "example fields")
+        grid, directions, occupancies = common_fields(db, retrieval, p["preview"], ctx.node)
+        strands = label_strands(db, retrieval)
+        head_inside = head_interior(ctx, build, grid)
+        smooth = Smoothness(costs=tuple(float(c) for c in p["costs"]), tau=p["tau"],
+                            signed=p["signed"], pair_factor=float(p["pair_factor"]))
+        ctx.progress(0.1, f"MRF: {len(strands)} labels on {grid.shape} voxels")
+        result = combine_fields(
+            directions, occupancies, strands, grid, head_inside=head_inside, smooth=smooth,
+            factor=1 if p["preview"] else factor, band_coarse_vox=p["band"],
+            dilate_vox=1.0 if p["preview"] else 2.0, grid_scale=p["grid_scale"],
+            reference_mm=float(build["grid_mm"]), max_cycles=p["max_cycles"])
+        report = json_report(result.report, grid, p)
+        ctx.extra_file("report.json").write_text(json.dumps(report, indent=1) + "\n")
+        write_slices(ctx, result.labels, result.occupancy)
+        occ = result.occupancy
+        field = OrientationField(grid, result.direction, occ, occ.copy(),
+                                 occ.astype(np.float32))
+        table = [Label(m.example, m.example_index, m.strand, m.stroke)
+                 for m in retrieval.matches]
+        ctx.progress(1.0, f"energy {report.get('energy', float('nan')):.6g}")
+        return {"field": field, "labels": Labels(grid, result.labels, table, report)}
+
+
+# ----------------------------------------------------------------------------- inputs
+
+
+def check_retrieval(retrieval, db) -> None:
+    """DataError (inputs.retrieval) for an empty retrieval or one naming an example, index or
+    strand this database does not have (e.g. a retrieval against another database)."""
+    if not retrieval.matches:
+        raise NodeFailure("the retrieval is empty: no strokes, nothing to combine",
+                          field="inputs.retrieval")
+    names, roots = db.names, int(db.manifest["build"]["root_count"])
+    for m in retrieval.matches:
+        i = m.example_index
+        if not (0 <= i < len(names)) or names[i] != m.example:
+            has = f"'{names[i]}' at index {i}" if 0 <= i < len(names) else f"{len(names)} examples"
+            raise NodeFailure(
+                f"stroke {m.stroke + 1} retrieved example '{m.example}' (index {i}) but the "
+                f"database {db.path} has {has}: was the retrieval made against another "
+                "database?", field="inputs.retrieval")
+        if not 0 <= m.strand < roots:
+            raise NodeFailure(f"stroke {m.stroke + 1}: strand {m.strand} is not one of the "
+                              f"database's {roots} standard roots", field="inputs.retrieval")
+
+
+def _union_box(grids):
+    """The grid covering every grid of ``grids`` (one spacing, one lattice)."""
+    from hairgraph.hair.grid import Grid
+
+    h = grids[0].spacing
+    lo = np.min([g.origin for g in grids], axis=0)
+    hi = np.max([g.upper for g in grids], axis=0)
+    return Grid(origin=lo, spacing=h, dims=np.rint((hi - lo) / h).astype(np.int64) + 1)
+
+
+def _offset(grid, common) -> np.ndarray:
+    """Integer voxel offset of ``grid`` in ``common``; DataError off the lattice."""
+    off = (grid.origin - common.origin) / common.spacing
+    index = np.rint(off).astype(np.int64)
+    if grid.spacing != common.spacing or np.abs(off - index).max() > 1e-3:
+        raise NodeFailure("the database's example fields are not on one lattice "
+                          f"({grid.spacing} mm at {grid.origin.tolist()}); rebuild it",
+                          field="inputs.database")
+    return index
+
+
+def common_fields(db, retrieval, coarse: bool, node: str = ""):
+    """The common grid (union of the examples' boxes) and, per label, the example's direction
+    and occupancy pasted into it (labels of one example share the arrays)."""
+    from hairgraph.limits import check_allocation
+
+    examples = sorted({m.example_index for m in retrieval.matches})
+    fields = {i: db.field(i, coarse=coarse) for i in examples}
+    grid = _union_box([f.grid for f in fields.values()])
+    check_allocation(grid.size * (BYTES_PER_VOXEL_EXAMPLE * len(examples)
+                                  + BYTES_PER_VOXEL_COMMON), "Combine", "inputs.retrieval",
+                     detail=f"{len(examples)} examples on {grid.shape} voxels", node=node)
+    pasted = {}
+    for i, f in fields.items():
+        lo = _offset(f.grid, grid)
+        sl = tuple(slice(int(a), int(a + n)) for a, n in zip(lo, f.grid.dims, strict=True))
+        direction = np.zeros(grid.shape + (3,), dtype=np.float32)
+        occupancy = np.zeros(grid.shape, dtype=bool)
+        direction[sl], occupancy[sl] = f.direction, f.occupancy
+        pasted[i] = (direction, occupancy)
+    directions = [pasted[m.example_index][0] for m in retrieval.matches]
+    occupancies = [pasted[m.example_index][1] for m in retrieval.matches]
+    return grid, directions, occupancies
+
+
+def label_strands(db, retrieval) -> list[np.ndarray]:
+    """Each label's strand samples (n, 3) mm; NodeFailure for a strand the example lacks."""
+    loaded, out = {}, []
+    for m in retrieval.matches:
+        if m.example_index not in loaded:
+            loaded[m.example_index] = db.strands(m.example_index)
+        x, valid = loaded[m.example_index]
+        if not valid[m.strand]:
+            raise NodeFailure(f"stroke {m.stroke + 1}: example '{m.example}' has no strand at "
+                              f"root {m.strand}", field="inputs.retrieval")
+        out.append(np.asarray(x[m.strand], dtype=np.float64))
+    return out
+
+
+def head_interior(ctx: Context, build: dict, grid) -> np.ndarray:
+    """(Nx, Ny, Nz) bool: voxel centres inside the database's head (SDF < 0)."""
+    from hairgraph.database import _head_inside
+    from hairgraph.standard import load_standard, standard_geometry
+
+    folder = standard_geometry(ctx, int(build["root_count"]), int(build["root_seed"]),
+                               build.get("head"))
+    head, _, sdf = load_standard(folder)
+    return _head_inside(sdf, grid, head.vertices)
+
+
+# ----------------------------------------------------------------------------- report
+
+
+def _level(rep) -> dict | None:
+    """An ExpansionReport as JSON."""
+    if rep is None:
+        return None
+    return {"initial_energy": rep.initial_energy, "cycle_energies": list(rep.cycle_energies),
+            "cycles": rep.cycles, "moves_accepted": rep.moves_accepted,
+            "moves_tried": rep.moves_tried, "seconds": rep.seconds}
+
+
+def json_report(rep: dict, grid, params: dict) -> dict:
+    """The solver's report, JSON-able: sizes, per-level energies and moves, seconds."""
+    out = {"grid": {"origin": grid.origin.tolist(), "spacing": grid.spacing,
+                    "dims": [int(d) for d in grid.dims]},
+           "preview": bool(params["preview"])}
+    for key, value in rep.items():
+        if key in ("coarse", "band"):
+            out[key] = _level(value)
+        elif key == "seconds":
+            out[key] = {k: float(v) for k, v in value.items()}
+        else:
+            out[key] = value if isinstance(value, int) else float(value)
+    return out
+
+
+def _slice_image(labels2d: np.ndarray, occ2d: np.ndarray) -> np.ndarray:
+    """(H, W, 3) sRGB float: label colours, dimmed off the hair volume, upscaled."""
+    from hairgraph.image_io import linear_to_srgb
+    from hairgraph.palette import label_colors
+
+    rgb = label_colors(labels2d.ravel()).reshape(labels2d.shape + (3,))
+    rgb = np.where(occ2d[..., None], rgb, rgb * DIM_OUTSIDE)
+    rgb[labels2d < 0] = BACKGROUND
+    scale = max(1, int(round(SLICE_PX / max(labels2d.shape))))
+    rgb = np.repeat(np.repeat(rgb, scale, axis=0), scale, axis=1)
+    return linear_to_srgb(rgb.astype(np.float32))
+
+
+def write_slices(ctx: Context, labels: np.ndarray, occupancy: np.ndarray) -> None:
+    """labels_front.png (x right, y up; through the middle z), labels_side.png (z right, y up;
+    middle x) and labels_top.png (x right, z down; middle y) of the occupied box (the sites'
+    box when the hair volume is empty)."""
+    from hairgraph.image_io import write_png
+
+    mask = occupancy if occupancy.any() else labels >= 0
+    if mask.any():
+        ijk = np.argwhere(mask)
+        mid = (ijk.min(axis=0) + ijk.max(axis=0)) // 2
+    else:
+        mid = np.array(labels.shape) // 2
+    i, j, k = (int(v) for v in mid)
+    views = {
+        "front": (labels[:, :, k].T[::-1], occupancy[:, :, k].T[::-1]),
+        "side": (labels[i, :, :][::-1], occupancy[i, :, :][::-1]),
+        "top": (labels[:, j, :].T, occupancy[:, j, :].T),
+    }
+    for name, (lab, occ) in views.items():
+        write_png(ctx.extra_file(f"labels_{name}.png"), _slice_image(lab, occ))

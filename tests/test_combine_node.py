@@ -1,0 +1,201 @@
+"""The Combine node on a small synthetic database: one label reproduces its example, two
+labels use both examples with a monotone energy, artifacts round-trip, errors exit 2."""
+
+import json
+from pathlib import Path
+from textwrap import dedent
+
+import numpy as np
+import pytest
+
+from hairgraph.artifacts import retrieval as retrieval_artifact
+from hairgraph.artifacts.field3d import ARTIFACT as FIELD3D
+from hairgraph.artifacts.labels import ARTIFACT as LABELS
+from hairgraph.artifacts.retrieval import Retrieval, StrokeMatch
+from hairgraph.cache import Cache
+from hairgraph.cli import main
+from hairgraph.cook import Cooker
+from hairgraph.database import BuildParams, build_database
+from hairgraph.examples import ExampleSetWriter
+from hairgraph.graph import load_graph
+from hairgraph.node import Context
+from hairgraph.registry import build_registry
+from hairgraph.standard import load_standard, standard_geometry
+from hairgraph.strands import Strands
+from hairgraph.testing import check_node_type
+from hairgraph_nodes.combine import Combine
+
+from helpers import FIXTURE_NODES
+
+ROOTS = 1200
+
+#: A test-only node type feeding a Retrieval JSON file into a graph.
+RETRIEVAL_NODE = '''
+from hairgraph.artifacts.retrieval import ARTIFACT
+from hairgraph.node import Context, Node, Output
+from hairgraph.params import Param
+
+
+class RetrievalFile(Node):
+    """Read a Retrieval JSON file (test data)."""
+
+    version = 1
+    outputs = [Output("retrieval", "Retrieval", "the retrieval in the file")]
+    params = [Param("path", "path", doc="a Retrieval JSON file")]
+
+    def compute(self, ctx: Context) -> dict:
+        return {"retrieval": ARTIFACT.read(ctx.params["path"], [])}
+'''
+
+GRAPH = """
+hairgraph: 1
+params:
+  retrieval: {{type: path, default: r.json}}
+nodes:
+  db: {{type: OpenDatabase, params: {{path: "{db}"}}}}
+  ret: {{type: RetrievalFile, params: {{path: "${{retrieval}}"}}}}
+  combine:
+    type: Combine
+    inputs: {{retrieval: ret, database: db}}
+    params: {{preview: {preview}}}
+"""
+
+
+def drooping(roots, side: float, length: float = 110.0, n: int = 30):
+    """Strands leaving each root along its normal, bending down and toward +x * side."""
+    t = np.linspace(0.0, 1.0, n)[None, :, None]
+    pos, nor = roots.positions[:, None, :], roots.normals[:, None, :]
+    drift = np.array([side, -1.0, 0.0]) / np.hypot(side, 1.0)
+    return (pos + length * (t * 0.3 * nor + t**2 * 0.7 * drift)
+            + 2.0 * t * nor).astype(np.float32)
+
+
+@pytest.fixture(scope="module")
+def env(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("combine")
+    ctx = Context(node="db", inputs={}, params={}, workdir=tmp / "work",
+                  memo_store=Cache(tmp / "cache").memo_store(),
+                  memo_prefix={"type": "test", "version": 1})
+    ctx.workdir.mkdir()
+    _, roots, _ = load_standard(standard_geometry(ctx, ROOTS, 0))
+    writer = ExampleSetWriter(tmp / "examples")
+    for name, side in (("down", 0.0), ("swept_left", 0.9)):
+        writer.add(name, Strands.from_fixed(drooping(roots, side)), source={"test": name},
+                   on_standard_roots=True)
+    params = BuildParams(grid_mm=4.0, root_count=ROOTS, samples=30, workers=1,
+                         contact_sheet=False)
+    db = build_database(writer.close(), tmp / "database", params, ctx)
+    nodes = tmp / "nodes"
+    nodes.mkdir()
+    (nodes / "combine_test_nodes.py").write_text(dedent(RETRIEVAL_NODE))
+    return {"db": db, "roots": roots, "tmp": tmp, "nodes": nodes}
+
+
+def match(stroke: int, db, example: int, strand: int, name: str | None = None) -> StrokeMatch:
+    return StrokeMatch(stroke=stroke, example=name or db.names[example], example_index=example,
+                       mirrored=example >= 2, strand=strand, distance_px=10.0,
+                       mean_distance_px=1.0)
+
+
+def cook(env, folder: Path, matches, preview: bool = False) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    retrieval_artifact.ARTIFACT.write(Retrieval(matches), folder / "r.json", {})
+    g = folder / "g.yaml"
+    g.write_text(GRAPH.format(db=env["db"].path, preview=str(preview).lower()))
+    registry = build_registry(extra_folders=[FIXTURE_NODES, env["nodes"]], entry_points=False)
+    out = folder / "out"
+    Cooker(load_graph(g, registry=registry), cache_dir=env["tmp"] / "cache").run(out)
+    return out
+
+
+def test_node_contract():
+    assert check_node_type(Combine) == []
+
+
+def test_one_label_gives_its_example_exactly(env):
+    db = env["db"]
+    out = cook(env, env["tmp"] / "one", [match(0, db, 1, 5)])
+    field = FIELD3D.read(out / "combine.field.npz", [])
+    labels = LABELS.read(out / "combine.labels.npz", [])
+    own = db.field(1)
+    assert field.grid == own.grid  # the union of one box is that box
+    assert np.array_equal(field.occupancy, own.occupancy)
+    occ = own.occupancy
+    # Within the hair volume F_c is the example's own field (to the int8 storage of Field3D).
+    assert np.abs(field.direction[occ] - own.direction[occ]).max() < 0.02
+    assert np.array_equal(field.known, occ) and np.all(field.coherence[occ] == 1.0)
+    assert set(np.unique(labels.volume)) == {-1, 0} and (labels.volume[occ] == 0).all()
+    assert [(lab.example, lab.strand, lab.stroke) for lab in labels.table] == [
+        (db.names[1], 5, 0)]
+
+
+def test_one_label_in_memory_is_exact(env, tmp_path):
+    """compute() itself, before the artifact's int8 storage: bit-exact on the occupancy."""
+    db = env["db"]
+    ctx = Context(node="combine", inputs={"retrieval": Retrieval([match(0, db, 2, 7)]),
+                                          "database": db},
+                  params={p.name: p.default for p in Combine.params}, workdir=tmp_path,
+                  memo_store=Cache(env["tmp"] / "cache").memo_store())
+    field = Combine().compute(ctx)["field"]
+    own = db.field(2)
+    assert field.grid == own.grid and np.array_equal(field.occupancy, own.occupancy)
+    assert np.array_equal(field.direction[own.occupancy], own.direction[own.occupancy])
+
+
+def test_two_examples_use_both_and_energy_decreases(env):
+    db, roots = env["db"], env["roots"]
+    left, right = int(np.argmin(roots.positions[:, 0])), int(np.argmax(roots.positions[:, 0]))
+    out = cook(env, env["tmp"] / "two", [match(0, db, 0, left), match(1, db, 1, right)])
+    labels = LABELS.read(out / "combine.labels.npz", [])
+    field = FIELD3D.read(out / "combine.field.npz", [])
+    assert labels.grid == field.grid
+    counts = np.bincount(labels.volume[labels.volume >= 0].astype(np.int64), minlength=2)
+    assert counts.min() > 0.05 * counts.sum(), counts
+    assert field.occupancy.any() and not field.occupancy[labels.volume < 0].any()
+    report = json.loads((out / "combine.report.json").read_text())
+    assert report == labels.report
+    for level in ("coarse", "band"):
+        rep = report[level]
+        if rep is None:
+            continue
+        energies = [rep["initial_energy"], *rep["cycle_energies"]]
+        assert all(b <= a + 1e-6 for a, b in zip(energies, energies[1:], strict=False))
+        assert rep["moves_accepted"] <= rep["moves_tried"]
+    assert report["energy"] <= report["energy_upsampled"] + 1e-6
+    assert report["sites"] == int((labels.volume >= 0).sum()) and report["seconds"]["total"] > 0
+    for view in ("front", "side", "top"):
+        from hairgraph.image_io import read_image
+
+        image = read_image(out / f"combine.labels_{view}.png")
+        assert 256 <= max(image.width, image.height) <= 1024, view
+
+
+def test_preview_solves_on_the_coarse_grid(env):
+    db, roots = env["db"], env["roots"]
+    left, right = int(np.argmin(roots.positions[:, 0])), int(np.argmax(roots.positions[:, 0]))
+    out = cook(env, env["tmp"] / "preview", [match(0, db, 0, left), match(1, db, 3, right)],
+               preview=True)
+    field = FIELD3D.read(out / "combine.field.npz", [])
+    assert field.grid.spacing == 16.0 and field.occupancy.any()
+    report = json.loads((out / "combine.report.json").read_text())
+    assert report["preview"] and report["band"] is None
+
+
+@pytest.mark.parametrize("case,needle", [
+    ("empty", "the retrieval is empty"),
+    ("other_database", "another database"),
+    ("out_of_range", "another database"),
+])
+def test_bad_retrieval_exits_2_with_one_line(env, tmp_path, capsys, monkeypatch, case, needle):
+    db = env["db"]
+    matches = {"empty": [], "other_database": [match(0, db, 0, 3, name="bob_chin")],
+               "out_of_range": [match(0, db, 9, 3, name="afro")]}[case]
+    retrieval_artifact.ARTIFACT.write(Retrieval(matches), tmp_path / "r.json", {})
+    g = tmp_path / "g.yaml"
+    g.write_text(GRAPH.format(db=db.path, preview="false"))
+    monkeypatch.setenv("HAIRGRAPH_NODE_PATH", str(env["nodes"]))
+    code = main(["run", str(g), "-o", str(tmp_path / "o"), "--cache", str(tmp_path / "c")])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert needle in err and "node 'combine'" in err and "inputs.retrieval" in err
+    assert err.count("\n") == 1 and "Traceback" not in err
