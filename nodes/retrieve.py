@@ -1,0 +1,324 @@
+"""Retrieve: per stroke, the database example and strand that match it best (ALGORITHMS §3).
+
+The work is :mod:`hairgraph.hair.retrieval`; this node adds what a graph needs around it:
+
+* **Per photo, once.** The coarse copy projected under the camera (``project_coarse``) is a
+  memo piece named after the database and camera input keys only, its arrays stored as
+  ``projection.npz``: adding or editing a stroke re-cooks the node but reuses the projection.
+* **Stroke spacing (§3.2).** Strokes arrive resampled every 5 px by the Strokes node, the
+  spacing of the full-resolution strands. The coarse pass (every 4th strand and sample) ranks
+  the examples with the stroke resampled every :data:`COARSE_SPACING_PX` = 10 px, as §3.2
+  advises; the best ``refine`` examples are then searched over all their full-resolution
+  strands with the 5 px stroke (``retrieve(..., pin=e)``), so the pick's D (and D/m, m the
+  5 px stroke's points) are full-resolution values. Runners-up that were not refined report
+  their coarse D rescaled to the 5 px stroke's m (same D/m).
+* **Outputs.** ``retrieval`` (per stroke: example, strand, D, D/m, runners-up) and
+  ``matched``, the chosen full-resolution strand of every stroke (``exampleId`` = the example,
+  ``displayColor`` = the stroke's colour), plus ``overlay.png``: strokes and matched strands
+  over the photo (optional ``image`` input) or a neutral canvas, labelled with name and D/m.
+"""
+
+from __future__ import annotations
+
+import difflib
+import functools
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from hairgraph.errors import DataError, NodeFailure
+from hairgraph.node import Context, Input, Node, Output
+from hairgraph.params import Param
+
+#: Arc-length spacing of the stroke in the coarse pass (§3.2: ~10 px against the coarse copy).
+COARSE_SPACING_PX = 10.0
+#: File of the projection memo piece.
+PROJECTION_FILE = "projection.npz"
+#: Background of the overlay without a photo (sRGB level).
+CANVAS_GRAY = 235
+
+
+class Retrieve(Node):
+    """Find, per stroke, the database example and strand that match it best (Eq. 1-2)."""
+
+    version = 1
+    inputs = [
+        Input("database", "Database", "the hairstyle database"),
+        Input("camera", "Camera", "the photo's camera (HeadPose or ManualCamera)"),
+        Input("strokes", "Strokes", "the user's root-to-tip strokes (px, the camera's image)"),
+        Input("image", "Image", "the photo, drawn under the overlay (else a neutral canvas)",
+              optional=True),
+    ]
+    outputs = [
+        Output("retrieval", "Retrieval", "per stroke the chosen example and strand, D and D/m "
+               "(px) and the runners-up"),
+        Output("matched", "Strands", "the chosen full-resolution strand of every stroke "
+               "(exampleId = example, displayColor = one colour per stroke)"),
+    ]
+    params = [
+        Param("direction", "bool", default=False,
+              doc="the direction-aware distance of ALGORITHMS §3.3 (tangents and root) "
+                  "instead of the paper's Eq. 1"),
+        Param("pin", "string", default=None, optional=True,
+              doc='force examples: comma-separated "k=example_name", k the 1-based stroke '
+                  'number (e.g. "2=bob_chin, 3=afro__mirror")'),
+        Param("keep", "int", default=5, minimum=1, maximum=20, unit="examples",
+              doc="examples reported per stroke: the pick and keep - 1 runners-up"),
+        Param("refine", "int", default=4, minimum=0, maximum=20, unit="examples",
+              doc="best examples of the coarse pass searched again over all their "
+                  "full-resolution strands (0: the coarse copy's strands only)"),
+        Param("max_mean_distance", "float", default=40.0, minimum=0.0, unit="px",
+              doc="a stroke whose best D/m (mean distance per stroke point) exceeds this "
+                  "is an error: no strand of the database comes near it"),
+    ]
+
+    @classmethod
+    def validate(cls, params: dict, inputs: dict) -> None:
+        parse_pins(params.get("pin"))
+
+    def compute(self, ctx: Context) -> dict:
+        from hairgraph.hair.retrieval import RetrievalError
+
+        db, camera, strokes = (ctx.inputs[k] for k in ("database", "camera", "strokes"))
+        _check_inputs(ctx.inputs)
+        pins = resolve_pins(parse_pins(ctx.params["pin"]), db.names, len(strokes))
+        full = functools.lru_cache(maxsize=8)(db.strands)
+        ctx.progress(0.0, "projecting the coarse copy")
+        projected = load_projection(ctx, db, camera, full)
+        results = []
+        for k, stroke in enumerate(strokes.strokes):
+            ctx.progress(0.1 + 0.8 * k / len(strokes), f"stroke {k + 1} of {len(strokes)}")
+            try:
+                ranked = rank_stroke(stroke, projected, pins.get(k), ctx.params)
+            except RetrievalError as exc:
+                raise NodeFailure(f"stroke {k + 1}: {exc}", field="inputs.strokes") from None
+            _check_near(k, ranked[0], len(stroke), db.names, ctx.params["max_mean_distance"])
+            results.append(ranked)
+        retrieval = _retrieval(results, strokes, db, pins)
+        matched, strands_uv = _matched(results, full, camera)
+        ctx.progress(0.95, "overlay")
+        _write_overlay(ctx, strokes, strands_uv, retrieval)
+        return {"retrieval": retrieval, "matched": matched}
+
+
+# ----------------------------------------------------------------------------------- checks
+
+
+def _check_inputs(inputs: dict) -> None:
+    """One-line errors for inputs retrieval cannot work with."""
+    db, camera, strokes = inputs["database"], inputs["camera"], inputs["strokes"]
+    if len(db) == 0:
+        raise NodeFailure(f"{db.path}: the database has no examples", field="inputs.database")
+    if len(strokes) == 0:
+        raise NodeFailure("there are no strokes: draw at least one, root to tip",
+                          field="inputs.strokes")
+    size = tuple(camera.image_size)
+    if tuple(strokes.image_size) != size:
+        raise NodeFailure(f"the strokes were drawn on a {strokes.image_size[0]}x"
+                          f"{strokes.image_size[1]} image but the camera's is {size[0]}x"
+                          f"{size[1]}", field="inputs.strokes")
+    image = inputs.get("image")
+    if image is not None and (image.width, image.height) != size:
+        raise NodeFailure(f"the image is {image.width}x{image.height} but the camera's is "
+                          f"{size[0]}x{size[1]}", field="inputs.image")
+
+
+def parse_pins(text: str | None) -> dict[int, str]:
+    """``"2=bob_chin, 3=afro"`` -> {1: "bob_chin", 2: "afro"} (0-based strokes); syntax only."""
+    pins: dict[int, str] = {}
+    for item in (text or "").replace(";", ",").split(","):
+        if not item.strip():
+            continue
+        k, sep, name = (s.strip() for s in item.partition("="))
+        if not sep or not k.isdigit() or int(k) < 1 or not name:
+            raise DataError(f'{item.strip()!r} is not "k=example_name" (k the 1-based stroke '
+                            "number)", field="params.pin")
+        if int(k) - 1 in pins:
+            raise DataError(f"stroke {k} is pinned twice", field="params.pin")
+        pins[int(k) - 1] = name
+    return pins
+
+
+def resolve_pins(pins: dict[int, str], names: list[str], strokes: int) -> dict[int, int]:
+    """Pinned example names -> indices; unknown names and strokes are DataErrors."""
+    out = {}
+    for k, name in pins.items():
+        if k >= strokes:
+            raise DataError(f"stroke {k + 1} is pinned but there are {strokes} strokes",
+                            field="params.pin")
+        if name not in names:
+            near = difflib.get_close_matches(name, names, n=5, cutoff=0.5) or names[:5]
+            raise DataError(f"stroke {k + 1}: no example named {name!r} in the database "
+                            f"(near: {', '.join(near)})", field="params.pin")
+        out[k] = names.index(name)
+    return out
+
+
+def _check_near(k: int, best, m: int, names: list[str], limit: float) -> None:
+    mean = best.distance / m
+    if not mean <= limit:
+        raise NodeFailure(f"stroke {k + 1}: no strand of the database comes near it: the best "
+                          f"({names[best.example]}) has D/m = {mean:.1f} px, over "
+                          f"params.max_mean_distance = {limit:g} px (is the camera right?)",
+                          field="inputs.strokes")
+
+
+# ------------------------------------------------------------------------------- projection
+
+
+class _Replay:
+    """A stand-in camera for ``project_coarse`` that returns the stored projection.
+
+    It is handed points that carry only their example index (a zero-stride view, no memory),
+    so the projection's boxes and roots are rebuilt by the public API from the stored uv."""
+
+    def __init__(self, uv: np.ndarray) -> None:
+        self.uv = uv
+
+    def project(self, X):
+        X = np.asarray(X)
+        if X.shape == self.uv.shape[:-1] + (3,):  # every example at once
+            uv = self.uv
+        elif X.shape == self.uv.shape[1:-1] + (3,):  # one example
+            uv = self.uv[int(X[(0,) * X.ndim])]
+        else:
+            raise ValueError(f"stored projection {self.uv.shape} cannot answer {X.shape}")
+        return uv, np.broadcast_to(np.float32(1.0), uv.shape[:-1])
+
+
+def _build_projection(folder: Path, db, camera) -> None:
+    from hairgraph.hair import retrieval
+
+    coarse = db.coarse()
+    pd = retrieval.project_coarse(camera, coarse.points, coarse.valid,
+                                  root_index=coarse.root_index, sample_index=coarse.sample_index)
+    w, h = camera.image_size
+    u, v = pd.uv[..., 0], pd.uv[..., 1]
+    inside = pd.valid[..., None] & (u >= -0.5) & (u < w - 0.5) & (v >= -0.5) & (v < h - 0.5)
+    np.savez(folder / PROJECTION_FILE, uv=pd.uv, valid=pd.valid, root_index=pd.root_index,
+             sample_index=pd.sample_index, inside=np.int64(inside.sum()))
+
+
+def load_projection(ctx: Context, db, camera, full_strands):
+    """The photo's :class:`ProjectedDatabase`, from the memo piece (built once per database
+    and camera), with ``full_strands`` for the refinement."""
+    from hairgraph.hair import retrieval
+
+    parts = {"piece": "projection",
+             "database": ctx.input_keys.get("database") or str(db.path),
+             "camera": ctx.input_keys.get("camera") or json.dumps(camera.to_dict(), default=str)}
+    folder = ctx.memo(parts, lambda f: _build_projection(f, db, camera))
+    with np.load(folder / PROJECTION_FILE) as data:
+        uv, valid, inside = data["uv"], data["valid"], int(data["inside"])
+        root_index, sample_index = data["root_index"], data["sample_index"]
+    if inside == 0:
+        raise NodeFailure(f"the camera sees no hair of the database: no projected strand "
+                          f"sample falls inside its {camera.image_size[0]}x"
+                          f"{camera.image_size[1]} image", field="inputs.camera")
+    index = np.broadcast_to(np.arange(len(uv), dtype=np.float32)[:, None, None, None],
+                            uv.shape[:-1] + (3,))
+    pd = retrieval.project_coarse(_Replay(uv), index, valid, root_index=root_index,
+                                  sample_index=sample_index, full_strands=full_strands)
+    pd.camera = camera  # the refinement projects full-resolution strands with the real one
+    return pd
+
+
+# -------------------------------------------------------------------------------- retrieval
+
+
+def rank_stroke(stroke: np.ndarray, projected, pin: int | None, p: dict) -> list:
+    """The examples for one stroke, best first: ``retrieval.Candidate`` (example, strand, D at
+    the stroke's own m, level); at most ``keep``; the first is the pick."""
+    from hairgraph.hair.retrieval import Candidate, retrieve
+    from hairgraph.hair.strokes import resample_stroke
+
+    direction, refine = p["direction"], p["refine"]
+    if pin is not None:
+        r = retrieve(stroke, projected, keep=1, refine=min(refine, 1), pin=pin,
+                     direction=direction)
+        return [Candidate(r.example, r.strand, r.distance, r.level)]
+    coarse_uv = resample_stroke(stroke, COARSE_SPACING_PX)
+    keep = max(p["keep"], refine)
+    r = retrieve(coarse_uv, projected, keep=keep, refine=0, direction=direction)
+    scale = len(stroke) / len(coarse_uv)
+    ranked = [replace(c, distance=c.distance * scale)
+              for c in (Candidate(r.example, r.strand, r.distance, r.level), *r.candidates)]
+    refined = []
+    for c in ranked[:refine]:
+        f = retrieve(stroke, projected, keep=1, refine=1, pin=c.example, direction=direction)
+        refined.append(Candidate(f.example, f.strand, f.distance, f.level))
+    refined.sort(key=lambda c: (c.distance, c.example))
+    return (refined + ranked[refine:])[:p["keep"]]
+
+
+def _retrieval(results: list, strokes, db, pins: dict):
+    from hairgraph.artifacts.retrieval import Candidate, Retrieval, StrokeMatch
+
+    names = db.names
+    matches = []
+    for k, ranked in enumerate(results):
+        best, m = ranked[0], len(strokes.strokes[k])
+        matches.append(StrokeMatch(
+            stroke=k, example=names[best.example], example_index=best.example,
+            mirrored=db.source_index(best.example)[1], strand=best.strand,
+            distance_px=round(best.distance, 4), mean_distance_px=round(best.distance / m, 4),
+            pinned=k in pins,
+            candidates=[Candidate(names[c.example], c.example, c.strand, round(c.distance, 4))
+                        for c in ranked[1:]]))
+    return Retrieval(matches)
+
+
+def _matched(results: list, full_strands, camera):
+    """The chosen strand of every stroke as Strands, and their projections (K, n, 2) px."""
+    from hairgraph.palette import label_colors
+    from hairgraph.strands import Strands
+
+    x = np.stack([full_strands(r[0].example)[0][r[0].strand] for r in results])
+    k = len(results)
+    hair = Strands.from_fixed(x, primvars={
+        "exampleId": np.array([r[0].example for r in results], np.int32),
+        "rootIndex": np.array([r[0].strand for r in results], np.int32),
+        "displayColor": label_colors(np.arange(k))})
+    return hair, camera.project(x)[0]
+
+
+# ---------------------------------------------------------------------------------- overlay
+
+
+def _write_overlay(ctx: Context, strokes, strands_uv: np.ndarray, retrieval) -> None:
+    import cv2
+
+    from hairgraph.image_io import to_display_rgb, write_png
+    from hairgraph.palette import label_colors
+
+    w, h = strokes.image_size
+    image = ctx.inputs.get("image")
+    out = (np.ascontiguousarray(to_display_rgb(image)) if image is not None
+           else np.full((h, w, 3), CANVAS_GRAY, np.uint8))
+    colors = np.round(255 * label_colors(np.arange(len(strokes)))).astype(int).tolist()
+    shift = 4
+    for k, (stroke, uv, match) in enumerate(zip(strokes.strokes, strands_uv, retrieval.matches,
+                                                strict=True)):
+        color = tuple(colors[k])
+        strand = uv[np.all(np.isfinite(uv), axis=1) & (np.abs(uv) < 1e6).all(axis=1)]
+        for poly, thick in ((strand, 1), (stroke, 3)):
+            if len(poly) >= 2:
+                pts = np.round(poly * (1 << shift)).astype(np.int32)
+                cv2.polylines(out, [pts], False, color, thick, cv2.LINE_AA, shift)
+        root = tuple(int(c) for c in np.round(stroke[0]))
+        cv2.circle(out, root, 4, color, -1, cv2.LINE_AA)
+        _label(out, f"{k + 1}: {match.example} D/m {match.mean_distance_px:.1f}",
+               (root[0] + 6, root[1] - 6), color)
+    write_png(ctx.extra_file("overlay.png"), out)
+
+
+def _label(out: np.ndarray, text: str, org: tuple[int, int], color: tuple) -> None:
+    import cv2
+
+    h, w = out.shape[:2]
+    (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.4, 1)
+    org = (int(np.clip(org[0], 2, max(2, w - tw - 2))), int(np.clip(org[1], th + 2, h - 2)))
+    cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 3, cv2.LINE_AA)
+    cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.4, color, 1, cv2.LINE_AA)

@@ -1,0 +1,243 @@
+"""The Retrieve node on a small real database: picks, pins, the projection memo, errors."""
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hairgraph.errors
+import hairgraph.hair.retrieval
+import hairgraph.registry
+from hairgraph.cli import main
+from hairgraph.database import COARSE_STEP, Database
+from hairgraph.hair.camera import camera_from_dict
+from hairgraph.registry import build_registry
+from hairgraph.testing import check_node_type
+from hairgraph_nodes.retrieve import Retrieve, parse_pins
+
+FIXTURES = Path(__file__).parent / "retrieve_fixture_nodes"
+SIZE = 256
+CAMERA = {"type": "ManualCamera", "params": {"width": SIZE, "height": SIZE}}
+
+
+def registry():
+    return build_registry(extra_folders=[FIXTURES], entry_points=False)
+
+
+@pytest.fixture(autouse=True)
+def with_fixture_nodes(monkeypatch):
+    monkeypatch.setattr(hairgraph.registry, "_DEFAULT", registry())
+
+
+def run(folder: Path, nodes: dict, cache: Path, *extra) -> tuple[int, str, Path]:
+    """Run a graph (JSON is YAML) through the CLI: exit code, stderr, output folder."""
+    import contextlib
+    import io
+
+    folder.mkdir(parents=True, exist_ok=True)
+    graph = folder / "g.yaml"
+    graph.write_text(json.dumps({"hairgraph": 1, "nodes": nodes}))
+    out = folder / "out"
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["run", str(graph), "-o", str(out), "--cache", str(cache), *extra])
+    return code, err.getvalue(), out
+
+
+def strokes_file(path: Path, strokes, size=(SIZE, SIZE)) -> Path:
+    doc = {"image": {"width": size[0], "height": size[1]},
+           "strokes": [{"points": np.asarray(s).round(3).tolist()} for s in strokes]}
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def pick_strand(db, cam, e, side):
+    """A long projected strand of example e, inside the image, its root on ``side`` of x = 0
+    (away from the mirror image), kept in the coarse copy, and the clear brute-force best of
+    every strand of the database for a stroke drawn along it: (strand, (n, 2) px)."""
+    from hairgraph.hair.retrieval import stroke_distance
+    from hairgraph.hair.strokes import prepare_stroke
+
+    x, valid = db.strands(e)
+    uv = cam.project(x)[0]
+    inside = np.all((uv > 2) & (uv < SIZE - 3), axis=(1, 2))
+    length = np.linalg.norm(np.diff(uv, axis=1), axis=2).sum(axis=1)
+    ok = valid & inside & (side * x[:, 0, 0] > 30.0) & (np.arange(len(x)) % COARSE_STEP == 0)
+    every = [cam.project(db.strands(i)[0])[0] for i in range(len(db))]
+    valids = np.concatenate([db.strands(i)[1] for i in range(len(db))])
+    for s in np.argsort(-np.where(ok, length, -1.0))[:40]:
+        d = stroke_distance(prepare_stroke(uv[s]), np.concatenate(every), valids)
+        own = e * len(x) + s
+        if d[own] * 1.1 < np.delete(d, own).min():
+            return int(s), uv[s]
+    raise AssertionError(f"no clear strand in example {e}")
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("retrieve")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(hairgraph.registry, "_DEFAULT", registry())
+        code, err, out = run(tmp, {
+            "ex": {"type": "GenerateExamples",
+                   "params": {"styles": "bob_chin,afro", "roots": 400, "samples": 16,
+                              "workers": 1}},
+            "db": {"type": "BuildDatabase", "inputs": {"examples": "ex"},
+                   "params": {"roots": 400, "samples": 16, "grid": 8.0, "preview_factor": 2,
+                              "workers": 1, "contact_sheet": False}},
+            "cam": CAMERA}, tmp / "cache")
+    assert code == 0, err
+    shutil.copytree(tmp / "cache", tmp / "cache_db_only")  # no projection piece yet
+    db = Database(out / "db.database")
+    cam = camera_from_dict(json.loads((out / "cam.camera.json").read_text()))
+    assert db.names == ["bob_chin", "afro", "bob_chin__mirror", "afro__mirror"]
+    s0, uv0 = pick_strand(db, cam, 0, +1)
+    s1, uv1 = pick_strand(db, cam, 1, -1)
+    files = tmp / "files"
+    files.mkdir()
+    strokes_file(files / "one.json", [uv0])
+    strokes_file(files / "two.json", [uv0, uv1])
+    strokes_file(files / "size.json", [uv0], size=(300, 300))
+    strokes_file(files / "far.json", [uv0, [[3, 252], [20, 252], [40, 252]]])
+    empty = files / "empty.database"
+    shutil.copytree(db.path, empty)
+    manifest = json.loads((empty / "database.json").read_text())
+    manifest["examples"] = []
+    (empty / "database.json").write_text(json.dumps(manifest))
+    return {"db": db, "cam": cam, "picks": [(0, s0), (1, s1)], "files": files,
+            "cache": tmp / "cache", "cache_db_only": tmp / "cache_db_only", "empty": empty}
+
+
+def graph(world, strokes="two.json", params=None, database=None, camera=None,
+          strokes_node=None):
+    return {
+        "db": {"type": "OpenDatabase", "params": {"path": str(database or world["db"].path)}},
+        "cam": camera or CAMERA,
+        "strokes": strokes_node or {"type": "Strokes",
+                                    "params": {"path": str(world["files"] / strokes)}},
+        "ret": {"type": "Retrieve", "inputs": {"database": "db", "camera": "cam",
+                                              "strokes": "strokes"},
+                "params": params or {}},
+    }
+
+
+def read_outputs(out: Path):
+    from hairgraph.usd_io import read_strands
+
+    doc = json.loads((out / "ret.retrieval.json").read_text())
+    return doc["strokes"], read_strands(out / "ret.matched.usdc")
+
+
+def test_node_contract():
+    assert check_node_type(Retrieve) == []
+
+
+def test_pin_syntax():
+    assert parse_pins(None) == {} and parse_pins("2=bob_chin, 3 = afro") == {1: "bob_chin",
+                                                                             2: "afro"}
+    for bad in ("bob_chin", "0=afro", "x=afro", "2=", "1=a,1=b"):
+        with pytest.raises(hairgraph.errors.DataError):
+            parse_pins(bad)
+
+
+def test_strokes_drawn_along_strands_retrieve_them(world, tmp_path):
+    code, err, out = run(tmp_path, graph(world), world["cache"])
+    assert code == 0, err
+    matches, matched = read_outputs(out)
+    db = world["db"]
+    assert [(m["example_index"], m["strand"]) for m in matches] == world["picks"]
+    assert [m["example"] for m in matches] == ["bob_chin", "afro"]
+    for m in matches:
+        assert m["mean_distance_px"] < 3.0 and not m["pinned"] and not m["mirrored"]
+        assert len(m["candidates"]) == 3  # keep 5, but the database has 4 examples
+        assert all(c["distance_px"] >= m["distance_px"] for c in m["candidates"])
+    assert list(matched.primvars["exampleId"]) == [0, 1]
+    colors = matched.primvars["displayColor"]
+    assert colors.shape == (2, 3) and not np.allclose(colors[0], colors[1])
+    for k, (e, s) in enumerate(world["picks"]):
+        assert np.allclose(matched.strand(k), db.strands(e)[0][s], atol=1e-3)
+    import cv2
+
+    overlay = cv2.imread(str(out / "ret.overlay.png"))
+    assert overlay.shape == (SIZE, SIZE, 3) and (overlay != 235).any()
+
+
+def test_pin_forces_the_example(world, tmp_path):
+    code, err, out = run(tmp_path, graph(world, params={"pin": "1=afro__mirror"}),
+                         world["cache"])
+    assert code == 0, err
+    matches, matched = read_outputs(out)
+    assert matches[0]["example"] == "afro__mirror" and matches[0]["pinned"]
+    assert matches[0]["mirrored"] and matches[0]["candidates"] == []
+    assert (matches[1]["example_index"], matches[1]["strand"]) == world["picks"][1]
+    assert list(matched.primvars["exampleId"]) == [3, 1]
+
+
+def test_projection_is_memoised_across_strokes(world, tmp_path, monkeypatch):
+    calls = {"coarse": 0, "project": 0}
+    coarse, project = Database.coarse, hairgraph.hair.retrieval.project_coarse
+
+    def counting_coarse(self):
+        calls["coarse"] += 1
+        return coarse(self)
+
+    def counting_project(camera, *args, **kwargs):
+        calls["project"] += type(camera).__name__ != "_Replay"
+        return project(camera, *args, **kwargs)
+
+    monkeypatch.setattr(Database, "coarse", counting_coarse)
+    monkeypatch.setattr(hairgraph.hair.retrieval, "project_coarse", counting_project)
+    cache = tmp_path / "cache"
+    shutil.copytree(world["cache_db_only"], cache)  # the database is cached, not projected
+    code, err, out = run(tmp_path / "a", graph(world, "one.json"), cache)
+    assert code == 0, err
+    assert calls == {"coarse": 1, "project": 1}
+    assert len(read_outputs(out)[0]) == 1
+    code, err, out = run(tmp_path / "b", graph(world, "two.json"), cache)
+    assert code == 0, err
+    assert len(read_outputs(out)[0]) == 2  # Retrieve re-cooked for the new stroke ...
+    assert calls == {"coarse": 1, "project": 1}  # ... but reused the projection
+    code, err, out = run(tmp_path / "c", graph(world, "two.json", camera={
+        "type": "ManualCamera", "params": {"width": SIZE, "height": SIZE, "yaw": 10.0}}), cache)
+    assert code == 0, err
+    assert calls == {"coarse": 2, "project": 2}  # a new camera: projected again
+
+
+def test_direction_variant_and_coarse_only(world, tmp_path):
+    code, err, out = run(tmp_path, graph(world, params={"direction": True, "refine": 0,
+                                                        "keep": 2}), world["cache"])
+    assert code == 0, err
+    matches, _ = read_outputs(out)
+    assert [m["example_index"] for m in matches] == [0, 1]
+    assert all(len(m["candidates"]) == 1 for m in matches)
+
+
+@pytest.mark.parametrize("case,needle", [
+    ("no_strokes", "inputs.strokes: there are no strokes"),
+    ("size", "inputs.strokes: the strokes were drawn on a 300x300 image"),
+    ("no_hair", "inputs.camera: the camera sees no hair"),
+    ("pin_unknown", "params.pin: stroke 1: no example named 'bob_chn' in the database "
+                    "(near: bob_chin"),
+    ("pin_stroke", "params.pin: stroke 3 is pinned but there are 2 strokes"),
+    ("pin_syntax", "params.pin: 'afro' is not"),
+    ("far", "stroke 2: no strand of the database comes near it"),
+    ("empty_db", "inputs.database: "),
+])
+def test_errors_exit_2_with_one_line(world, tmp_path, case, needle):
+    g = {
+        "no_strokes": lambda: graph(world, strokes_node={"type": "EmptyStrokes"}),
+        "size": lambda: graph(world, "size.json"),
+        "no_hair": lambda: graph(world, camera={"type": "ManualCamera", "params": {
+            "width": SIZE, "height": SIZE, "origin": [3000.0, 3000.0]}}),
+        "pin_unknown": lambda: graph(world, params={"pin": "1=bob_chn"}),
+        "pin_stroke": lambda: graph(world, params={"pin": "3=afro"}),
+        "pin_syntax": lambda: graph(world, params={"pin": "afro"}),
+        "far": lambda: graph(world, "far.json"),
+        "empty_db": lambda: graph(world, database=world["empty"]),
+    }[case]()
+    code, err, _ = run(tmp_path, g, world["cache"])
+    assert code == 2, err
+    assert "node 'ret'" in err and needle in err, err
+    assert err.count("\n") == 1 and "Traceback" not in err
