@@ -1,0 +1,169 @@
+"""Cut: trim H_c to the photo's hair mask and vary strand lengths (ALGORITHMS §5)."""
+
+from hairgraph.errors import DataError
+from hairgraph.node import Context, Input, Node, Output
+from hairgraph.params import Param
+from hairgraph_nodes._head import head_param
+
+
+class Cut(Node):
+    """Cut strands to the photo's hair mask and shorten them by a random fraction (§5).
+
+    Each strand is cut where it first leaves the mask (dilated by `tolerance`) for two samples
+    running, at the exact crossing, and resampled to its sample count; strands cut shorter than
+    `min_length_mm` are dropped. Samples hidden behind the head (its depth buffer from the
+    camera) are not cut unless `cut_hidden`: the photo says nothing about them. The head is
+    the `database` input's head mesh when that is connected (the head the hair grew around),
+    else the standard head (or the custom one of param `head`). Without a mask only the length
+    variation applies. Primvars (exampleId, rootIndex, displayColor, ...) follow the kept
+    strands.
+    """
+
+    version = 1
+    inputs = [
+        Input("hair", "Strands", "the strands to cut (one sample count for every strand, "
+              "e.g. Grow's output)"),
+        Input("camera", "Camera", "the photo's camera (HeadPose)"),
+        Input("mask", "Mask", "the photo's hair mask (HairMask), the camera's image size; "
+              "without it strands are not cut", optional=True),
+        Input("database", "Database", "the database whose head hides strands (else the "
+              "standard head)", optional=True),
+    ]
+    outputs = [Output("hair", "Strands", "the cut strands (same sample count; strands cut "
+                      "to nothing dropped)")]
+    params = [
+        Param("tolerance", "float", default=3.0, minimum=0.0, maximum=100.0, unit="px",
+              doc="the mask is dilated by this radius before cutting"),
+        Param("cut_hidden", "bool", default=False,
+              doc="also cut samples hidden behind the head (off: hidden samples are kept "
+                  "whatever the mask says)"),
+        Param("remove_outside_roots", "bool", default=False,
+              doc="drop strands whose root is visible and outside the dilated mask (visible "
+                  "scalp); off by default, hairline roots often fall outside a drawn mask"),
+        Param("length_variation", "float", default=0.0, minimum=0.0, maximum=0.9,
+              doc="shorten every strand by a random fraction U(0, this) of its length "
+                  "(ALGORITHMS §5 uses 0.1); 0 turns it off"),
+        Param("variation_neighbours", "int", default=0, minimum=0, maximum=64,
+              doc="smooth the random fractions over this many nearest roots (tapered ends "
+                  "per wisp); 0: independent fractions"),
+        Param("variation_floor_mm", "float", default=10.0, minimum=0.0, unit="mm",
+              doc="the length variation never makes a strand shorter than this"),
+        Param("seed", "int", default=0, minimum=0, doc="seed of the length variation"),
+        Param("min_length_mm", "float", default=5.0, minimum=0.0, unit="mm",
+              doc="strands the mask cuts shorter than this are dropped"),
+        head_param(),
+    ]
+
+    @classmethod
+    def validate(cls, params: dict, inputs: dict) -> None:
+        if params.get("remove_outside_roots") and inputs.get("mask") is None:
+            raise DataError("remove_outside_roots needs the mask input",
+                            field="params.remove_outside_roots")
+        if params.get("head") is not None and inputs.get("database") is not None:
+            raise DataError("the head comes from the database input; give either params.head "
+                            "or the database, not both", field="params.head")
+
+    def compute(self, ctx: Context) -> dict:
+        import time
+
+        import numpy as np
+
+        t0 = time.time()
+        hair = ctx.inputs["hair"]
+        points, report = _fixed_points(hair)
+        valid = np.ones(len(points), bool)
+        mask = ctx.inputs.get("mask")
+        if mask is not None and len(points):
+            points, valid, cut = _cut(ctx, points, mask)
+            report.update(cut)
+        p = ctx.params
+        if p["length_variation"] > 0 and valid.any():
+            from hairgraph.hair.cut import vary_lengths
+
+            ctx.progress(0.8, "length variation")
+            points = vary_lengths(points, valid, p["seed"], p["length_variation"],
+                                  p["variation_floor_mm"], p["variation_neighbours"] or None)
+        out = _kept(hair, points, valid)
+        report.update(strands_out=out.num_strands, dropped=int((~valid).sum()),
+                      length_variation=p["length_variation"], seconds=round(time.time() - t0, 3))
+        _write_report(ctx, report, points, valid)
+        return {"hair": out}
+
+
+def _fixed_points(hair):
+    """``(points (S, n, 3) float32, report)`` of strands sharing one sample count."""
+    from hairgraph.errors import NodeFailure
+
+    if hair.num_strands and not hair.is_fixed():
+        raise NodeFailure("the strands have different point counts; resample them first "
+                          "(Resample node)", field="inputs.hair")
+    n = int(hair.counts[0]) if hair.num_strands else 2
+    points = hair.points.reshape(hair.num_strands, n, 3).copy()
+    return points, {"strands_in": hair.num_strands, "samples": n, "masked": False}
+
+
+def _cut(ctx: Context, points, mask):
+    """Cut to the mask: ``(points, valid, report entries)``; DataError if sizes differ."""
+    from dataclasses import asdict
+
+    import numpy as np
+
+    from hairgraph.errors import NodeFailure
+    from hairgraph.hair.cut import cut_to_mask
+
+    camera = ctx.inputs["camera"]
+    p = ctx.params
+    if mask.shape != (camera.height, camera.width):
+        raise NodeFailure(f"the mask is {mask.shape[1]}x{mask.shape[0]} px but the camera's "
+                          f"image is {camera.width}x{camera.height} px", field="inputs.mask")
+    occluder = None
+    if not p["cut_hidden"] or p["remove_outside_roots"]:
+        ctx.progress(0.1, "head depth buffer")
+        occluder = _head_depth(ctx, camera)
+    ctx.progress(0.3, "cutting")
+    out, valid, rep = cut_to_mask(points, np.ones(len(points), bool), camera, mask,
+                                  tolerance_px=p["tolerance"], occluder_depth=occluder,
+                                  cut_hidden=p["cut_hidden"],
+                                  remove_outside_roots=p["remove_outside_roots"],
+                                  min_length_mm=p["min_length_mm"])
+    return out, valid, {"masked": True, **asdict(rep)}
+
+
+def _head_depth(ctx: Context, camera):
+    """(H, W) float32 depth buffer (mm) of the database's head, or of the standard head."""
+    from hairgraph.hair.camera import head_depth_buffer
+
+    db = ctx.inputs.get("database")
+    if db is not None:
+        mesh = db.head_mesh()
+        return head_depth_buffer(camera, mesh["points"], mesh["faces"])
+    from hairgraph.standard import load_standard, standard_geometry
+
+    head, _, _ = load_standard(standard_geometry(ctx, head=ctx.params["head"]))
+    return head_depth_buffer(camera, head.vertices, head.faces)
+
+
+def _kept(hair, points, valid):
+    """The strands of ``valid``, with their new ``points`` and every primvar following."""
+    import numpy as np
+
+    from hairgraph.strands import Strands
+
+    s, n = points.shape[:2]
+    widths = None if hair.widths is None else hair.widths.reshape(s, n)[valid].reshape(-1)
+    return Strands(points=points[valid].reshape(-1, 3), counts=np.full(int(valid.sum()), n),
+                   widths=widths,
+                   primvars={k: np.asarray(v)[valid] for k, v in hair.primvars.items()},
+                   metadata=dict(hair.metadata), guides=hair.guides)
+
+
+def _write_report(ctx: Context, report: dict, points, valid) -> None:
+    import json
+
+    import numpy as np
+
+    from hairgraph.hair.resample import arc_lengths
+
+    lengths = arc_lengths(points[valid])[:, -1] if valid.any() else np.zeros(0)
+    report["mean_length_out_mm"] = float(lengths.mean()) if lengths.size else 0.0
+    ctx.extra_file("report.json").write_text(json.dumps(report, indent=1) + "\n")

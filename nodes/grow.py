@@ -1,0 +1,169 @@
+"""Grow: the combined hairstyle H_c, grown from the database's standard roots through a 3D
+orientation field (ALGORITHMS §1.5 growth, §4.6)."""
+
+from hairgraph.node import Context, Input, Node, Output
+from hairgraph.params import Param
+
+#: Preview mode grows every PREVIEW_STRIDE-th standard root (about 2,000 of 10,000).
+PREVIEW_STRIDE = 5
+
+
+class Grow(Node):
+    """Grow strands from the database's standard roots through a 3D orientation field (H_c).
+
+    The growth is the database build's own routine (:func:`hairgraph.hair.grow.grow_strands`:
+    RK2 steps of 1 mm, the §1.5 stopping rules, the §4.6 nearest-corner fallback where
+    interpolated vectors cancel), with the signed distance field of the database's head mesh
+    keeping strands outside the head. With ``labels``, each strand's
+    ``exampleId`` is the example of the label at its root (the nearest site voxel of the label
+    volume) and ``displayColor`` that example's colour; without, ``exampleId`` is -1 and every
+    strand gets the plain hair colour.
+    """
+
+    version = 1
+    inputs = [
+        Input("field", "Field3D", "the orientation field and hair volume to grow through "
+              "(Combine's combined field F_c, or one example's field)"),
+        Input("database", "Database", "the database: its standard roots and head"),
+        Input("labels", "Labels", "the combination's labels: each strand's exampleId and "
+              "colour come from the label at its root", optional=True),
+    ]
+    outputs = [Output("hair", "Strands", "the grown strands, `samples` points each, with "
+                      "exampleId, rootIndex and displayColor per strand")]
+    params = [
+        Param("samples", "int", default=100, minimum=2, maximum=1000, unit="points",
+              doc="points per strand, uniform in arc length (the paper's n = 100)"),
+        Param("max_length_mm", "float", default=1000.0, minimum=1.0, maximum=5000.0, unit="mm",
+              doc="longest strand grown (L_max of ALGORITHMS §1.5)"),
+        Param("preview", "bool", default=False,
+              doc=f"grow every {PREVIEW_STRIDE}th standard root only (about 2,000 strands of "
+                  "10,000), for the interactive mode"),
+    ]
+
+    def compute(self, ctx: Context) -> dict:
+        import time
+
+        import numpy as np
+
+        from hairgraph.hair.grow import grow_strands
+        from hairgraph.strands import Strands
+
+        t0 = time.time()
+        p = ctx.params
+        db = ctx.inputs["database"]
+        roots = db.roots()
+        index = np.arange(len(roots.positions))
+        if p["preview"]:
+            index = index[::PREVIEW_STRIDE]
+        ctx.progress(0.05, "head distance field")
+        sdf = _head_sdf(ctx, db)
+        ctx.progress(0.1, f"growing {index.size:,} strands")
+        grown = grow_strands(ctx.inputs["field"], roots.positions[index], roots.normals[index],
+                             samples=p["samples"], sdf=sdf.sample,
+                             max_length_mm=p["max_length_mm"])
+        ctx.progress(0.9, "labels")
+        labels = ctx.inputs.get("labels")
+        primvars = _strand_labels(labels, roots.positions[index])
+        primvars["rootIndex"] = index.astype(np.int32)
+        hair = Strands.from_fixed(grown.points, grown.valid, primvars=primvars,
+                                  metadata={"grow": {"preview": bool(p["preview"])}})
+        _write_report(ctx, grown, index.size, labels is not None, time.time() - t0)
+        return {"hair": hair}
+
+
+def _head_sdf(ctx: Context, db):
+    """The signed distance field of the database's head mesh (the head its examples grew
+    around), on the standard geometry's grid spacing; stored as a memo piece per database."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from hairgraph.hair.head import SDFGrid, head_sdf_grid
+    from hairgraph.standard import SDF_SPACING_MM
+
+    def build(folder):
+        mesh = db.head_mesh()
+        head = SimpleNamespace(vertices=mesh["points"], faces=mesh["faces"])
+        sdf = head_sdf_grid(head, spacing_mm=SDF_SPACING_MM, pad_mm=40.0)
+        np.savez(folder / "sdf.npz", origin=sdf.origin, spacing=sdf.spacing, values=sdf.values)
+
+    key = ctx.input_keys.get("database") or str(db.path.resolve())
+    folder = ctx.memo({"piece": "head-sdf", "database": key, "sdf_mm": SDF_SPACING_MM}, build)
+    with np.load(folder / "sdf.npz") as s:
+        return SDFGrid(origin=s["origin"], spacing=float(s["spacing"]), values=s["values"])
+
+
+def _strand_labels(labels, positions) -> dict:
+    """``exampleId``, ``labelId`` and ``displayColor`` (R,) for roots at ``positions (R, 3)``.
+
+    The label of a root is the label of the nearest site voxel (by voxel index) of the label
+    volume; without labels (or without any site) every strand is unlabelled (-1).
+    """
+    import numpy as np
+
+    from hairgraph.palette import HAIR_COLOR, label_colors
+
+    r = len(positions)
+    if labels is None or not (labels.volume >= 0).any():
+        return {"exampleId": np.full(r, -1, np.int32),
+                "displayColor": np.broadcast_to(HAIR_COLOR, (r, 3)).copy()}
+    site = nearest_sites(labels.volume >= 0, labels.grid.world_to_index(positions))
+    label = labels.volume[tuple(site.T)].astype(np.int32)
+    example = np.array([t.example_index for t in labels.table], np.int32)[label]
+    return {"exampleId": example, "labelId": label, "displayColor": label_colors(example)}
+
+
+def nearest_sites(is_site, voxel, margin: int = 8):
+    """(R, 3) int64 index of the site voxel nearest to each continuous voxel position.
+
+    Parameters
+    ----------
+    is_site : (Nx, Ny, Nz) bool, with at least one True.
+    voxel : (R, 3) float, continuous voxel coordinates (integers are voxel centres).
+    margin : voxels around the roots searched first; roots farther than that from every
+        site in the box are searched against all sites (the answer is exact either way).
+    """
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    shape = np.array(is_site.shape)
+    out = np.clip(np.rint(voxel), 0, shape - 1).astype(np.int64)
+    inside = np.all((voxel > -0.5) & (voxel < shape - 0.5), axis=1)
+    todo = np.flatnonzero(~(inside & is_site[tuple(out.T)]))
+    if todo.size == 0:
+        return out
+    lo = np.clip(np.floor(voxel[todo].min(axis=0)).astype(np.int64) - margin, 0, shape)
+    hi = np.clip(np.ceil(voxel[todo].max(axis=0)).astype(np.int64) + margin + 1, 0, shape)
+    box = tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))
+    sites = np.argwhere(is_site[box]) + lo
+    dist = np.full(todo.size, np.inf)
+    if len(sites):
+        dist, k = cKDTree(sites).query(voxel[todo], k=1)
+        out[todo[np.isfinite(dist)]] = sites[k[np.isfinite(dist)]]
+    far = todo[dist > margin]
+    if far.size:
+        sites = np.argwhere(is_site)
+        out[far] = sites[cKDTree(sites).query(voxel[far], k=1)[1]]
+    return out
+
+
+def _write_report(ctx: Context, grown, attempted: int, labelled: bool, seconds: float) -> None:
+    import json
+
+    import numpy as np
+
+    from hairgraph.hair import grow as g
+
+    reasons = {"occupancy": g.STOP_OCCUPANCY, "grid": g.STOP_GRID, "length": g.STOP_LENGTH,
+               "head": g.STOP_HEAD, "turn": g.STOP_TURN, "weak_field": g.STOP_WEAK}
+    lengths = grown.length_mm[grown.valid]
+    report = {
+        "strands_grown": int(attempted),
+        "valid": int(grown.valid.sum()),
+        "mean_length_mm": float(lengths.mean()) if lengths.size else 0.0,
+        "max_length_mm": float(lengths.max()) if lengths.size else 0.0,
+        "stop_reasons": {k: int(np.sum(grown.stop_reason == v)) for k, v in reasons.items()},
+        "labelled": labelled,
+        "seconds": round(seconds, 3),
+    }
+    ctx.extra_file("report.json").write_text(json.dumps(report, indent=1) + "\n")

@@ -1,0 +1,345 @@
+"""The Grow and Cut nodes in a real graph: a tiny database (one style, 400 roots, 16 samples,
+4 mm fields), Grow through one example's own field, with and without labels, and Cut to a
+mask covering the upper part of the projection, with length variation."""
+
+import json
+from pathlib import Path
+from textwrap import dedent
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from hairgraph.cache import Cache
+from hairgraph.cook import Cooker
+from hairgraph.database import Database
+from hairgraph.errors import DataError
+from hairgraph.graph import load_graph
+from hairgraph.hair.camera import head_depth_buffer, visible_points
+from hairgraph.hair.grow import mean_closest_point_distance
+from hairgraph.hair.head import head_sdf_grid
+from hairgraph.hair.resample import arc_lengths
+from hairgraph.node import Context
+from hairgraph.palette import HAIR_COLOR, label_colors
+from hairgraph.registry import build_registry
+from hairgraph.testing import check_node_type
+from hairgraph.usd_io import read_strands
+from hairgraph.validation import validate_layer
+
+ROOTS, SAMPLES = 400, 16
+SIZE, EDGE_Y = 256, -40.0  # image size (px); the mask keeps the hair above y = -40 mm
+
+#: Test-only node types, loaded from a temporary folder (keeps the shared fixtures untouched).
+FIXTURE_NODES = '''
+import numpy as np
+
+from hairgraph.artifacts.labels import Label, Labels
+from hairgraph.node import Context, Input, Node, Output
+from hairgraph.params import Param
+
+
+class GcExampleField(Node):
+    """One database example's own field, as a Field3D (test data)."""
+
+    inputs = [Input("database", "Database", "the database")]
+    outputs = [Output("field", "Field3D", "example `index`'s field")]
+    params = [Param("index", "int", default=0, minimum=0, doc="the example")]
+
+    def compute(self, ctx: Context) -> dict:
+        return {"field": ctx.inputs["database"].field(ctx.params["index"])}
+
+
+class GcSplitLabels(Node):
+    """Two labels on the field's grid: example 0 for x < 0, example 3 for x > 0 (test data)."""
+
+    inputs = [Input("field", "Field3D", "the field whose grid the labels use")]
+    outputs = [Output("labels", "Labels", "the labels")]
+
+    def compute(self, ctx: Context) -> dict:
+        grid = ctx.inputs["field"].grid
+        x = grid.axis_coords(0)[:, None, None]
+        volume = np.broadcast_to(np.where(x < 0, 0, 1), grid.shape).astype(np.int16).copy()
+        volume[:, :, : grid.shape[2] // 4] = -1  # some voxels are not sites
+        table = [Label("a", 0, 10, 0), Label("b", 3, 20, 1)]
+        return {"labels": Labels(grid=grid, volume=volume, table=table)}
+
+
+class GcUpperMask(Node):
+    """A mask of the image rows above frame-H height `y` (test data)."""
+
+    inputs = [Input("camera", "Camera", "the camera")]
+    outputs = [Output("mask", "Mask", "the mask")]
+    params = [Param("y", "float", default=0.0, doc="height of the edge, mm")]
+
+    def compute(self, ctx: Context) -> dict:
+        cam = ctx.inputs["camera"]
+        v_edge = cam.project(np.array([[0.0, ctx.params["y"], 0.0]]))[0][0, 1]
+        mask = np.zeros((cam.height, cam.width), bool)
+        mask[: int(np.floor(v_edge)) + 1] = True
+        return {"mask": mask}
+'''
+
+GRAPH = f"""
+hairgraph: 1
+name: grow_cut
+nodes:
+  styles:
+    type: GenerateExamples
+    params: {{styles: bob_chin, roots: {ROOTS}, samples: {SAMPLES}, workers: 1}}
+  database:
+    type: BuildDatabase
+    inputs: {{examples: styles}}
+    params: {{grid: 4.0, roots: {ROOTS}, samples: {SAMPLES}, mirror: false, regrow: always,
+              workers: 1, contact_sheet: false}}
+  field: {{type: GcExampleField, inputs: {{database: database}}}}
+  labels: {{type: GcSplitLabels, inputs: {{field: field}}}}
+  grow: {{type: Grow, inputs: {{field: field, database: database}}, params: {{samples: {SAMPLES}}}}}
+  grow_labelled:
+    type: Grow
+    inputs: {{field: field, database: database, labels: labels}}
+    params: {{samples: {SAMPLES}}}
+  camera: {{type: ManualCamera, params: {{width: {SIZE}, height: {SIZE}}}}}
+  mask: {{type: GcUpperMask, inputs: {{camera: camera}}, params: {{y: {EDGE_Y}}}}}
+  cut:
+    type: Cut
+    inputs: {{hair: grow_labelled, camera: camera, mask: mask, database: database}}
+  vary:
+    type: Cut
+    inputs: {{hair: grow, camera: camera}}
+    params: {{length_variation: 0.1, seed: 7}}
+"""
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("grow_cut")
+    nodes = tmp / "nodes"
+    nodes.mkdir()
+    (nodes / "gc_fixture_nodes.py").write_text(FIXTURE_NODES)
+    registry = build_registry(extra_folders=[nodes], entry_points=False)
+    graph_file = tmp / "graph.yaml"
+    graph_file.write_text(dedent(GRAPH).lstrip())
+    graph = load_graph(graph_file, registry=registry)
+    cooker = Cooker(graph, cache_dir=tmp / "cache")
+    out = tmp / "out"
+    cooker.run(out)
+    results = json.loads((out / "cook.json").read_text())["nodes"]
+    files = {name: {k: out / v for k, v in r["outputs"].items()} for name, r in results.items()}
+    db = Database(files["database"]["database"])
+    mesh = db.head_mesh()
+    sdf = head_sdf_grid(SimpleNamespace(vertices=mesh["points"], faces=mesh["faces"]), 2.0)
+    return SimpleNamespace(tmp=tmp, out=out, files=files, db=db, sdf=sdf, graph=graph,
+                           cache=Cache(tmp / "cache"))
+
+
+def read(run, node):
+    return read_strands(run.files[node]["hair"])
+
+
+def report(run, node):
+    return json.loads((run.out / f"{node}.report.json").read_text())
+
+
+def compute(run, node_type, inputs, **params):
+    """Cook ``node_type`` directly (outside the graph) with the defaults plus ``params``."""
+    values = {p.name: p.default for p in node_type.params}
+    values.update(params)
+    work = run.tmp / f"direct-{node_type.name}-{len(list(run.tmp.glob('direct-*')))}"
+    work.mkdir()
+    ctx = Context(node="direct", inputs=inputs, params=values, workdir=work,
+                  memo_store=run.cache.memo_store(),
+                  memo_prefix={"type": node_type.name, "version": node_type.version})
+    out = node_type().compute(ctx)
+    return out, json.loads((work / "report.json").read_text())
+
+
+def head_depth(run, cam):
+    mesh = run.db.head_mesh()
+    return head_depth_buffer(cam, mesh["points"], mesh["faces"])
+
+
+def camera(run):
+    from hairgraph.artifacts import artifact_type
+
+    return artifact_type("Camera").read(run.files["camera"]["camera"], [])
+
+
+def node_types(run):
+    return run.graph.nodes["grow"].type, run.graph.nodes["cut"].type
+
+
+# --------------------------------------------------------------------------------------------
+# Grow
+# --------------------------------------------------------------------------------------------
+
+
+def test_grow_reproduces_the_examples_regrowth(run):
+    hair = read(run, "grow")
+    x, valid = hair.to_fixed(ROOTS)
+    x0, valid0 = run.db.strands(0)
+    assert hair.counts.tolist() == [SAMPLES] * hair.num_strands
+    assert np.mean(valid == valid0) > 0.97
+    d = mean_closest_point_distance(x[valid], x0[valid0], symmetric=True)
+    assert d < 0.5, d  # mm; the field went through one more int8 round trip
+    rep = report(run, "grow")
+    assert rep["strands_grown"] == ROOTS and rep["valid"] == hair.num_strands
+    # The report gives the grown polylines' lengths: 16 samples cut corners a little.
+    assert rep["mean_length_mm"] == pytest.approx(arc_lengths(x[valid])[:, -1].mean(), rel=0.02)
+    assert rep["seconds"] > 0 and not rep["labelled"]
+
+
+def test_grown_strands_stay_outside_the_head(run):
+    for node in ("grow", "grow_labelled", "cut", "vary"):
+        d, _ = run.sdf.sample(read(run, node).points)
+        assert d.min() >= -1.0, (node, d.min())
+
+
+def test_grow_primvars_without_and_with_labels(run):
+    plain = read(run, "grow")
+    assert (plain.primvars["exampleId"] == -1).all()
+    np.testing.assert_allclose(plain.primvars["displayColor"], np.broadcast_to(
+        HAIR_COLOR, (plain.num_strands, 3)), atol=1e-6)
+    labelled = read(run, "grow_labelled")
+    np.testing.assert_array_equal(labelled.primvars["rootIndex"], plain.primvars["rootIndex"])
+    roots = run.db.roots().positions[labelled.primvars["rootIndex"]]
+    example = labelled.primvars["exampleId"]
+    side = np.abs(roots[:, 0]) > 4.0  # clear of the x = 0 voxel boundary
+    np.testing.assert_array_equal(example[side], np.where(roots[side, 0] < 0, 0, 3))
+    np.testing.assert_array_equal(labelled.primvars["labelId"][side], (roots[side, 0] > 0))
+    np.testing.assert_allclose(labelled.primvars["displayColor"], label_colors(example),
+                               atol=1e-6)
+    assert report(run, "grow_labelled")["labelled"]
+
+
+def test_grow_preview_takes_every_fifth_root(run):
+    grow, _ = node_types(run)
+    field = run.db.field(0)
+    out, rep = compute(run, grow, {"field": field, "database": run.db}, samples=SAMPLES,
+                       preview=True)
+    assert rep["strands_grown"] == ROOTS // 5
+    index = out["hair"].primvars["rootIndex"]
+    assert (index % 5 == 0).all() and out["hair"].num_strands == rep["valid"]
+    full = read(run, "grow")
+    x, valid = full.to_fixed(ROOTS)
+    np.testing.assert_allclose(out["hair"].fixed_points(), x[index], atol=1e-4)
+
+
+# --------------------------------------------------------------------------------------------
+# Cut
+# --------------------------------------------------------------------------------------------
+
+
+def _v_edge(cam):
+    return cam.project(np.array([[0.0, EDGE_Y, 0.0]]))[0][0, 1]
+
+
+def test_cut_trims_at_the_mask_and_primvars_follow(run):
+    src, cut = read(run, "grow_labelled"), read(run, "cut")
+    rep = report(run, "cut")
+    assert rep["masked"] and rep["strands_in"] == src.num_strands
+    assert rep["cut"] > 0.2 * src.num_strands  # a bob below the chin line is cut
+    assert rep["strands_out"] == cut.num_strands == src.num_strands - rep["dropped"]
+    assert rep["mean_length_out_mm"] < rep["mean_length_before_mm"]
+    assert cut.counts.tolist() == [SAMPLES] * cut.num_strands
+    # Primvars follow the kept strands; roots never move.
+    order = np.searchsorted(src.primvars["rootIndex"], cut.primvars["rootIndex"])
+    for name in ("exampleId", "labelId", "displayColor"):
+        np.testing.assert_array_equal(cut.primvars[name], src.primvars[name][order])
+    np.testing.assert_array_equal(cut.fixed_points()[:, 0], src.fixed_points()[order, 0])
+    # Visible samples beyond the dilated edge are rare (2 samples running trigger a cut; the
+    # resampled strand may bulge a little); hidden ones are kept whatever the mask says.
+    cam = camera(run)
+    points = cut.fixed_points()
+    visible = visible_points(cam, points, head_depth(run, cam))
+    beyond = cam.project(points)[0][..., 1] > _v_edge(cam) + 3.0 + 1.0
+    assert (beyond & visible)[:, 1:].sum() <= 0.01 * visible.sum()
+    assert (beyond & ~visible).any()  # strands behind the head pass the mask edge
+
+
+def test_cut_hidden_puts_every_cut_tip_on_the_dilated_edge(run):
+    _, cut_type = node_types(run)
+    src = read(run, "grow")
+    cam = camera(run)
+    mask = np.zeros((SIZE, SIZE), bool)
+    mask[: int(np.floor(_v_edge(cam))) + 1] = True
+    out, rep = compute(run, cut_type, {"hair": src, "camera": cam, "mask": mask},
+                       cut_hidden=True, tolerance=2.0, min_length_mm=0.0)
+    hair = out["hair"]
+    assert rep["cut"] > 0 and rep["dropped"] == 0 and hair.num_strands == src.num_strands
+    before = arc_lengths(src.fixed_points())[:, -1]
+    after = arc_lengths(hair.fixed_points())[:, -1]
+    was_cut = after < before - 1e-3
+    assert was_cut.sum() == rep["cut"]
+    edge = np.floor(_v_edge(cam)) + 0.5 + 2.0  # the pixel edge, dilated by the tolerance
+    was_cut &= cam.project(src.fixed_points()[:, 0])[0][:, 1] < edge  # roots inside the mask
+    tip_v = cam.project(hair.fixed_points()[was_cut, -1])[0][:, 1]
+    np.testing.assert_allclose(tip_v, edge, atol=0.6)
+
+
+def test_cut_drops_visible_roots_outside_the_mask(run):
+    _, cut_type = node_types(run)
+    src, cam = read(run, "grow"), camera(run)
+    roots = src.fixed_points()[:, 0]
+    uv = np.rint(cam.project(roots)[0]).astype(int)
+    mask = np.ones((SIZE, SIZE), bool)
+    mask[uv[:, 1], uv[:, 0]] = False  # a hole at every root's pixel: the rest of it is hair
+    out, rep = compute(run, cut_type, {"hair": src, "camera": cam, "mask": mask,
+                                       "database": run.db},
+                       remove_outside_roots=True, tolerance=0.0)
+    visible = visible_points(cam, roots, head_depth(run, cam))
+    assert rep["dropped_root"] == rep["dropped"] == visible.sum() > 0
+    kept = np.isin(src.primvars["rootIndex"], out["hair"].primvars["rootIndex"])
+    np.testing.assert_array_equal(kept, ~visible)  # hidden roots stay
+
+
+def test_length_variation_is_seeded(run):
+    _, cut_type = node_types(run)
+    src, vary, cam = read(run, "grow"), read(run, "vary"), camera(run)
+    rep = report(run, "vary")
+    assert not rep["masked"] and rep["dropped"] == 0 and vary.num_strands == src.num_strands
+    again, _ = compute(run, cut_type, {"hair": src, "camera": cam}, length_variation=0.1,
+                       seed=7)
+    np.testing.assert_array_equal(again["hair"].points, vary.points)
+    other, _ = compute(run, cut_type, {"hair": src, "camera": cam}, length_variation=0.1,
+                       seed=8)
+    assert not np.array_equal(other["hair"].points, vary.points)
+    before = arc_lengths(src.fixed_points())[:, -1]
+    after = arc_lengths(vary.fixed_points())[:, -1]
+    ratio = after / before
+    assert ratio.min() >= 0.88 and ratio.max() <= 1.0 + 1e-5 and ratio.mean() < 0.97
+    np.testing.assert_array_equal(vary.fixed_points()[:, 0], src.fixed_points()[:, 0])
+    plain, _ = compute(run, cut_type, {"hair": src, "camera": cam})
+    np.testing.assert_array_equal(plain["hair"].points, src.points)  # nothing to do
+
+
+def test_mask_of_another_size_is_a_data_error(run):
+    _, cut_type = node_types(run)
+    with pytest.raises(DataError) as exc:
+        compute(run, cut_type, {"hair": read(run, "grow"), "camera": camera(run),
+                                "mask": np.ones((SIZE, SIZE + 8), bool)})
+    assert exc.value.field == "inputs.mask" and "264x256" in str(exc.value)
+
+
+def test_validate_hooks(run):
+    _, cut_type = node_types(run)
+    with pytest.raises(DataError) as exc:
+        cut_type.validate({"remove_outside_roots": True, "head": None},
+                          {"hair": "Strands", "camera": "Camera", "mask": None})
+    assert exc.value.field == "params.remove_outside_roots"
+    with pytest.raises(DataError) as exc:
+        cut_type.validate({"remove_outside_roots": False, "head": "h.json"},
+                          {"database": "Database", "mask": None})
+    assert exc.value.field == "params.head"
+
+
+def test_node_contract(run):
+    for node_type in node_types(run):
+        assert check_node_type(node_type) == []
+
+
+def test_every_written_layer_validates(run):
+    layers = [f for outs in run.files.values() for f in outs.values()
+              if Path(f).suffix == ".usdc"]
+    assert len(layers) >= 4
+    for layer in layers:
+        assert validate_layer(layer) == [], layer
