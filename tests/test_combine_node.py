@@ -16,6 +16,7 @@ from hairgraph.cache import Cache
 from hairgraph.cli import main
 from hairgraph.cook import Cooker
 from hairgraph.database import BuildParams, build_database
+from hairgraph.errors import DataError
 from hairgraph.examples import ExampleSetWriter
 from hairgraph.graph import load_graph
 from hairgraph.node import Context
@@ -88,7 +89,7 @@ def env(tmp_path_factory):
     nodes = tmp / "nodes"
     nodes.mkdir()
     (nodes / "combine_test_nodes.py").write_text(dedent(RETRIEVAL_NODE))
-    return {"db": db, "roots": roots, "tmp": tmp, "nodes": nodes}
+    return {"db": db, "roots": roots, "tmp": tmp, "nodes": nodes, "ctx": ctx}
 
 
 def match(stroke: int, db, example: int, strand: int, name: str | None = None) -> StrokeMatch:
@@ -110,6 +111,10 @@ def cook(env, folder: Path, matches, preview: bool = False) -> Path:
 
 def test_node_contract():
     assert check_node_type(Combine) == []
+    Combine.validate({"costs": [0, 5, 100]}, {})
+    with pytest.raises(DataError, match="costs must not decrease") as err:
+        Combine.validate({"costs": [0, 100, 5]}, {})
+    assert err.value.field == "params.costs"
 
 
 def test_one_label_gives_its_example_exactly(env):
@@ -135,7 +140,8 @@ def test_one_label_in_memory_is_exact(env, tmp_path):
     ctx = Context(node="combine", inputs={"retrieval": Retrieval([match(0, db, 2, 7)]),
                                           "database": db},
                   params={p.name: p.default for p in Combine.params}, workdir=tmp_path,
-                  memo_store=Cache(env["tmp"] / "cache").memo_store())
+                  memo_store=Cache(env["tmp"] / "cache").memo_store(),
+                  memo_prefix={"type": "Combine", "version": Combine.version})
     field = Combine().compute(ctx)["field"]
     own = db.field(2)
     assert field.grid == own.grid and np.array_equal(field.occupancy, own.occupancy)
@@ -163,6 +169,9 @@ def test_two_examples_use_both_and_energy_decreases(env):
         assert rep["moves_accepted"] <= rep["moves_tried"]
     assert report["energy"] <= report["energy_upsampled"] + 1e-6
     assert report["sites"] == int((labels.volume >= 0).sum()) and report["seconds"]["total"] > 0
+    _, _, sdf = load_standard(standard_geometry(env["ctx"], ROOTS, 0))
+    d, _ = sdf.sample(labels.grid.index_to_world(np.argwhere(labels.volume >= 0)))
+    assert (d >= 0).all()  # no site inside the head
     for view in ("front", "side", "top"):
         from hairgraph.image_io import read_image
 
