@@ -14,10 +14,10 @@ class Grow(Node):
     The growth is the database build's own routine (:func:`hairgraph.hair.grow.grow_strands`:
     RK2 steps of 1 mm, the §1.5 stopping rules, the §4.6 nearest-corner fallback where
     interpolated vectors cancel), with the signed distance field of the database's head mesh
-    keeping strands outside the head. With ``labels``, each strand's
-    ``exampleId`` is the example of the label at its root (the nearest site voxel of the label
-    volume) and ``displayColor`` that example's colour; without, ``exampleId`` is -1 and every
-    strand gets the plain hair colour.
+    keeping strands outside the head. With ``labels``, each strand's ``exampleId`` is the
+    example of the label at its root (the nearest site voxel of the label volume), its
+    ``labelId`` that label, and ``displayColor`` the example's colour; without, ``exampleId``
+    is -1 and every strand gets the plain hair colour.
     """
 
     version = 1

@@ -129,7 +129,7 @@ def run(tmp_path_factory):
     mesh = db.head_mesh()
     sdf = head_sdf_grid(SimpleNamespace(vertices=mesh["points"], faces=mesh["faces"]), 2.0)
     return SimpleNamespace(tmp=tmp, out=out, files=files, db=db, sdf=sdf, graph=graph,
-                           cache=Cache(tmp / "cache"))
+                           cooker=cooker, cache=Cache(tmp / "cache"))
 
 
 def read(run, node):
@@ -140,13 +140,15 @@ def report(run, node):
     return json.loads((run.out / f"{node}.report.json").read_text())
 
 
-def compute(run, node_type, inputs, **params):
-    """Cook ``node_type`` directly (outside the graph) with the defaults plus ``params``."""
+def compute(run, node_type, inputs, like=None, **params):
+    """Cook ``node_type`` directly (outside the graph) with the defaults plus ``params``;
+    ``like`` names a graph node whose input keys to reuse (its memo pieces are found)."""
     values = {p.name: p.default for p in node_type.params}
     values.update(params)
     work = run.tmp / f"direct-{node_type.name}-{len(list(run.tmp.glob('direct-*')))}"
     work.mkdir()
-    ctx = Context(node="direct", inputs=inputs, params=values, workdir=work,
+    keys = run.cooker.input_keys(run.graph.nodes[like]) if like else {}
+    ctx = Context(node="direct", inputs=inputs, params=values, workdir=work, input_keys=keys,
                   memo_store=run.cache.memo_store(),
                   memo_prefix={"type": node_type.name, "version": node_type.version})
     out = node_type().compute(ctx)
@@ -180,7 +182,7 @@ def test_grow_reproduces_the_examples_regrowth(run):
     assert hair.counts.tolist() == [SAMPLES] * hair.num_strands
     assert np.mean(valid == valid0) > 0.97
     d = mean_closest_point_distance(x[valid], x0[valid0], symmetric=True)
-    assert d < 0.5, d  # mm; the field went through one more int8 round trip
+    assert d < 0.25, d  # mm (measured 0.07): the field went through one more int8 round trip
     rep = report(run, "grow")
     assert rep["strands_grown"] == ROOTS and rep["valid"] == hair.num_strands
     # The report gives the grown polylines' lengths: 16 samples cut corners a little.
@@ -214,8 +216,8 @@ def test_grow_primvars_without_and_with_labels(run):
 def test_grow_preview_takes_every_fifth_root(run):
     grow, _ = node_types(run)
     field = run.db.field(0)
-    out, rep = compute(run, grow, {"field": field, "database": run.db}, samples=SAMPLES,
-                       preview=True)
+    out, rep = compute(run, grow, {"field": field, "database": run.db}, like="grow",
+                       samples=SAMPLES, preview=True)
     assert rep["strands_grown"] == ROOTS // 5
     index = out["hair"].primvars["rootIndex"]
     assert (index % 5 == 0).all() and out["hair"].num_strands == rep["valid"]
