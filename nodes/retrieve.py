@@ -298,27 +298,39 @@ def _write_overlay(ctx: Context, strokes, strands_uv: np.ndarray, retrieval) -> 
     out = (np.ascontiguousarray(to_display_rgb(image)) if image is not None
            else np.full((h, w, 3), CANVAS_GRAY, np.uint8))
     colors = np.round(255 * label_colors(np.arange(len(strokes)))).astype(int).tolist()
-    shift = 4
+    shift, placed = 4, []
     for k, (stroke, uv, match) in enumerate(zip(strokes.strokes, strands_uv, retrieval.matches,
                                                 strict=True)):
         color = tuple(colors[k])
+        light = tuple(int(c + (255 - c) * 0.55) for c in color)  # the stroke, under ...
+        dark = tuple(int(c * 0.6) for c in color)  # ... the matched strand
         strand = uv[np.all(np.isfinite(uv), axis=1) & (np.abs(uv) < 1e6).all(axis=1)]
-        for poly, thick in ((strand, 1), (stroke, 3)):
+        for poly, thick, ink in ((stroke, 5, light), (strand, 1, dark)):
             if len(poly) >= 2:
                 pts = np.round(poly * (1 << shift)).astype(np.int32)
-                cv2.polylines(out, [pts], False, color, thick, cv2.LINE_AA, shift)
+                cv2.polylines(out, [pts], False, ink, thick, cv2.LINE_AA, shift)
         root = tuple(int(c) for c in np.round(stroke[0]))
         cv2.circle(out, root, 4, color, -1, cv2.LINE_AA)
         _label(out, f"{k + 1}: {match.example} D/m {match.mean_distance_px:.1f}",
-               (root[0] + 6, root[1] - 6), color)
+               (root[0] + 6, root[1] - 6), color, placed)
     write_png(ctx.extra_file("overlay.png"), out)
 
 
-def _label(out: np.ndarray, text: str, org: tuple[int, int], color: tuple) -> None:
+def _label(out: np.ndarray, text: str, org: tuple[int, int], color: tuple,
+           placed: list) -> None:
+    """Draw ``text`` near ``org`` inside the image, moved down past the labels ``placed``
+    (their boxes, appended to)."""
     import cv2
 
     h, w = out.shape[:2]
     (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.4, 1)
-    org = (int(np.clip(org[0], 2, max(2, w - tw - 2))), int(np.clip(org[1], th + 2, h - 2)))
-    cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.4, color, 1, cv2.LINE_AA)
+    x = int(np.clip(org[0], 2, max(2, w - tw - 2)))
+    y = int(np.clip(org[1], th + 2, h - 2))
+    for _ in range(len(placed)):
+        hit = [b for b in placed if b[0] < x + tw and x < b[2] and b[1] < y and y - th - 4 < b[3]]
+        if not hit:
+            break
+        y = max(b[3] for b in hit) + th + 4
+    placed.append((x, y - th - 2, x + tw, y + 2))
+    cv2.putText(out, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 3, cv2.LINE_AA)
+    cv2.putText(out, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, 0.4, color, 1, cv2.LINE_AA)

@@ -101,6 +101,12 @@ def world(tmp_path_factory):
     strokes_file(files / "two.json", [uv0, uv1])
     strokes_file(files / "size.json", [uv0], size=(300, 300))
     strokes_file(files / "far.json", [uv0, [[3, 252], [20, 252], [40, 252]]])
+    import cv2
+
+    photo = np.zeros((SIZE, SIZE, 3), np.uint8)
+    photo[:, :, 2] = np.linspace(0, 255, SIZE, dtype=np.uint8)[None, :]  # a red ramp
+    cv2.imwrite(str(files / "photo.png"), photo)
+    cv2.imwrite(str(files / "small.png"), photo[:100, :120])
     empty = files / "empty.database"
     shutil.copytree(db.path, empty)
     manifest = json.loads((empty / "database.json").read_text())
@@ -111,8 +117,8 @@ def world(tmp_path_factory):
 
 
 def graph(world, strokes="two.json", params=None, database=None, camera=None,
-          strokes_node=None):
-    return {
+          strokes_node=None, photo=None):
+    nodes = {
         "db": {"type": "OpenDatabase", "params": {"path": str(database or world["db"].path)}},
         "cam": camera or CAMERA,
         "strokes": strokes_node or {"type": "Strokes",
@@ -121,6 +127,10 @@ def graph(world, strokes="two.json", params=None, database=None, camera=None,
                                               "strokes": "strokes"},
                 "params": params or {}},
     }
+    if photo:
+        nodes["photo"] = {"type": "Photo", "params": {"path": str(world["files"] / photo)}}
+        nodes["ret"]["inputs"]["image"] = "photo"
+    return nodes
 
 
 def read_outputs(out: Path):
@@ -214,6 +224,18 @@ def test_direction_variant_and_coarse_only(world, tmp_path):
     assert all(len(m["candidates"]) == 1 for m in matches)
 
 
+def test_overlay_on_the_photo(world, tmp_path):
+    import cv2
+
+    code, err, out = run(tmp_path, graph(world, photo="photo.png"), world["cache"])
+    assert code == 0, err
+    overlay = cv2.imread(str(out / "ret.overlay.png"))
+    assert overlay.shape == (SIZE, SIZE, 3)
+    assert overlay[-1, -1, 2] > 200 and overlay[-1, 0, 2] < 30  # the photo's ramp is there
+    matches, _ = read_outputs(out)
+    assert [(m["example_index"], m["strand"]) for m in matches] == world["picks"]
+
+
 @pytest.mark.parametrize("case,needle", [
     ("no_strokes", "inputs.strokes: there are no strokes"),
     ("size", "inputs.strokes: the strokes were drawn on a 300x300 image"),
@@ -224,6 +246,7 @@ def test_direction_variant_and_coarse_only(world, tmp_path):
     ("pin_syntax", "params.pin: 'afro' is not"),
     ("far", "stroke 2: no strand of the database comes near it"),
     ("empty_db", "inputs.database: "),
+    ("image_size", "inputs.image: the image is 120x100 but the camera's is 256x256"),
 ])
 def test_errors_exit_2_with_one_line(world, tmp_path, case, needle):
     g = {
@@ -236,6 +259,7 @@ def test_errors_exit_2_with_one_line(world, tmp_path, case, needle):
         "pin_syntax": lambda: graph(world, params={"pin": "afro"}),
         "far": lambda: graph(world, "far.json"),
         "empty_db": lambda: graph(world, database=world["empty"]),
+        "image_size": lambda: graph(world, photo="small.png"),
     }[case]()
     code, err, _ = run(tmp_path, g, world["cache"])
     assert code == 2, err
