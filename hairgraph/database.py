@@ -259,7 +259,7 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
         parts = {"piece": "example", "example": digest_file(examples.path(i)), "id": i,
                  "spacing": params.grid_mm, "roots": [params.root_count, params.root_seed],
                  "samples": params.samples, "regrow": regrow,
-                 "coarse_factor": params.coarse_factor, "standard": str(standard),
+                 "coarse_factor": params.coarse_factor, "standard": standard.name,
                  "band_mm": params.diffusion_band_mm}
         args = (str(examples.path(i)), i, str(standard), params.grid_mm, params.samples,
                 regrow, params.coarse_factor, params.diffusion_band_mm)

@@ -159,7 +159,7 @@ def generate_examples(ctx, folder: Path, names: list[str], root_count: int = 100
         params = dataclasses.asdict(CATALOGUE[name])
         parts = {"piece": "style", "style": name, "params": params, "samples": samples,
                  "catalogue": source,
-                 "standard": [STANDARD_VERSION, root_count, root_seed, str(standard)]}
+                 "standard": [STANDARD_VERSION, root_count, root_seed, standard.name]}
         pieces.append((parts, (name, str(standard), samples)))
     folders = ctx.memo_map(pieces, _generate_style, workers=workers, label="style")
     writer = ExampleSetWriter(folder)

@@ -74,22 +74,26 @@ class Context:
 
             self.memo_store = MemoStore(self.workdir / ".memo")
 
-    def memo_parts(self, parts: dict) -> dict:
-        """The full name of a piece: ``parts`` plus the node type and version."""
-        return {**self.memo_prefix, **parts}
+    def memo_parts(self, parts: dict, shared: bool = False) -> dict:
+        """The full name of a piece: ``parts`` plus the node type and version (not for a
+        ``shared`` piece, whose ``parts`` carry their own version)."""
+        return dict(parts) if shared else {**self.memo_prefix, **parts}
 
-    def memo_folder(self, parts: dict) -> Path:
+    def memo_folder(self, parts: dict, shared: bool = False) -> Path:
         """Where the memo piece for ``parts`` lives (built or not)."""
-        return self.memo_store.folder(self.memo_parts(parts))
+        return self.memo_store.folder(self.memo_parts(parts, shared))
 
-    def memo(self, parts: dict, build: Callable[[Path], None]) -> Path:
+    def memo(self, parts: dict, build: Callable[[Path], None], shared: bool = False) -> Path:
         """Cache one piece of a long computation (e.g. one example of a database build).
 
         ``build(folder)`` runs only if the piece named by ``parts`` (plus the node type and
         version) is not stored yet, into a temporary folder committed when it returns. A cook
         that is killed part-way resumes from the pieces already stored. Returns the folder.
+        A ``shared`` piece is named by ``parts`` alone, so every node type that needs the same
+        piece (the standard head) finds one copy; its ``parts`` must then name what it is
+        and the version of the code that builds it.
         """
-        return self.memo_store.get(self.memo_parts(parts), build)
+        return self.memo_store.get(self.memo_parts(parts, shared), build)
 
     def memo_map(self, pieces: list[tuple[dict, tuple]], fn: Callable[..., None],
                  workers: int = 2, label: str = "") -> list[Path]:

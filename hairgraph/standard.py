@@ -30,7 +30,8 @@ def standard_geometry(ctx, root_count: int = 10000, root_seed: int = 0,
         from .cache import digest_with_references
 
         parts["head"] = digest_with_references(head)
-    return ctx.memo(parts, lambda folder: _build(folder, root_count, root_seed, head))
+    return ctx.memo(parts, lambda folder: _build(folder, root_count, root_seed, head),
+                    shared=True)
 
 
 def _build(folder: Path, root_count: int, root_seed: int, head_file: str | None) -> None:

@@ -77,3 +77,16 @@ def test_a_killed_build_leaves_no_piece(tmp_path):
         ctx.memo({"i": 9}, dies)
     assert not ctx.memo_folder({"i": 9}).exists()
     assert not list((tmp_path / "cache" / "tmp").iterdir())
+
+
+def test_a_shared_piece_is_one_copy_for_every_node_type(tmp_path):
+    """The standard head is built once, whichever node type asks first."""
+    store = Cache(tmp_path / "cache").memo_store()
+    built = []
+    folders = []
+    for node_type in ("BuildDatabase", "Combine"):
+        ctx = Context(node="n", inputs={}, params={}, workdir=tmp_path, memo_store=store,
+                      memo_prefix={"type": node_type, "version": 1})
+        folders.append(ctx.memo({"piece": "head", "version": 2}, built.append, shared=True))
+        assert ctx.memo_folder({"piece": "head", "version": 2}) != folders[-1]  # not shared
+    assert folders[0] == folders[1] and len(built) == 1
