@@ -310,7 +310,7 @@ def _grid_doc(grid) -> dict:
             "dims": [int(d) for d in grid.dims]}
 
 
-def _head_inside(sdf, grid, head_vertices: np.ndarray) -> np.ndarray:
+def head_inside(sdf, grid, head_vertices: np.ndarray) -> np.ndarray:
     """(Nx, Ny, Nz) bool: voxel centres of ``grid`` inside the head (SDF < 0).
 
     Only the voxels within the head's bounding box are sampled: everything else is outside.
@@ -352,7 +352,7 @@ def _build_example(folder: Path, example_file: str, example_id: int, standard: s
     hair = read_strands(example_file)
     grid = Grid.around(np.concatenate([hair.points, head.vertices]), spacing, pad_mm=10.0,
                        symmetric_x=True, align=coarse_factor)
-    inside = _head_inside(sdf, grid, head.vertices)
+    inside = head_inside(sdf, grid, head.vertices)
     field = field_from_strands(hair.points, hair.counts, grid, head_inside=inside,
                                band_mm=band_mm)
     n_roots = positions.shape[0]

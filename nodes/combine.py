@@ -216,13 +216,13 @@ def label_strands(db, retrieval) -> list[np.ndarray]:
 
 def head_interior(ctx: Context, build: dict, grid) -> np.ndarray:
     """(Nx, Ny, Nz) bool: voxel centres inside the database's head (SDF < 0)."""
-    from hairgraph.database import _head_inside
+    from hairgraph.database import head_inside
     from hairgraph.standard import load_standard, standard_geometry
 
     folder = standard_geometry(ctx, int(build["root_count"]), int(build["root_seed"]),
                                build.get("head"))
     head, _, sdf = load_standard(folder)
-    return _head_inside(sdf, grid, head.vertices)
+    return head_inside(sdf, grid, head.vertices)
 
 
 # ----------------------------------------------------------------------------- report
