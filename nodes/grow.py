@@ -61,6 +61,11 @@ class Grow(Node):
         grown = grow_strands(ctx.inputs["field"], roots.positions[index], roots.normals[index],
                              samples=p["samples"], sdf=sdf.sample,
                              max_length_mm=p["max_length_mm"])
+        if not grown.valid.any():
+            from hairgraph.errors import NodeFailure
+
+            raise NodeFailure(f"no strand grew from the {index.size:,} roots: the field's hair "
+                              "volume does not reach the scalp", field="inputs.field")
         ctx.progress(0.9, "labels")
         labels = ctx.inputs.get("labels")
         primvars = _strand_labels(labels, roots.positions[index])

@@ -226,6 +226,18 @@ def test_grow_preview_takes_every_fifth_root(run):
     np.testing.assert_allclose(out["hair"].fixed_points(), x[index], atol=1e-4)
 
 
+def test_grow_without_any_strand_is_a_data_error(run):
+    from hairgraph.hair.field import OrientationField
+
+    grow, _ = node_types(run)
+    f = run.db.field(0)
+    bald = OrientationField(grid=f.grid, direction=f.direction, occupancy=np.zeros_like(
+        f.occupancy), known=f.known, coherence=f.coherence)
+    with pytest.raises(DataError) as exc:
+        compute(run, grow, {"field": bald, "database": run.db}, like="grow", samples=SAMPLES)
+    assert exc.value.field == "inputs.field" and "no strand grew" in str(exc.value)
+
+
 # --------------------------------------------------------------------------------------------
 # Cut
 # --------------------------------------------------------------------------------------------
