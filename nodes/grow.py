@@ -33,8 +33,8 @@ class Grow(Node):
     params = [
         Param("samples", "int", default=100, minimum=2, maximum=1000, unit="points",
               doc="points per strand, uniform in arc length (the paper's n = 100)"),
-        Param("max_length_mm", "float", default=1000.0, minimum=1.0, maximum=5000.0, unit="mm",
-              doc="longest strand grown (L_max of ALGORITHMS §1.5)"),
+        Param("max_length_mm", "float", default=1000.0, minimum=1.0, maximum=1000.0, unit="mm",
+              doc="longest strand grown (L_max of ALGORITHMS §1.5, capped at 1000 mm)"),
         Param("preview", "bool", default=False,
               doc=f"grow every {PREVIEW_STRIDE}th standard root only (about 2,000 strands of "
                   "10,000), for the interactive mode"),
