@@ -14,7 +14,8 @@ from .errors import ParamError
 
 REQUIRED = object()  # sentinel: a param with no default must be given in the graph
 
-PARAM_TYPES = ("int", "float", "bool", "string", "path", "enum", "floats", "ints")
+PARAM_TYPES = ("int", "float", "bool", "string", "path", "enum", "floats", "ints",
+               "strings")
 PATH_KINDS = ("file", "dir", "glob", "any")
 
 
@@ -25,7 +26,7 @@ class Param:
     Attributes
     ----------
     name : the key in the graph file's ``params`` mapping.
-    type : one of ``int, float, bool, string, path, enum, floats, ints``.
+    type : one of ``int, float, bool, string, path, enum, floats, ints, strings``.
     default : the value when the graph omits it; ``REQUIRED`` makes it mandatory.
     doc : one sentence for ``hairgraph nodes``.
     unit : the unit of the value (``mm``, ``px``, ``deg``, ...), or "".
@@ -99,7 +100,10 @@ class Param:
         return bounds
 
     def _list_schema(self) -> dict:
-        item = {"type": "integer" if self.type == "ints" else "number", **self._bounds()}
+        if self.type == "strings":
+            item = {"type": "string", "minLength": 1}
+        else:
+            item = {"type": "integer" if self.type == "ints" else "number", **self._bounds()}
         schema = {"type": "array", "items": item}
         if self.length is not None:
             schema["minItems"] = schema["maxItems"] = self.length
@@ -160,8 +164,13 @@ class Param:
             raise ParamError("a string cannot contain a NUL byte", field=self.name)
 
     def _coerce_list(self, value: Any) -> list:
+        what = "strings" if self.type == "strings" else "numbers"
         if not isinstance(value, list | tuple):
-            raise ParamError(f"expected a list of numbers, got {value!r}", field=self.name)
+            raise ParamError(f"expected a list of {what}, got {value!r}", field=self.name)
+        if self.type == "strings":
+            for v in value:
+                self._check_string(v)
+            return [str(v) for v in value]
         conv = _as_int if self.type == "ints" else _as_float
         value = [conv(v, self.name) for v in value]
         if self.length is not None and len(value) != self.length:

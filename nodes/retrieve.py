@@ -61,9 +61,9 @@ class Retrieve(Node):
         Param("direction", "bool", default=False,
               doc="the direction-aware distance of ALGORITHMS §3.3 (tangents and root) "
                   "instead of the paper's Eq. 1"),
-        Param("pin", "string", default=None, optional=True,
-              doc='force examples: comma-separated "k=example_name", k the 1-based stroke '
-                  'number (e.g. "2=bob_chin, 3=afro__mirror")'),
+        Param("pin", "strings", default=[],
+              doc='force examples: a list of "k=example_name", k the 1-based stroke number '
+                  '(e.g. ["2=bob_chin", "3=afro__mirror"])'),
         Param("keep", "int", default=5, minimum=1, maximum=20, unit="examples",
               doc="examples reported per stroke: the pick and keep - 1 runners-up"),
         Param("refine", "int", default=4, minimum=0, maximum=20, unit="examples",
@@ -125,12 +125,11 @@ def _check_inputs(inputs: dict) -> None:
                           f"{size[0]}x{size[1]}", field="inputs.image")
 
 
-def parse_pins(text: str | None) -> dict[int, str]:
-    """``"2=bob_chin, 3=afro"`` -> {1: "bob_chin", 2: "afro"} (0-based strokes); syntax only."""
+def parse_pins(items: list[str]) -> dict[int, str]:
+    """``["2=bob_chin", "3=afro"]`` -> {1: "bob_chin", 2: "afro"} (0-based strokes); syntax
+    only."""
     pins: dict[int, str] = {}
-    for item in (text or "").replace(";", ",").split(","):
-        if not item.strip():
-            continue
+    for item in items or []:
         k, sep, name = (s.strip() for s in item.partition("="))
         if not sep or not k.isdigit() or int(k) < 1 or not name:
             raise DataError(f'{item.strip()!r} is not "k=example_name" (k the 1-based stroke '

@@ -50,6 +50,8 @@ def _other(decl, value, folder: Path):
         return next(c for c in decl.choices if c != value)
     if kind in ("int", "float"):
         return _other_number(decl, value)
+    if kind == "strings":
+        return [*value, "1=other"]
     if kind in ("floats", "ints"):
         first = _other_number(decl, value[0] if value else 0)
         return [first, *value[1:]] if value else None

@@ -145,9 +145,9 @@ def test_node_contract():
 
 
 def test_pin_syntax():
-    assert parse_pins(None) == {} and parse_pins("2=bob_chin, 3 = afro") == {1: "bob_chin",
-                                                                             2: "afro"}
-    for bad in ("bob_chin", "0=afro", "x=afro", "2=", "1=a,1=b"):
+    assert parse_pins([]) == {} and parse_pins(["2=bob_chin", "3 = afro"]) == {1: "bob_chin",
+                                                                              2: "afro"}
+    for bad in (["bob_chin"], ["0=afro"], ["x=afro"], ["2="], ["1=a", "1=b"]):
         with pytest.raises(hairgraph.errors.DataError):
             parse_pins(bad)
 
@@ -175,7 +175,7 @@ def test_strokes_drawn_along_strands_retrieve_them(world, tmp_path):
 
 
 def test_pin_forces_the_example(world, tmp_path):
-    code, err, out = run(tmp_path, graph(world, params={"pin": "1=afro__mirror"}),
+    code, err, out = run(tmp_path, graph(world, params={"pin": ["1=afro__mirror"]}),
                          world["cache"])
     assert code == 0, err
     matches, matched = read_outputs(out)
@@ -254,9 +254,9 @@ def test_errors_exit_2_with_one_line(world, tmp_path, case, needle):
         "size": lambda: graph(world, "size.json"),
         "no_hair": lambda: graph(world, camera={"type": "ManualCamera", "params": {
             "width": SIZE, "height": SIZE, "origin": [3000.0, 3000.0]}}),
-        "pin_unknown": lambda: graph(world, params={"pin": "1=bob_chn"}),
-        "pin_stroke": lambda: graph(world, params={"pin": "3=afro"}),
-        "pin_syntax": lambda: graph(world, params={"pin": "afro"}),
+        "pin_unknown": lambda: graph(world, params={"pin": ["1=bob_chn"]}),
+        "pin_stroke": lambda: graph(world, params={"pin": ["3=afro"]}),
+        "pin_syntax": lambda: graph(world, params={"pin": ["afro"]}),
         "far": lambda: graph(world, "far.json"),
         "empty_db": lambda: graph(world, database=world["empty"]),
         "image_size": lambda: graph(world, photo="small.png"),
