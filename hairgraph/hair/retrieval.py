@@ -43,8 +43,10 @@ float rounding can never make a bound exceed the distance it bounds.
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -67,6 +69,21 @@ _LB_FIRST = 3
 _LB_SHRINK = 1.0 - 1e-5
 #: Samples per temporary block in :func:`subsample_bound`.
 _BLOCK_ELEMENTS = 1 << 21
+#: Sample bound: row height (px) of the sample grid, at most this many rows.
+_GRID_ROW = 2.0
+_GRID_MAX_ROWS = 1 << 15
+#: Largest fx of the sample grid key (below 1, so row + fx stays within its row).
+_FX_MAX = 1.0 - 2.0 ** -20
+#: Sample bound radius R = _GRID_SLACK * thr / m (> thr / m: strands with no sample within R
+#: of any stroke point have D >= m R > thr).
+_GRID_SLACK = 1.2
+#: Pilot of the sample bound: every _PILOT_STEP-th stroke point, _PILOT best strands.
+_PILOT_STEP = 4
+_PILOT = 256
+#: Most (stroke point, sample) pairs of one sample bound; beyond, the box bound is used.
+_GRID_BUDGET = 4_000_000
+#: Entries (stroke points x strands) of the sample bound's float32 minimum table per block.
+_DENSE_MAX = 1 << 24
 
 FullStrands = Callable[[int], tuple[np.ndarray, np.ndarray]]
 
@@ -337,6 +354,80 @@ def subsample_bound(
 
 
 @dataclass(eq=False)
+class _Grid:
+    """The projected samples of a strand set sorted by (row, x) for the sample bound (§3.4,
+    KD-tree alternative as a row grid): ``key = row(y) + fx(x)`` with rows of height ``cy``
+    px and fx in [0, 1), so the samples of one row whose x lies in an interval are one
+    contiguous run found by two ``searchsorted``. Both maps are clipped (monotone), so samples
+    outside the covered area still sit in the edge rows / ends and are never missed."""
+
+    key: np.ndarray  # (K,) float64, sorted
+    x: np.ndarray  # (K,) float32 px
+    y: np.ndarray  # (K,) float32 px
+    strand: np.ndarray  # (K,) int32 flat strand index
+    y0: float
+    cy: float
+    rows: int
+    x0: float
+    xw: float
+
+    @classmethod
+    def build(cls, uv: np.ndarray, ok: np.ndarray) -> _Grid:
+        idx = np.flatnonzero(ok)
+        pts = uv[idx].reshape(-1, 2)
+        sub = pts[:: max(1, len(pts) // 65536)].astype(np.float64)
+        lo = np.quantile(sub, 0.001, axis=0) if len(sub) else np.zeros(2)
+        hi = np.quantile(sub, 0.999, axis=0) if len(sub) else np.ones(2)
+        cy = max(_GRID_ROW, float(hi[1] - lo[1]) / _GRID_MAX_ROWS)
+        rows = int(np.clip(np.ceil((hi[1] - lo[1]) / cy), 1, _GRID_MAX_ROWS))
+        grid = cls(np.empty(0), pts[:, 0], pts[:, 1], np.empty(0, np.int32), float(lo[1]), cy,
+                   rows, float(lo[0]), max(float(hi[0] - lo[0]), 1.0))
+        key = grid.row(pts[:, 1]) + grid.fx(pts[:, 0])
+        order = np.argsort(key)
+        grid.key, grid.x, grid.y = key[order], pts[order, 0], pts[order, 1]
+        strand = np.repeat(idx.astype(np.int32), uv.shape[1])
+        grid.strand = strand[order]
+        return grid
+
+    def __post_init__(self):
+        self._buf = np.empty(0, dtype=np.float32)
+        self._lock = threading.Lock()
+
+    @contextmanager
+    def scratch(self, size: int):
+        """A float32 buffer of at least ``size`` (kept between strokes; a fresh one while
+        another thread holds it). Its contents are arbitrary."""
+        if not self._lock.acquire(blocking=False):
+            yield np.empty(size, dtype=np.float32)
+            return
+        try:
+            if len(self._buf) < size:
+                self._buf = np.empty(size, dtype=np.float32)
+            yield self._buf
+        finally:
+            self._lock.release()
+
+    def row(self, y) -> np.ndarray:
+        r = np.floor((np.asarray(y, dtype=np.float64) - self.y0) / self.cy)
+        return np.clip(r, 0, self.rows - 1)
+
+    def fx(self, x) -> np.ndarray:
+        f = (np.asarray(x, dtype=np.float64) - self.x0) / self.xw
+        return np.clip(f, 0.0, _FX_MAX)
+
+    def runs(self, u: np.ndarray, r: float):
+        """Runs of samples covering the squares of half-side ``r`` around the points u (k, 2):
+        start (J,) and length (J,) per run, the point of each run (J,), sorted by point."""
+        r0, r1 = self.row(u[:, 1] - r), self.row(u[:, 1] + r)
+        nr = (r1 - r0).astype(np.int64) + 1
+        pt = np.repeat(np.arange(len(u)), nr)
+        rows = np.repeat(r0, nr) + (np.arange(len(pt)) - np.repeat(np.cumsum(nr) - nr, nr))
+        a = np.searchsorted(self.key, rows + self.fx(u[pt, 0] - r), side="left")
+        b = np.searchsorted(self.key, rows + self.fx(u[pt, 0] + r), side="right")
+        return a, b - a, pt
+
+
+@dataclass(eq=False)
 class _Set:
     """G groups (examples) of B projected strands, flattened to N = G B (group-major)."""
 
@@ -345,6 +436,7 @@ class _Set:
     block: int  # B
     cols: tuple = ()  # lo_x, lo_y, hi_x, hi_y (N,) float32, contiguous
     roots: np.ndarray = field(default=None)  # (N, 2) float32
+    grid: _Grid | None = None  # the samples sorted for the sample bound
 
     @classmethod
     def build(cls, uv: np.ndarray, valid: np.ndarray, block: int) -> _Set:
@@ -464,6 +556,7 @@ def project_coarse(
     for e in range(e_count):
         uv[e] = camera.project(p[e].astype(np.float32, copy=False))[0]
     flat = _Set.build(uv.reshape(-1, n_count, 2), v.reshape(-1), s_count)
+    flat.grid = _Grid.build(flat.uv, flat.valid)
     uv = flat.uv.reshape(uv.shape)
     shape2 = (e_count, s_count, 2)
     lo = np.stack(flat.cols[:2], axis=-1).reshape(shape2)
@@ -544,6 +637,84 @@ def _candidates(st: _Stroke, sset: _Set, thr: float, done: np.ndarray):
     return idx[order], lb_sorted[order]
 
 
+def _sample_bound(st: _Stroke, grid: _Grid, count: int, rad: float, pts=None):
+    """The sample bound ``LB(S) = sum_{i in pts} min(d_i(S), R)`` (all m stroke points by
+    default), with ``d_i(S) = min_j ||u_i - s_j||`` found among the samples within R of u_i
+    (exact there): (touched strands, their LB before the shrink); the others have
+    ``D >= |pts| R``. None when more than _GRID_BUDGET pairs would be needed."""
+    pts = np.arange(st.m) if pts is None else pts
+    rad32 = np.float32(rad)
+    a, length, pt = grid.runs(st.uv[pts].astype(np.float64), float(rad32) * (1 + 1e-4) + 1e-3)
+    total = int(length.sum())
+    if total > _GRID_BUDGET:
+        return None
+    ends = np.cumsum(length)
+    idx = np.arange(total, dtype=np.int64) + np.repeat(a - (ends - length), length)
+    d2 = grid.x[idx]
+    d2 -= np.repeat(st.uv[pts, 0][pt], length)
+    d2 *= d2
+    dy = grid.y[idx]
+    dy -= np.repeat(st.uv[pts, 1][pt], length)
+    dy *= dy
+    d2 += dy
+    sid = grid.strand[idx]
+    pp = np.repeat(pt.astype(np.int64), length)
+    mask = np.zeros(count, dtype=bool)
+    mask[sid] = True
+    touched = np.flatnonzero(mask)
+    block = max(1, _DENSE_MAX // max(1, count))
+    cuts = np.r_[0, np.cumsum(np.bincount(pt, weights=length, minlength=len(pts)))]
+    cuts = cuts.astype(np.int64)[np.r_[np.arange(0, len(pts), block), len(pts)]]
+    lb = np.zeros(len(touched))
+    with grid.scratch(min(block, len(pts)) * count) as buf:
+        for k, (c0, c1) in enumerate(zip(cuts[:-1], cuts[1:], strict=True)):
+            p1 = min(len(pts), (k + 1) * block) - k * block
+            dense = buf[: p1 * count].reshape(p1, count)
+            dense[:, touched] = rad32 * rad32  # only touched entries are read
+            key = sid[c0:c1].astype(np.int64)
+            key += (pp[c0:c1] - k * block) * count
+            np.minimum.at(dense.reshape(-1), key, d2[c0:c1])
+            lb += np.sum(np.sqrt(dense[:, touched]), axis=0, dtype=np.float64)
+    return touched, lb
+
+
+def _grid_candidates(st: _Stroke, sset: _Set, thr: float, done: np.ndarray):
+    """§3.4 step 2 with the sample bound instead of the box bound (None: over budget)."""
+    rad = max(_GRID_SLACK * thr / st.m, 1e-3)
+    found = _sample_bound(st, sset.grid, len(sset.valid), rad)
+    if found is None:
+        return None
+    idx, lb = found
+    if st.direction:
+        r = sset.roots[idx] - st.uv[0]
+        lb = lb + st.lambda_r * np.sqrt(np.sum(r * r, axis=1, dtype=np.float32))
+    lb = lb * _LB_SHRINK - 1e-6 * st.m * rad
+    keep = ~done[idx] & (lb <= thr)
+    idx, lb = idx[keep], lb[keep]
+    order = np.argsort(lb, kind="stable")
+    return idx[order], lb[order]
+
+
+def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray) -> None:
+    """A better threshold before the sample bound: the sample bound on every 4th stroke point
+    with half the radius ranks the strands near the stroke; the best _PILOT of them and each
+    group's best are evaluated exactly (heuristic choice, exact values)."""
+    pts = np.arange(0, st.m, _PILOT_STEP)
+    found = _sample_bound(st, sset.grid, len(sset.valid), 0.5 * thr / st.m, pts)
+    if found is None:
+        return
+    idx, lb = found[0][~done[found[0]]], found[1][~done[found[0]]]
+    if not len(idx):
+        return
+    g = idx // sset.block
+    o = np.lexsort((lb, g))
+    first = o[np.r_[True, g[o][1:] != g[o][:-1]]]
+    near = np.argpartition(lb, min(_PILOT, len(lb)) - 1)[:_PILOT]
+    sel = np.unique(idx[np.r_[first, near]])
+    bests.update(sel, _evaluate(st, sset.uv[sel], thr), sset.block)
+    done[sel] = True
+
+
 def _search(st: _Stroke, sset: _Set, keep: int, extra=()) -> _Bests:
     """§3.4 steps 1-3 on one strand set: the exact best strand of the ``keep`` best groups."""
     groups = len(sset.valid) // sset.block
@@ -557,7 +728,12 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=()) -> _Bests:
     done = np.zeros(len(sset.valid), dtype=bool)
     done[seeds] = True
     thr = bests.threshold(keep)
-    order, lb = _candidates(st, sset, thr, done)
+    found = None
+    if sset.grid is not None:
+        _pilot(st, sset, thr, bests, done)
+        thr = bests.threshold(keep)
+        found = _grid_candidates(st, sset, thr, done)
+    order, lb = _candidates(st, sset, thr, done) if found is None else found
     pos = 0
     while pos < len(order) and lb[pos] <= thr:
         end = min(pos + CHUNK, int(np.searchsorted(lb, thr, side="right")))
