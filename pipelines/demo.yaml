@@ -4,8 +4,10 @@
 #     orientation map and strokes traced from visible strands;
 #   - the photo analysis a real photo gets: the 2D orientation map, the head pose (manual:
 #     a synthetic head has no face for the detector), and the user's strokes loaded from SVG.
-# It grows toward the full single-view pipeline as retrieval, combination and the
-# fine-scale stages land.
+#   - the large-scale structure: per stroke the best example and strand of the database
+#     (Retrieve), their 3D fields combined by the multi-label MRF (Combine), the combined
+#     hairstyle grown from the standard roots (Grow) and cut to the photo's hair mask (Cut).
+# The fine-scale stages (Deform2D, HelixFit, Skin) land next.
 hairgraph: 1
 name: demo
 params:
@@ -46,9 +48,22 @@ nodes:
   inspect:
     type: Inspect
     inputs: {hair: hair}
+  retrieve:
+    type: Retrieve
+    inputs: {database: database, camera: pose.camera, strokes: strokes, image: photo.image}
+  combine:
+    type: Combine
+    inputs: {retrieval: retrieve.retrieval, database: database}
+  grow:
+    type: Grow
+    inputs: {field: combine.field, database: database, labels: combine.labels}
+  cut:
+    type: Cut
+    inputs: {hair: grow, camera: pose.camera, mask: photo.mask, database: database}
 outputs:
   hair: hair.hair
   photo: photo.image
   map: orient.map
   camera: pose.camera
   strokes: strokes.strokes
+  combined: cut.hair
