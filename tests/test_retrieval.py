@@ -337,3 +337,52 @@ def test_directed_tangents():
     np.testing.assert_allclose(np.linalg.norm(t, axis=1), 1, rtol=1e-6)
     assert t[0, 0] == 1 and t[-1, 1] == 1
     assert np.all(directed_tangents(np.zeros((3, 2))) == 0)
+
+
+# ----------------------------------------------------------------------------------------------
+# Sample bound (the grid of projected samples)
+# ----------------------------------------------------------------------------------------------
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=hst.integers(0, 2**32 - 1), m=hst.integers(1, 40), n=hst.integers(1, 30),
+       offset=_coord, spread=hst.floats(0.01, 300), rad=hst.floats(0.0, 400))
+def test_sample_bound_never_exceeds_distances(seed, m, n, offset, spread, rad):
+    from hairgraph.hair import retrieval as rt
+
+    rng = np.random.default_rng(seed)
+    u = (offset + spread * rng.normal(size=(m, 2))).astype(np.float32)
+    s = np.cumsum(spread * 0.3 * rng.normal(size=(50, n, 2)), axis=1).astype(np.float32)
+    s += rng.uniform(-spread, spread, (50, 1, 2)).astype(np.float32) + np.float32(offset)
+    ok = rng.random(50) >= 0.1
+    grid = rt._Grid.build(s, ok)
+    st = rt._as_stroke(u, False, 0.0, 0.0)
+    d = stroke_distance(u, s, ok)
+    touched, lb = rt._sample_bound(st, grid, 50, rad)
+    assert np.all(ok[touched])
+    assert np.all(lb * rt._LB_SHRINK - 1e-6 * m * rad <= d[touched])
+    rest = np.setdiff1d(np.flatnonzero(ok), touched)
+    assert np.all(d[rest] >= m * np.float32(rad) * rt._LB_SHRINK)  # untouched: D >= m R
+    near = np.all(np.min(np.linalg.norm(u[:, None, None] - s[None], axis=-1), axis=2)
+                  < 0.99 * rad, axis=0)  # every stroke point within R: the bound is exact
+    both = np.intersect1d(touched, np.flatnonzero(near & ok))
+    np.testing.assert_allclose(lb[np.searchsorted(touched, both)], d[both], rtol=1e-5)
+
+
+@pytest.mark.parametrize("seed", [4, 5])
+def test_sample_and_box_bounds_give_the_brute_force_result(seed):
+    sdb = SynthDB(20 + seed, invalid_fraction=0.1)
+    camera = CAMERAS[seed]
+    proj = sdb.project(camera, full=False)
+    rng = np.random.default_rng(seed)
+    for k in range(4):
+        stroke = _random_stroke(rng, proj, m=int(rng.integers(4, 60)))
+        direction = k == 3
+        best, arg = _brute_coarse(sdb, proj, stroke, direction=direction)
+        want = [(int(e), int(sdb.root_index[arg[e]]), float(best[e]))
+                for e in np.lexsort((np.arange(12), best))[:6]]
+        for sample_bound in (True, False):
+            res = retrieve(stroke, proj, keep=6, direction=direction, sample_bound=sample_bound)
+            got = [(res.example, res.strand, res.distance)]
+            got += [(c.example, c.strand, c.distance) for c in res.candidates]
+            assert got == want, (k, sample_bound)

@@ -80,6 +80,7 @@ _GRID_SLACK = 1.2
 #: Pilot of the sample bound: every _PILOT_STEP-th stroke point, _PILOT best strands.
 _PILOT_STEP = 4
 _PILOT = 256
+_PILOT_RAD = 0.5
 #: Most (stroke point, sample) pairs of one sample bound; beyond, the box bound is used.
 _GRID_BUDGET = 4_000_000
 #: Entries (stroke points x strands) of the sample bound's float32 minimum table per block.
@@ -700,7 +701,7 @@ def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray)
     with half the radius ranks the strands near the stroke; the best _PILOT of them and each
     group's best are evaluated exactly (heuristic choice, exact values)."""
     pts = np.arange(0, st.m, _PILOT_STEP)
-    found = _sample_bound(st, sset.grid, len(sset.valid), 0.5 * thr / st.m, pts)
+    found = _sample_bound(st, sset.grid, len(sset.valid), _PILOT_RAD * thr / st.m, pts)
     if found is None:
         return
     idx, lb = found[0][~done[found[0]]], found[1][~done[found[0]]]
@@ -715,7 +716,7 @@ def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray)
     done[sel] = True
 
 
-def _search(st: _Stroke, sset: _Set, keep: int, extra=()) -> _Bests:
+def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True) -> _Bests:
     """§3.4 steps 1-3 on one strand set: the exact best strand of the ``keep`` best groups."""
     groups = len(sset.valid) // sset.block
     bests = _Bests(np.full(groups, np.inf), np.full(groups, len(sset.valid), dtype=np.int64))
@@ -729,7 +730,7 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=()) -> _Bests:
     done[seeds] = True
     thr = bests.threshold(keep)
     found = None
-    if sset.grid is not None:
+    if grid and sset.grid is not None:
         _pilot(st, sset, thr, bests, done)
         thr = bests.threshold(keep)
         found = _grid_candidates(st, sset, thr, done)
@@ -792,13 +793,14 @@ class RetrievalResult:
     evaluated: int
 
 
-def _coarse_ranking(projected: ProjectedDatabase, st: _Stroke, keep: int, pin: int | None):
+def _coarse_ranking(projected: ProjectedDatabase, st: _Stroke, keep: int, pin: int | None,
+                    grid: bool = True):
     """Exact coarse pass: [(example, coarse strand, D)] best first, and the evaluated count."""
     sset = projected.coarse_set()
     offset = 0
     if pin is not None:
         sset, offset, keep = sset.part(pin), pin, 1
-    bests = _search(st, sset, keep)
+    bests = _search(st, sset, keep, grid=grid)
     order = np.lexsort((np.arange(len(bests.d)), bests.d))[:keep]
     ranked = [(int(g) + offset, int(bests.arg[g] % sset.block), float(bests.d[g]))
               for g in order if np.isfinite(bests.d[g])]
@@ -830,6 +832,7 @@ def retrieve(
     direction: bool = False,
     lambda_o: float = LAMBDA_O,
     lambda_r: float = LAMBDA_R,
+    sample_bound: bool = True,
 ) -> RetrievalResult:
     """Eq. 2 for one stroke: the best example and strand, by exact best-first search (§3.4).
 
@@ -842,6 +845,8 @@ def retrieve(
         (0, or no ``full_strands`` in ``projected``: the coarse result is returned).
     pin : force this example index (only its strands are searched).
     direction : the §3.3 direction-aware variant (``lambda_o``, ``lambda_r``).
+    sample_bound : prune the coarse pass with the sample bound (default); False uses the box
+        bound alone (same result, slower; kept for comparison).
 
     Returns
     -------
@@ -856,7 +861,7 @@ def retrieve(
         raise RetrievalError(f"keep must be >= 1 and refine >= 0, got {keep} / {refine}")
     if pin is not None and not 0 <= int(pin) < projected.examples:
         raise RetrievalError(f"pin {pin} is not an example index (0..{projected.examples - 1})")
-    ranked, evaluated = _coarse_ranking(projected, st, int(keep), pin)
+    ranked, evaluated = _coarse_ranking(projected, st, int(keep), pin, bool(sample_bound))
     if not ranked:
         raise RetrievalError("no valid strand to retrieve from")
     coarse = [Candidate(e, int(projected.root_index[s]), d, "coarse") for e, s, d in ranked]
