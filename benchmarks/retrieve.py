@@ -4,7 +4,8 @@
 sphere head (generated deterministically on demand, as a database would read them), coarse
 copy every 4th strand and sample plus the tip: 128 x 2,500 x 26. A posed pinhole camera,
 6 strokes (noisy partial copies of projected strands). Prints the per-photo precomputation,
-per-stroke times (coarse pass; refinement of the best 4 examples, with the full-resolution
+per-stroke times (coarse pass with the box bound alone, before, and the sample bound, after;
+refinement of the best 4 examples, with the full-resolution
 projections memoised and cold), peak RSS, and checks the results against brute force.
 
 Plain script (no asserts), synthetic data only:
@@ -123,7 +124,7 @@ def main(profile: bool = False) -> None:
     print(f"per-photo precomputation (project_coarse): {time.perf_counter() - t0:.2f} s "
           "(target <= 5 s)")
     sk = strokes(proj, STROKES)
-    cold, coarse, warm, results = [], [], [], []
+    cold, coarse, box, warm, results = [], [], [], [], []
     for u in sk:
         t0 = time.perf_counter()
         results.append(retrieve(u, proj))
@@ -133,9 +134,14 @@ def main(profile: bool = False) -> None:
         retrieve(u, proj, refine=0)
         coarse.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
+        retrieve(u, proj, refine=0, sample_bound=False)
+        box.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
         retrieve(u, proj)
         warm.append(time.perf_counter() - t0)
-    print(f"per stroke, coarse pass only (refine=0): {ms(coarse)} (target <= 50 ms)")
+    print(f"per stroke, coarse pass only (refine=0), before (box bound): {ms(box)}")
+    print(f"per stroke, coarse pass only (refine=0), after (sample bound): {ms(coarse)} "
+          "(target <= 50 ms)")
     print(f"per stroke, + refinement of 4 examples, projections memoised: {ms(warm)}")
     print(f"per stroke, first time (full strands generated + projected): {ms(cold)}")
     print("evaluated strands per stroke:", [r.evaluated for r in results])

@@ -32,10 +32,18 @@ Dropping strands in the coarse copy has no bound (neighbouring roots carry near-
 strands, §3.4 step 5); dropping samples does: :func:`subsample_bound` gives the exact h_S with
 ``D(U, S') - m h_S <= D(U, S)`` (§3.4 step 4), see :meth:`ProjectedDatabase.subsample_bound`.
 
-Measured (benchmarks/retrieve.py, 128 x 2,500 x 26 coarse, one core): 1.1 s per photo, about
-160 ms per stroke for the coarse pass (the box bound of a long strand is loose, so 15-45 % of
-the strands reach the exact evaluation, which takes 60 % of the time) and 40 ms more for
-refining 4 examples of 10,000 x 100 once their projections are memoised.
+Sample bound (default for the coarse pass): per photo the coarse samples are also sorted by
+(row, x) (:class:`_Grid`, 2 px rows); per stroke, ``LB(S) = sum_i min(d_i(S), R)`` over all m
+stroke points with R = 1.2 thr / m, d_i found among the samples within R of u_i (exact there);
+a strand with no sample within R of any point has D >= m R > thr. A pilot (every 4th point,
+R / 2.4) first evaluates the strands nearest the stroke to lower thr. Over 4M (point, sample)
+pairs, for ``pin`` and for the refinement, the box bound above is used.
+
+Measured (benchmarks/retrieve.py, 128 x 2,500 x 26 coarse, a shared 2-core machine, noisy):
+3.7 s per photo (1.1 s before the sample grid), coarse pass 100-120 ms median per stroke
+(170 ms with the box bound alone: 47k-151k strands reached the exact evaluation, now 5k-23k),
+plus about 40 ms for refining 4 examples of 10,000 x 100 once their projections are memoised.
+Peak RSS 715 MiB (450 MiB before).
 
 Arithmetic is float32 on samples, sums in float64; box bounds are shrunk by a relative 1e-5 so
 float rounding can never make a bound exceed the distance it bounds.
