@@ -168,7 +168,9 @@ def test_progress_bar_on_request(tmp_path, capsys):
 def test_demo_graph_checks_and_documents(capsys):
     from helpers import REPO
 
-    for graph in ("demo.yaml", "build_database.yaml"):
+    graphs = sorted(p.name for p in (REPO / "pipelines").glob("*.yaml"))
+    assert {"demo.yaml", "build_database.yaml", "single_view.yaml"} <= set(graphs)
+    for graph in graphs:
         code, out, _ = run(["check", REPO / "pipelines" / graph], capsys)
         assert code == 0 and ": ok (" in out
 

@@ -1,0 +1,59 @@
+# Single-view hair modelling (Hu et al. 2015) on your own photo: point the graph params at a
+# portrait, its hair mask and your strokes (SVG drawn over the photo, root to tip):
+#
+#   hairgraph run pipelines/single_view.yaml -p photo=me.jpg -p mask=me_mask.png \
+#       -p strokes=me.strokes.svg -p pose=landmarks -o out/me
+#
+# The defaults run on a rendered portrait shipped beside this file (a synthetic head has no
+# face for the detectors, so its pose is given by hand: pose=manual). The database is the
+# built-in procedural one, built through the cache on first use (about 20 min on 2 cores;
+# pipelines/build_database.yaml builds it too, and `-p database=FOLDER` names another).
+# Large-scale structure: Retrieve -> Combine -> Grow -> Cut. The fine-scale stages (Deform2D,
+# HelixFit, Skin) land next.
+hairgraph: 1
+name: single_view
+params:
+  photo: {type: path, default: single_view/portrait.jpg, doc: "the portrait"}
+  mask: {type: path, default: single_view/portrait_mask.png, doc: "its hair mask (white = hair)"}
+  strokes: {type: path, default: single_view/portrait.strokes.svg, doc: "strokes, root to tip"}
+  pose: {type: string, default: manual, doc: "head pose method: landmarks, auto or manual"}
+  yaw: {type: float, default: 20.0, doc: "head turn for pose=manual (degrees)"}
+  database: {type: string, default: "builtin:procedural", doc: "a database folder"}
+nodes:
+  photo:
+    type: Photo
+    params: {path: "${photo}"}
+  mask:
+    type: HairMask
+    inputs: {image: photo.image}
+    params: {method: file, path: "${mask}"}
+  strokes:
+    type: Strokes
+    inputs: {image: photo.image}
+    params: {path: "${strokes}"}
+  pose:
+    type: HeadPose
+    inputs: {image: photo.image}
+    params: {method: "${pose}", yaw: "${yaw}", scale: 2.0, origin: [383.5, 350.0]}
+  orient:
+    type: OrientationMap
+    inputs: {image: photo.image, mask: mask.mask}
+  database:
+    type: OpenDatabase
+    params: {path: "${database}"}
+  retrieve:
+    type: Retrieve
+    inputs: {database: database, camera: pose.camera, strokes: strokes, image: photo.image}
+  combine:
+    type: Combine
+    inputs: {retrieval: retrieve.retrieval, database: database}
+  grow:
+    type: Grow
+    inputs: {field: combine.field, database: database, labels: combine.labels}
+  cut:
+    type: Cut
+    inputs: {hair: grow, camera: pose.camera, mask: mask.mask, database: database}
+outputs:
+  hair: cut.hair
+  map: orient.map
+  camera: pose.camera
