@@ -386,3 +386,75 @@ def test_sample_and_box_bounds_give_the_brute_force_result(seed):
             got = [(res.example, res.strand, res.distance)]
             got += [(c.example, c.strand, c.distance) for c in res.candidates]
             assert got == want, (k, sample_bound)
+
+
+# ----------------------------------------------------------------------------------------------
+# Stored projections
+# ----------------------------------------------------------------------------------------------
+
+
+def _summary(res):
+    return (res.example, res.strand, res.distance, res.level, res.coarse_strand,
+            res.candidates, res.evaluated)
+
+
+@pytest.mark.parametrize("how", ["dict", "npz", "mmap"])
+def test_round_tripped_projection_retrieves_the_same(db, tmp_path, how):
+    from hairgraph.hair.retrieval import ProjectedDatabase
+
+    camera = CAMERAS[4]
+    proj = db.project(camera)
+    proj.subsample_bound(5)
+    arrays = proj.to_arrays()
+    assert {"uv", "lo", "hi", "roots", "valid", "root_index", "sample_index", "grid_key",
+            "grid_x", "grid_y", "grid_strand", "grid_meta", "h_s"} <= set(arrays)
+    if how == "npz":
+        np.savez(tmp_path / "p.npz", **arrays)
+        arrays = np.load(tmp_path / "p.npz")
+    elif how == "mmap":
+        for k, v in arrays.items():
+            np.save(tmp_path / f"{k}.npy", v)
+        arrays = {k: np.load(tmp_path / f"{k}.npy", mmap_mode="r") for k in arrays}
+    back = ProjectedDatabase.from_arrays(arrays, camera, full_strands=db.strands)
+    assert np.array_equal(back.subsample_bound(5), proj.subsample_bound(5), equal_nan=True)
+    assert set(back._h) == {5}  # h_S came back, not recomputed
+    fresh = db.project(camera)  # no memoised full-resolution sets on either side
+    back = ProjectedDatabase.from_arrays(fresh.to_arrays(), camera, full_strands=db.strands)
+    rng = np.random.default_rng(42)
+    for k in range(4):
+        stroke = _random_stroke(rng, fresh, m=int(rng.integers(10, 40)))
+        for kw in ({}, {"direction": True}, {"pin": int(rng.integers(12))},
+                   {"pin": 3, "direction": True}, {"refine": 0, "keep": 6}):
+            assert _summary(retrieve(stroke, back, **kw)) == _summary(retrieve(stroke, fresh,
+                                                                               **kw)), (k, kw)
+
+
+def test_full_store_is_used_for_the_refinement(db):
+    from hairgraph.hair.retrieval import ProjectedDatabase
+
+    camera = CAMERAS[0]
+    proj = db.project(camera)
+    store, made = {}, []
+
+    def full_store(e, make):
+        if e not in store:
+            made.append(e)
+            store[e] = make()
+        return store[e]
+
+    stroke = _random_stroke(np.random.default_rng(3), proj)
+    want = _summary(retrieve(stroke, proj))
+    for _ in range(2):  # a fresh object each time: the second reads the stored sets only
+        back = ProjectedDatabase.from_arrays(proj.to_arrays(), camera, full_strands=db.strands,
+                                             full_store=full_store)
+        assert _summary(retrieve(stroke, back)) == want
+    assert len(made) == len(set(made)) == 4
+
+
+def test_from_arrays_rejects_incomplete_arrays(db):
+    from hairgraph.hair.retrieval import ProjectedDatabase
+
+    arrays = db.project(CAMERAS[0], full=False).to_arrays()
+    del arrays["lo"]
+    with pytest.raises(RetrievalError, match="lacks lo"):
+        ProjectedDatabase.from_arrays(arrays, CAMERAS[0])

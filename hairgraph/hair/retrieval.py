@@ -94,7 +94,14 @@ _GRID_BUDGET = 4_000_000
 #: Entries (stroke points x strands) of the sample bound's float32 minimum table per block.
 _DENSE_MAX = 1 << 24
 
+#: Project full-resolution examples with a sample grid (sample bound in the refinement).
+_FULL_GRID = True
+#: Keys :meth:`ProjectedDatabase.from_arrays` requires.
+_PD_KEYS = ("uv", "lo", "hi", "roots", "valid", "root_index", "sample_index")
+
 FullStrands = Callable[[int], tuple[np.ndarray, np.ndarray]]
+#: ``full_store(e, make) -> arrays`` (see :class:`ProjectedDatabase`).
+FullStore = Callable[[int, Callable[[], dict]], dict]
 
 
 class RetrievalError(DataError):
@@ -402,6 +409,22 @@ class _Grid:
         self._buf = np.empty(0, dtype=np.float32)
         self._lock = threading.Lock()
 
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The grid as arrays (``grid_key``, ``grid_x``, ``grid_y``, ``grid_strand``,
+        ``grid_meta`` = y0, cy, rows, x0, xw)."""
+        meta = np.array([self.y0, self.cy, self.rows, self.x0, self.xw], dtype=np.float64)
+        return {"grid_key": self.key, "grid_x": self.x, "grid_y": self.y,
+                "grid_strand": self.strand, "grid_meta": meta}
+
+    @classmethod
+    def from_arrays(cls, a) -> _Grid | None:
+        """The grid of :meth:`to_arrays` (views of the arrays), or None if ``a`` has none."""
+        if "grid_key" not in a:
+            return None
+        y0, cy, rows, x0, xw = (float(v) for v in np.asarray(a["grid_meta"]))
+        return cls(a["grid_key"], a["grid_x"], a["grid_y"], a["grid_strand"], y0, cy,
+                   int(rows), x0, xw)
+
     @contextmanager
     def scratch(self, size: int):
         """A float32 buffer of at least ``size`` (kept between strokes; a fresh one while
@@ -455,6 +478,20 @@ class _Set:
         cols = tuple(np.ascontiguousarray(c) for c in (lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
         return cls(uv, ok, block, cols, np.ascontiguousarray(uv[:, 0, :]))
 
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """``uv``, ``valid``, ``box`` (4, N) = lo_x, lo_y, hi_x, hi_y, ``roots``, ``block``
+        and the grid's arrays (:meth:`_Grid.to_arrays`) if it has one."""
+        out = {"uv": self.uv, "valid": self.valid, "box": np.stack(self.cols),
+               "roots": self.roots, "block": np.int64(self.block)}
+        return {**out, **(self.grid.to_arrays() if self.grid is not None else {})}
+
+    @classmethod
+    def from_arrays(cls, a) -> _Set:
+        """The set of :meth:`to_arrays` (views of the arrays where they are contiguous)."""
+        box = a["box"]
+        cols = tuple(np.ascontiguousarray(box[k]) for k in range(4))
+        return cls(a["uv"], a["valid"], int(a["block"]), cols, a["roots"], _Grid.from_arrays(a))
+
     def part(self, g: int) -> _Set:
         """Group ``g`` alone (views)."""
         s = slice(g * self.block, (g + 1) * self.block)
@@ -465,6 +502,9 @@ class _Set:
 @dataclass(eq=False)
 class ProjectedDatabase:
     """The coarse copy projected into one photo (§3.4 "per photo"); reused by every stroke.
+
+    Build one with :func:`project_coarse`; store it with :meth:`to_arrays` and reload it with
+    :meth:`from_arrays` (no per-photo work: the arrays are used as they are, e.g. memory-mapped).
 
     Attributes
     ----------
@@ -477,7 +517,11 @@ class ProjectedDatabase:
     sample_index : (n',) int, the full-resolution samples kept.
     camera : the camera used (for the full-resolution refinement).
     full_strands : callable ``e -> (X (R, n, 3) mm, valid (R,))`` or None (no refinement).
-    full_cache : how many projected full-resolution examples are kept.
+    full_cache : how many projected full-resolution examples are kept in memory.
+    full_store : optional persistent store of the projected full-resolution examples,
+        ``full_store(e, make) -> arrays``: the arrays of example ``e``'s projection, calling
+        ``make()`` (which projects ``full_strands(e)``) only when it has none stored yet
+        (e.g. a memo piece per example and photo). None: projected in memory only.
     """
 
     uv: np.ndarray
@@ -490,8 +534,10 @@ class ProjectedDatabase:
     camera: object
     full_strands: FullStrands | None = None
     full_cache: int = 8
+    full_store: FullStore | None = None
     _flat: _Set | None = field(default=None, repr=False)
     _full: OrderedDict = field(default_factory=OrderedDict, repr=False)
+    _h: dict = field(default_factory=dict, repr=False)
 
     @property
     def examples(self) -> int:
@@ -500,13 +546,67 @@ class ProjectedDatabase:
     def coarse_set(self) -> _Set:
         return self._flat
 
-    def full_set(self, e: int) -> _Set:
-        """Example ``e``'s full-resolution strands, projected (memoised, LRU of full_cache)."""
-        if self.full_strands is None:
-            raise RetrievalError("no full-resolution strands were given for the refinement")
-        if e in self._full:
-            self._full.move_to_end(e)
-            return self._full[e]
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """Everything the search needs, as named arrays (for ``np.savez`` or one ``.npy``
+        file each; :meth:`from_arrays` is the inverse).
+
+        Keys: ``uv``, ``lo``, ``hi``, ``roots``, ``valid``, ``root_index``, ``sample_index``
+        (the attributes); ``grid_key``, ``grid_x``, ``grid_y``, ``grid_strand``, ``grid_meta``
+        (the sample grid of the sample bound); ``h_s`` (E, S') float64, the h_S of
+        :meth:`subsample_bound` where computed (NaN rows elsewhere), only if any was. The
+        arrays are the object's own (not copies); the camera and callbacks are not included.
+        """
+        out = {"uv": self.uv, "lo": self.lo, "hi": self.hi, "roots": self.roots,
+               "valid": self.valid, "root_index": self.root_index,
+               "sample_index": self.sample_index}
+        if self._flat.grid is not None:
+            out.update(self._flat.grid.to_arrays())
+        if self._h:
+            h = np.full(self.valid.shape, np.nan)
+            for e, row in self._h.items():
+                h[e] = row
+            out["h_s"] = h
+        return out
+
+    @classmethod
+    def from_arrays(cls, arrays, camera, full_strands: FullStrands | None = None,
+                    full_cache: int = 8, full_store: FullStore | None = None
+                    ) -> ProjectedDatabase:
+        """The projection stored by :meth:`to_arrays`, reused as it is (views: memory-mapped
+        arrays stay memory-mapped; only the (E S',) box columns are made contiguous).
+
+        Parameters
+        ----------
+        arrays : mapping of :meth:`to_arrays`' keys to arrays (a dict, an ``NpzFile``).
+        camera : the camera the projection was made with (for the refinement).
+        full_strands, full_cache, full_store : as in :class:`ProjectedDatabase`.
+
+        Raises
+        ------
+        RetrievalError : missing keys or inconsistent shapes.
+        """
+        missing = [k for k in _PD_KEYS if k not in arrays]
+        if missing:
+            raise RetrievalError(f"stored projection lacks {', '.join(missing)}")
+        a = {k: arrays[k] for k in arrays}
+        uv, valid = a["uv"], a["valid"]
+        if uv.ndim != 4 or uv.shape[3] != 2 or valid.shape != uv.shape[:2] or any(
+                a[k].shape != uv.shape[:2] + (2,) for k in ("lo", "hi", "roots")):
+            raise RetrievalError(f"stored projection: uv {uv.shape} / valid {valid.shape} / "
+                                 f"lo {a['lo'].shape} do not match")
+        e_count, s_count, n_count = uv.shape[:3]
+        cols = tuple(np.ascontiguousarray(a[k][..., c].reshape(-1))
+                     for k, c in (("lo", 0), ("lo", 1), ("hi", 0), ("hi", 1)))
+        flat = _Set(uv.reshape(-1, n_count, 2), valid.reshape(-1), s_count, cols,
+                    a["roots"].reshape(-1, 2), _Grid.from_arrays(a))
+        pd = cls(uv, a["lo"], a["hi"], a["roots"], valid, a["root_index"], a["sample_index"],
+                 camera, full_strands, full_cache, full_store, _flat=flat)
+        if "h_s" in a:
+            h = np.asarray(a["h_s"])
+            pd._h = {e: h[e] for e in range(e_count) if not np.isnan(h[e]).all()}
+        return pd
+
+    def _project_full(self, e: int) -> _Set:
         x, valid = self.full_strands(e)
         x = np.asarray(x, dtype=np.float32)
         if x.ndim != 3 or x.shape[2] != 3 or np.shape(valid) != (len(x),):
@@ -514,6 +614,22 @@ class ProjectedDatabase:
                                  f"{np.shape(valid)} are not (R, n, 3) / (R,)")
         uv = self.camera.project(x)[0].astype(np.float32, copy=False)
         sset = _Set.build(uv, valid, len(x))
+        if _FULL_GRID:
+            sset.grid = _Grid.build(sset.uv, sset.valid)
+        return sset
+
+    def full_set(self, e: int) -> _Set:
+        """Example ``e``'s full-resolution strands, projected (memoised, LRU of full_cache;
+        from ``full_store`` if given)."""
+        if self.full_strands is None:
+            raise RetrievalError("no full-resolution strands were given for the refinement")
+        if e in self._full:
+            self._full.move_to_end(e)
+            return self._full[e]
+        if self.full_store is None:
+            sset = self._project_full(e)
+        else:
+            sset = _Set.from_arrays(self.full_store(e, lambda: self._project_full(e).to_arrays()))
         self._full[e] = sset
         while len(self._full) > max(1, self.full_cache):
             self._full.popitem(last=False)
@@ -521,10 +637,13 @@ class ProjectedDatabase:
 
     def subsample_bound(self, e: int) -> np.ndarray:
         """(S',) float64 px: h_S of example ``e``'s coarse strands against their full-resolution
-        strands (§3.4 step 4), with the coarse copy's own samples as the kept ones."""
-        full = self.full_set(e)
-        ok = self.valid[e] & full.valid[self.root_index]
-        return subsample_bound(full.uv[self.root_index], self.uv[e], ok)
+        strands (§3.4 step 4), with the coarse copy's own samples as the kept ones (computed
+        once per example; part of :meth:`to_arrays`)."""
+        if e not in self._h:
+            full = self.full_set(e)
+            ok = self.valid[e] & full.valid[self.root_index]
+            self._h[e] = subsample_bound(full.uv[self.root_index], self.uv[e], ok)
+        return self._h[e]
 
 
 def project_coarse(
@@ -576,7 +695,7 @@ def project_coarse(
         raise RetrievalError(f"coarse copy: root_index {ri.shape} / sample_index {si.shape} "
                              f"do not match S' = {s_count}, n' = {n_count}")
     return ProjectedDatabase(uv, lo, hi, flat.roots.reshape(shape2), flat.valid.reshape(v.shape),
-                             ri, si, camera, full_strands, full_cache, flat)
+                             ri, si, camera, full_strands, full_cache, _flat=flat)
 
 
 # ----------------------------------------------------------------------------------------------
