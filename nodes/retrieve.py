@@ -3,8 +3,13 @@
 The work is :mod:`hairgraph.hair.retrieval`; this node adds what a graph needs around it:
 
 * **Per photo, once.** The coarse copy projected under the camera (``project_coarse``) is a
-  memo piece named after the database and camera input keys only, its arrays stored as
-  ``projection.npz``: adding or editing a stroke re-cooks the node but reuses the projection.
+  memo piece named after the database and camera input keys only, holding
+  ``ProjectedDatabase.to_arrays()`` (projected samples, boxes, roots, the sample grid) as one
+  ``.npy`` per array: adding or editing a stroke re-cooks the node and memory-maps the stored
+  projection (``ProjectedDatabase.from_arrays``, no per-photo work). Each example's
+  full-resolution strands, projected (with their own sample grid) the first time the example
+  is refined, are a memo piece of their own, so a re-cook does not read or project them
+  again.
 * **Stroke spacing (§3.2).** Strokes arrive resampled every 5 px by the Strokes node, the
   spacing of the full-resolution strands. The coarse pass (every 4th strand and sample) ranks
   the examples with the stroke resampled every :data:`COARSE_SPACING_PX` = 10 px, as §3.2
@@ -34,8 +39,9 @@ from hairgraph.params import Param
 
 #: Arc-length spacing of the stroke in the coarse pass (§3.2: ~10 px against the coarse copy).
 COARSE_SPACING_PX = 10.0
-#: File of the projection memo piece.
-PROJECTION_FILE = "projection.npz"
+#: Layout of the projection memo pieces (one ``.npy`` per array of
+#: ``ProjectedDatabase.to_arrays``, read memory-mapped).
+PROJECTION_FORMAT = 2
 #: Background of the overlay without a photo (sRGB level).
 CANVAS_GRAY = 235
 
@@ -86,7 +92,8 @@ class Retrieve(Node):
         pins = resolve_pins(parse_pins(ctx.params["pin"]), db.names, len(strokes))
         full = functools.lru_cache(maxsize=8)(db.strands)
         ctx.progress(0.0, "projecting the coarse copy")
-        projected = load_projection(ctx, db, camera, full)
+        parts = projection_parts(ctx, db, camera)
+        projected = load_projection(ctx, parts, db, camera, full)
         results = []
         for k, stroke in enumerate(strokes.strokes):
             ctx.progress(0.1 + 0.8 * k / len(strokes), f"stroke {k + 1} of {len(strokes)}")
@@ -97,7 +104,8 @@ class Retrieve(Node):
             _check_near(k, ranked[0], len(stroke), db.names, ctx.params["max_mean_distance"])
             results.append(ranked)
         retrieval = _retrieval(results, strokes, db, pins)
-        matched, strands_uv = _matched(results, full, camera)
+        matched, strands_uv = _matched(
+            results, lambda e, s: strand_points(ctx, parts, full, e, s), camera)
         ctx.progress(0.95, "overlay")
         _write_overlay(ctx, strokes, strands_uv, retrieval)
         return {"retrieval": retrieval, "matched": matched}
@@ -167,24 +175,15 @@ def _check_near(k: int, best, m: int, names: list[str], limit: float) -> None:
 # ------------------------------------------------------------------------------- projection
 
 
-class _Replay:
-    """A stand-in camera for ``project_coarse`` that returns the stored projection.
+def save_arrays(folder: Path, arrays: dict) -> None:
+    """One uncompressed ``<name>.npy`` per array (read back memory-mapped)."""
+    for name, value in arrays.items():
+        np.save(folder / f"{name}.npy", np.asarray(value))
 
-    It is handed points that carry only their example index (a zero-stride view, no memory),
-    so the projection's boxes and roots are rebuilt by the public API from the stored uv."""
 
-    def __init__(self, uv: np.ndarray) -> None:
-        self.uv = uv
-
-    def project(self, X):
-        X = np.asarray(X)
-        if X.shape == self.uv.shape[:-1] + (3,):  # every example at once
-            uv = self.uv
-        elif X.shape == self.uv.shape[1:-1] + (3,):  # one example
-            uv = self.uv[int(X[(0,) * X.ndim])]
-        else:
-            raise ValueError(f"stored projection {self.uv.shape} cannot answer {X.shape}")
-        return uv, np.broadcast_to(np.float32(1.0), uv.shape[:-1])
+def load_arrays(folder: Path) -> dict:
+    """The arrays of :func:`save_arrays`, memory-mapped (read only)."""
+    return {f.stem: np.load(f, mmap_mode="r") for f in sorted(folder.glob("*.npy"))}
 
 
 def _build_projection(folder: Path, db, camera) -> None:
@@ -196,32 +195,52 @@ def _build_projection(folder: Path, db, camera) -> None:
     w, h = camera.image_size
     u, v = pd.uv[..., 0], pd.uv[..., 1]
     inside = pd.valid[..., None] & (u >= -0.5) & (u < w - 0.5) & (v >= -0.5) & (v < h - 0.5)
-    np.savez(folder / PROJECTION_FILE, uv=pd.uv, valid=pd.valid, root_index=pd.root_index,
-             sample_index=pd.sample_index, inside=np.int64(inside.sum()))
+    save_arrays(folder, {**pd.to_arrays(), "inside": np.int64(inside.sum())})
 
 
-def load_projection(ctx: Context, db, camera, full_strands):
-    """The photo's :class:`ProjectedDatabase`, from the memo piece (built once per database
-    and camera), with ``full_strands`` for the refinement."""
+def projection_parts(ctx: Context, db, camera) -> dict:
+    """The name of the projection memo piece: the database and camera input keys only."""
+    return {"piece": "projection", "format": PROJECTION_FORMAT,
+            "database": ctx.input_keys.get("database") or str(db.path),
+            "camera": ctx.input_keys.get("camera") or json.dumps(camera.to_dict(), default=str)}
+
+
+def _full_parts(parts: dict, e: int) -> dict:
+    """The name of example ``e``'s full-resolution memo piece."""
+    return {**parts, "piece": "full_projection", "example": int(e)}
+
+
+def load_projection(ctx: Context, parts: dict, db, camera, full_strands):
+    """The photo's :class:`ProjectedDatabase`, from the memo piece ``parts`` (built once per
+    database and camera), with ``full_strands`` for the refinement; the projected
+    full-resolution examples are memo pieces too (one per example, built when first refined,
+    with the example's points for :func:`_matched`)."""
     from hairgraph.hair import retrieval
 
-    parts = {"piece": "projection",
-             "database": ctx.input_keys.get("database") or str(db.path),
-             "camera": ctx.input_keys.get("camera") or json.dumps(camera.to_dict(), default=str)}
-    folder = ctx.memo(parts, lambda f: _build_projection(f, db, camera))
-    with np.load(folder / PROJECTION_FILE) as data:
-        uv, valid, inside = data["uv"], data["valid"], int(data["inside"])
-        root_index, sample_index = data["root_index"], data["sample_index"]
-    if inside == 0:
+    arrays = load_arrays(ctx.memo(parts, lambda f: _build_projection(f, db, camera)))
+    if int(arrays.pop("inside")) == 0:
         raise NodeFailure(f"the camera sees no hair of the database: no projected strand "
                           f"sample falls inside its {camera.image_size[0]}x"
                           f"{camera.image_size[1]} image", field="inputs.camera")
-    index = np.broadcast_to(np.arange(len(uv), dtype=np.float32)[:, None, None, None],
-                            uv.shape[:-1] + (3,))
-    pd = retrieval.project_coarse(_Replay(uv), index, valid, root_index=root_index,
-                                  sample_index=sample_index, full_strands=full_strands)
-    pd.camera = camera  # the refinement projects full-resolution strands with the real one
-    return pd
+
+    def build_full(folder: Path, e: int, make) -> None:
+        save_arrays(folder, {**make(), "points": full_strands(e)[0]})
+
+    def full_store(e: int, make) -> dict:
+        folder = ctx.memo(_full_parts(parts, e), lambda f: build_full(f, e, make))
+        return {k: v for k, v in load_arrays(folder).items() if k != "points"}
+
+    return retrieval.ProjectedDatabase.from_arrays(arrays, camera, full_strands=full_strands,
+                                                   full_store=full_store)
+
+
+def strand_points(ctx: Context, parts: dict, full_strands, e: int, s: int) -> np.ndarray:
+    """Example ``e``'s full-resolution strand ``s`` (n, 3) mm: from the example's memo piece
+    if it was refined, else read from the database."""
+    if ctx.memo_store.is_complete(ctx.memo_parts(_full_parts(parts, e))):
+        folder = ctx.memo_folder(_full_parts(parts, e))
+        return np.array(np.load(folder / "points.npy", mmap_mode="r")[s])
+    return full_strands(e)[0][s]
 
 
 # -------------------------------------------------------------------------------- retrieval
@@ -269,12 +288,13 @@ def _retrieval(results: list, strokes, db, pins: dict):
     return Retrieval(matches)
 
 
-def _matched(results: list, full_strands, camera):
-    """The chosen strand of every stroke as Strands, and their projections (K, n, 2) px."""
+def _matched(results: list, points, camera):
+    """The chosen strand of every stroke as Strands (``points(e, s) -> (n, 3)`` mm), and their
+    projections (K, n, 2) px."""
     from hairgraph.palette import label_colors
     from hairgraph.strands import Strands
 
-    x = np.stack([full_strands(r[0].example)[0][r[0].strand] for r in results])
+    x = np.stack([points(r[0].example, r[0].strand) for r in results])
     k = len(results)
     hair = Strands.from_fixed(x, primvars={
         "exampleId": np.array([r[0].example for r in results], np.int32),

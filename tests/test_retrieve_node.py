@@ -186,33 +186,44 @@ def test_pin_forces_the_example(world, tmp_path):
 
 
 def test_projection_is_memoised_across_strokes(world, tmp_path, monkeypatch):
-    calls = {"coarse": 0, "project": 0}
+    from hairgraph.hair.retrieval import _Grid
+
+    calls = {"coarse": 0, "project": 0, "grid": 0, "strands": 0}
     coarse, project = Database.coarse, hairgraph.hair.retrieval.project_coarse
+    strands, grid = Database.strands, _Grid.build.__func__
 
-    def counting_coarse(self):
-        calls["coarse"] += 1
-        return coarse(self)
+    def counting(name, fn):
+        def wrapper(*args, **kwargs):
+            calls[name] += 1
+            return fn(*args, **kwargs)
+        return wrapper
 
-    def counting_project(camera, *args, **kwargs):
-        calls["project"] += type(camera).__name__ != "_Replay"
-        return project(camera, *args, **kwargs)
-
-    monkeypatch.setattr(Database, "coarse", counting_coarse)
-    monkeypatch.setattr(hairgraph.hair.retrieval, "project_coarse", counting_project)
+    monkeypatch.setattr(Database, "coarse", counting("coarse", coarse))
+    monkeypatch.setattr(Database, "strands", counting("strands", strands))
+    monkeypatch.setattr(hairgraph.hair.retrieval, "project_coarse", counting("project", project))
+    monkeypatch.setattr(_Grid, "build", classmethod(counting("grid", grid)))
     cache = tmp_path / "cache"
     shutil.copytree(world["cache_db_only"], cache)  # the database is cached, not projected
     code, err, out = run(tmp_path / "a", graph(world, "one.json"), cache)
     assert code == 0, err
-    assert calls == {"coarse": 1, "project": 1}
-    assert len(read_outputs(out)[0]) == 1
+    # the coarse copy's grid, and one per refined example (all 4: keep 5, refine 4)
+    assert calls == {"coarse": 1, "project": 1, "grid": 5, "strands": 4}
+    first = read_outputs(out)[0]
+    assert len(first) == 1
     code, err, out = run(tmp_path / "b", graph(world, "two.json"), cache)
     assert code == 0, err
-    assert len(read_outputs(out)[0]) == 2  # Retrieve re-cooked for the new stroke ...
-    assert calls == {"coarse": 1, "project": 1}  # ... but reused the projection
+    second = read_outputs(out)[0]
+    assert len(second) == 2  # Retrieve re-cooked for the new stroke ...
+    assert second[0] == first[0] and [(m["example_index"], m["strand"]) for m in second] == \
+        world["picks"]
+    # ... but loaded the projection, its sample grid and the projected full-resolution
+    # examples (and the matched strands) from the memo pieces
+    assert calls == {"coarse": 1, "project": 1, "grid": 5, "strands": 4}
     code, err, out = run(tmp_path / "c", graph(world, "two.json", camera={
         "type": "ManualCamera", "params": {"width": SIZE, "height": SIZE, "yaw": 10.0}}), cache)
     assert code == 0, err
-    assert calls == {"coarse": 2, "project": 2}  # a new camera: projected again
+    assert calls["coarse"] == 2 and calls["project"] == 2  # a new camera: projected again
+    assert calls["grid"] == 10 and calls["strands"] == 8
 
 
 def test_direction_variant_and_coarse_only(world, tmp_path):
