@@ -233,7 +233,7 @@ def _band_problem(sites, in_band, labels, directions, strands, grid, sm, d_max, 
     p, q = sites.edges[:, 0], sites.edges[:, 1]
     inside = in_band[p] & in_band[q]
     edges = np.stack([band_index[p[inside]], band_index[q[inside]]], axis=1)
-    return MRFProblem(unary, fields, edges, sm), idx
+    return MRFProblem(unary, fields, edges, sm, allowed=mask), idx
 
 
 def combine_fields(

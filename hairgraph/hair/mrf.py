@@ -208,12 +208,15 @@ class MRFProblem:
     fields : (K, N, 3) float32, label k's field at site p (unit vectors or zeros).
     edges : (E, 2) int64 pairs (p, q).
     smooth : Smoothness parameters.
+    allowed : optional (N, K) bool; the expansion moves never give a site a label it does
+        not allow (use it for labels ruled out at a site: their moves then stay local).
     """
 
     unary: np.ndarray
     fields: np.ndarray
     edges: np.ndarray
     smooth: Smoothness = field(default_factory=Smoothness)
+    allowed: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.unary = np.ascontiguousarray(self.unary, dtype=np.float64)
@@ -222,6 +225,10 @@ class MRFProblem:
         n, k = self.unary.shape
         if self.fields.shape != (k, n, 3):
             raise ValueError(f"MRFProblem: fields {self.fields.shape}, want {(k, n, 3)}")
+        if self.allowed is not None:
+            self.allowed = np.asarray(self.allowed, dtype=bool)
+            if self.allowed.shape != (n, k):
+                raise ValueError(f"MRFProblem: allowed {self.allowed.shape}, want {(n, k)}")
         self.p = np.ascontiguousarray(self.edges[:, 0])
         self.q = np.ascontiguousarray(self.edges[:, 1])
 
@@ -269,6 +276,61 @@ class MRFProblem:
         x_p = 0 keeps l_p, x_p = 1 switches to alpha (:meth:`fusion_move` with a constant
         proposal; D = V(α, α) = 0)."""
         return self.fusion_move(labels, alpha, mode)
+
+    def active_expansion_move(self, labels: np.ndarray, alpha: int, mode: str = "truncate"):
+        """The expansion of ``alpha`` restricted to the sites where it changes something.
+
+        Active sites: label != alpha and alpha allowed (``allowed``, default everywhere). The
+        other sites keep their label whatever x is (x_p = 0); an edge from an active site p to
+        such a site q (label b) adds V(l_p, b) to u0_p and V(alpha, b) to u1_p exactly, and
+        edges between inactive sites are constant. Only the edges with an active end are
+        gathered, so the move costs O(active sites), and its binary energy equals the
+        energy of :meth:`expansion_move` (same truncation of the active-active edges) up to a
+        constant.
+
+        Returns
+        -------
+        move : BinaryMove on the active sites (``const`` holds the truncated A of its arcs'
+            edges only); idx : (M,) int64, the active sites (x_i -> site idx[i]).
+        """
+        labels = np.asarray(labels, dtype=np.int64)
+        active = labels != alpha
+        if self.allowed is not None:
+            active &= self.allowed[:, alpha]
+        idx = np.flatnonzero(active)
+        sub = np.full(self.n_sites, -1, dtype=np.int64)
+        sub[idx] = np.arange(idx.size)
+        sel = np.flatnonzero(active[self.p] | active[self.q])
+        p, q = self.p[sel], self.q[sel]
+        a, b = labels[p], labels[q]
+        A = self.pair_cost(a, b, p, q)
+        B = self.pair_cost(a, alpha, p, q)
+        C = self.pair_cost(alpha, b, p, q)
+        sp, sq = sub[p], sub[q]
+        both = (sp >= 0) & (sq >= 0)
+        only_p = (sp >= 0) & ~both
+        only_q = (sq >= 0) & ~both
+        m = idx.size
+        u0 = self.unary[idx, labels[idx]].copy()
+        u1 = self.unary[idx, alpha].copy()
+        u0 += np.bincount(sp[only_p], weights=A[only_p], minlength=m)
+        u1 += np.bincount(sp[only_p], weights=C[only_p], minlength=m)
+        u0 += np.bincount(sq[only_q], weights=A[only_q], minlength=m)
+        u1 += np.bincount(sq[only_q], weights=B[only_q], minlength=m)
+        A, B, C, sp, sq = A[both], B[both], C[both], sp[both], sq[both]
+        if mode == "truncate":
+            np.minimum(A, B + C, out=A)
+        elif mode == "majorize":
+            half = 0.5 * np.maximum(A - B - C, 0.0)
+            B += half
+            C += half
+        else:
+            raise ValueError(f"active_expansion_move: unknown mode '{mode}'")
+        u1 += np.bincount(sp, weights=C - A, minlength=m)
+        u1 -= np.bincount(sq, weights=C, minlength=m)
+        w = B + C - A
+        keep = w > 0
+        return BinaryMove(u0, u1, sp[keep], sq[keep], w[keep], float(A.sum())), idx
 
     def swap_move(self, labels: np.ndarray, alpha: int, beta: int) -> tuple:
         """The α-β swap of ``labels`` (Boykov et al. 2001): the sites labelled alpha or beta
@@ -510,8 +572,15 @@ def _accept(problem: MRFProblem, labels, new, energy):
 
 def _try_expansion(problem: MRFProblem, labels, alpha, energy, scale, mode):
     """One expansion of ``alpha``: the new (labels, energy) if it lowers the energy."""
-    x, _ = problem.expansion_move(labels, alpha, mode).solve(scale)
-    return _accept(problem, labels, np.where(x, alpha, labels), energy)
+    move, idx = problem.active_expansion_move(labels, alpha, mode)
+    if idx.size == 0:
+        return None
+    x, _ = move.solve(scale)
+    if not x.any():
+        return None
+    new = labels.copy()
+    new[idx[x]] = alpha
+    return _accept(problem, labels, new, energy)
 
 
 def _try_swap(problem: MRFProblem, labels, alpha, beta, energy, scale):
