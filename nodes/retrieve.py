@@ -182,8 +182,10 @@ def save_arrays(folder: Path, arrays: dict) -> None:
 
 
 def load_arrays(folder: Path) -> dict:
-    """The arrays of :func:`save_arrays`, memory-mapped (read only)."""
-    return {f.stem: np.load(f, mmap_mode="r") for f in sorted(folder.glob("*.npy"))}
+    """The arrays of :func:`save_arrays`, memory-mapped (read only; plain ndarray views, as
+    ``np.memmap`` results of indexing are slower)."""
+    return {f.stem: np.load(f, mmap_mode="r").view(np.ndarray)
+            for f in sorted(folder.glob("*.npy"))}
 
 
 def _build_projection(folder: Path, db, camera) -> None:
