@@ -4,6 +4,8 @@
 sphere head (generated deterministically on demand, as a database would read them), coarse
 copy every 4th strand and sample plus the tip: 128 x 2,500 x 26. A posed pinhole camera,
 6 strokes (noisy partial copies of projected strands). Prints the per-photo precomputation,
+its reload from stored arrays (``ProjectedDatabase.to_arrays`` / ``from_arrays``, .npz and
+memory-mapped .npy),
 per-stroke times (coarse pass with the box bound alone, before, and the sample bound, after;
 refinement of the best 4 examples, with the full-resolution
 projections memoised and cold), peak RSS, and checks the results against brute force.
@@ -19,12 +21,14 @@ import cProfile
 import pstats
 import resource
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
 from hairgraph.hair.camera import PinholeCamera, camera_rotation
-from hairgraph.hair.retrieval import project_coarse, retrieve, stroke_distance
+from hairgraph.hair.retrieval import ProjectedDatabase, project_coarse, retrieve, stroke_distance
 
 HEAD_R = 90.0  # mm
 ORIGINALS, ROOTS, SAMPLES, STEP = 64, 10_000, 100, 4
@@ -106,6 +110,29 @@ def brute(proj, camera, stroke, res) -> bool:
     return (res.example, res.strand, res.distance) == (ex, strand, dist)
 
 
+def reload_times(proj, camera, sk) -> None:
+    """Store the projection (``to_arrays``) as .npz and as .npy files, time the reloads
+    (``from_arrays``) and check that a reloaded projection retrieves the same."""
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        arrays = proj.to_arrays()
+        np.savez(folder / "p.npz", **arrays)
+        for k, v in arrays.items():
+            np.save(folder / f"{k}.npy", v)
+        t0 = time.perf_counter()
+        with np.load(folder / "p.npz") as data:
+            ProjectedDatabase.from_arrays(data, camera)
+        t_npz = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        mm = {k: np.load(folder / f"{k}.npy", mmap_mode="r").view(np.ndarray) for k in arrays}
+        back = ProjectedDatabase.from_arrays(mm, camera, full_strands=example, full_cache=32)
+        t_mmap = time.perf_counter() - t0
+        same = all(retrieve(u, back) == retrieve(u, proj) for u in sk[:2])
+    size = sum(a.nbytes for a in arrays.values()) / 2**20
+    print(f"reload of the stored projection ({size:.0f} MiB, from_arrays): .npz "
+          f"{1e3 * t_npz:.0f} ms, .npy memory-mapped {1e3 * t_mmap:.0f} ms; same results: {same}")
+
+
 def ms(a) -> str:
     return f"median {1e3 * np.median(a):.1f} ms, max {1e3 * np.max(a):.1f} ms"
 
@@ -124,6 +151,7 @@ def main(profile: bool = False) -> None:
     print(f"per-photo precomputation (project_coarse): {time.perf_counter() - t0:.2f} s "
           "(target <= 5 s)")
     sk = strokes(proj, STROKES)
+    reload_times(proj, camera, sk)
     cold, coarse, box, warm, results = [], [], [], [], []
     for u in sk:
         t0 = time.perf_counter()

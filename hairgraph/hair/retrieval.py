@@ -36,14 +36,24 @@ Sample bound (default for the coarse pass): per photo the coarse samples are als
 (row, x) (:class:`_Grid`, 2 px rows); per stroke, ``LB(S) = sum_i min(d_i(S), R)`` over all m
 stroke points with R = 1.2 thr / m, d_i found among the samples within R of u_i (exact there);
 a strand with no sample within R of any point has D >= m R > thr. A pilot (every 4th point,
-R / 2.4) first evaluates the strands nearest the stroke to lower thr. Over 4M (point, sample)
-pairs, for ``pin`` and for the refinement, the box bound above is used.
+R / 2.4) first evaluates the strands nearest the stroke to lower thr. The refinement uses it
+too (each projected full-resolution example gets its own grid); over 4M (point, sample) pairs
+and for ``pin``, the box bound above is used.
+
+Stored projections: :meth:`ProjectedDatabase.to_arrays` gives every array the search needs
+(samples, boxes, roots, validity, indices, the sample grid, h_S where computed) and
+:meth:`ProjectedDatabase.from_arrays` reuses them as they are (memory-mapped ``.npy`` files
+stay memory-mapped), so a later session pays no per-photo work; ``full_store`` does the same
+for the projected full-resolution examples.
 
 Measured (benchmarks/retrieve.py, 128 x 2,500 x 26 coarse, a shared 2-core machine, noisy):
 3.7 s per photo (1.1 s before the sample grid), coarse pass 100-120 ms median per stroke
 (170 ms with the box bound alone: 47k-151k strands reached the exact evaluation, now 5k-23k),
 plus about 40 ms for refining 4 examples of 10,000 x 100 once their projections are memoised.
-Peak RSS 715 MiB (450 MiB before).
+Peak RSS 715 MiB (450 MiB before). Reloading the stored projection (225 MiB): 12 ms from
+memory-mapped ``.npy`` files, 0.8 s from an ``.npz``. On the 12-example demo database (768 px
+photo, 5 strokes of 61-138 points, D/m 4-18 px) the sample bound in the refinement took the
+Retrieve node's strokes from 5.5 s to about 2 s (same picks).
 
 Arithmetic is float32 on samples, sums in float64; box bounds are shrunk by a relative 1e-5 so
 float rounding can never make a bound exceed the distance it bounds.
