@@ -250,8 +250,10 @@ def combine_fields(
     grid_scale: bool = True,
     reference_mm: float = 2.0,
     max_cycles: int = 20,
+    tol: float = 1e-4,
     report_energy: bool = True,
     restrict_labels: bool = True,
+    label_reach: float | None = None,
 ) -> CombineResult:
     """Combine K labelled fields by the coarse-to-fine MRF (§4.5) into F_c, occ_c (§4.6).
 
@@ -270,11 +272,16 @@ def combine_fields(
     d_max : cap of E_d, mm (None: no cap).
     grid_scale, reference_mm : multiply E_d by h / reference_mm at each level.
     max_cycles : α-expansion cycle cap per level.
+    tol : per level, stop after a cycle that lowered the energy by at most ``tol * |E|``
+        (0: to convergence). On the demo's 2 mm band the second cycle gains 9e-6 of the
+        energy and the later ones nothing.
     report_energy : evaluate the Eq. 3 energy of the fine labelling before and after the
         band solve (one KD-tree query per site).
     restrict_labels : in the band solve, allow a label only at the sites within
         ``band_coarse_vox`` coarse voxels of its coarse region (the labels farther away
         were ruled out by the coarse solve); keeps every band α-expansion local.
+    label_reach : with ``restrict_labels``, the distance in coarse voxels from a label's
+        coarse region within which it is allowed (default ``band_coarse_vox``).
 
     Returns
     -------
@@ -289,12 +296,13 @@ def combine_fields(
     def es(h):
         return h / reference_mm if grid_scale else 1.0
 
+    solve = {"max_cycles": max_cycles, "tol": tol}
     t = {"start": time.perf_counter()}
     sites = build_sites(np.asarray(occupancies, dtype=bool), head_inside, dilate_vox)
     t["sites"] = time.perf_counter()
     rep: dict = {"sites": sites.n_sites, "edges": int(sites.edges.shape[0])}
     labels = _solve_coarse(
-        sites, directions, strand_samples, grid, factor, sm, d_max, es, max_cycles, rep
+        sites, directions, strand_samples, grid, factor, sm, d_max, es, solve, rep
     )
     t["coarse"] = time.perf_counter()
     ekw = dict(smooth=sm, d_max=d_max, e_scale=es(grid.spacing))
@@ -303,7 +311,8 @@ def combine_fields(
             sites, labels, directions, strand_samples, grid, **ekw
         )
     t["energy_upsampled"] = time.perf_counter()
-    rep["_band_width"] = band_coarse_vox
+    reach = band_coarse_vox if label_reach is None else label_reach
+    rep["_band_width"] = (band_coarse_vox, reach)
     labels = _solve_band(
         sites,
         labels,
@@ -313,7 +322,7 @@ def combine_fields(
         sm,
         d_max,
         es,
-        max_cycles,
+        solve,
         rep,
         restrict_labels,
     )
@@ -330,13 +339,13 @@ def combine_fields(
     return CombineResult(vol, direction, occ, rep)
 
 
-def _solve_coarse(sites, directions, strands, grid, factor, sm, d_max, es, cycles, rep):
+def _solve_coarse(sites, directions, strands, grid, factor, sm, d_max, es, solve, rep):
     """Coarse solve and nearest upsampling: (N_fine,) int64 labels; fills ``rep``."""
     if sites.n_sites == 0:
         rep.update(coarse_sites=0, coarse_edges=0, coarse=None)
         return np.zeros(0, dtype=np.int64)
     coarse, problem = _coarse_problem(sites, directions, strands, grid, factor, sm, d_max, es)
-    coarse_labels, report = alpha_expansion(problem, max_cycles=cycles)
+    coarse_labels, report = alpha_expansion(problem, **solve)
     rep.update(coarse_sites=coarse.n_sites, coarse_edges=int(coarse.edges.shape[0]))
     rep["coarse"] = report
     parent = coarse.site_id[tuple((sites.site_ijk // factor).T)]
@@ -344,10 +353,10 @@ def _solve_coarse(sites, directions, strands, grid, factor, sm, d_max, es, cycle
     return coarse_labels[parent]
 
 
-def _solve_band(sites, labels, directions, strands, grid, sm, d_max, es, cycles, rep, restrict):
+def _solve_band(sites, labels, directions, strands, grid, sm, d_max, es, solve, rep, restrict):
     """Band re-solve at the fine level; returns the final (N_fine,) labels; fills ``rep``."""
     coarse_info = rep.pop("_coarse", None)
-    width = rep.pop("_band_width")
+    width, reach = rep.pop("_band_width")
     if coarse_info is None or coarse_info[2] == 1:  # no sites, or already solved at 1:1
         rep.update(band_sites=0, band_edges=0, band=None)
         return labels
@@ -361,13 +370,13 @@ def _solve_band(sites, labels, directions, strands, grid, sm, d_max, es, cycles,
     if restrict:
 
         def allowed(ijk):
-            return _allowed_labels(ijk, coarse, coarse_labels, factor, width)
+            return _allowed_labels(ijk, coarse, coarse_labels, factor, reach)
 
     problem, idx = _band_problem(
         sites, in_band, labels, directions, strands, grid, sm, d_max, es, allowed
     )
     rep["band_edges"] = int(problem.edges.shape[0])
-    band_labels, report = alpha_expansion(problem, labels[idx], max_cycles=cycles)
+    band_labels, report = alpha_expansion(problem, labels[idx], **solve)
     rep["band"] = report
     labels = labels.copy()
     labels[idx] = band_labels

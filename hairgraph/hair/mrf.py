@@ -604,6 +604,32 @@ def _moves(n_labels: int, fallback: bool, swaps: bool):
                 yield ("swap", alpha, beta)
 
 
+def _cycle(problem, labels, energy, scale, fallback, swaps, report, tried):
+    """One cycle of moves; returns (labels, energy, accepted). ``tried`` maps a move to the
+    count of accepted moves when it was last tried: a move tried on the same labelling is
+    skipped (it would give the same result)."""
+    accepted = 0
+    skip = -1
+    for move in _moves(problem.n_labels, fallback, swaps):
+        kind, alpha, extra = move
+        if kind == "expand" and extra == "majorize" and skip == alpha:
+            continue  # the truncated move of this label was accepted
+        if tried.get(move) == report.moves_accepted + accepted:
+            continue  # nothing changed since this move was last tried
+        tried[move] = report.moves_accepted + accepted
+        if kind == "expand":
+            result = _try_expansion(problem, labels, alpha, energy, scale, extra)
+        else:
+            result = _try_swap(problem, labels, alpha, extra, energy, scale)
+        report.moves_tried += 1
+        if result is not None:
+            labels, energy = result
+            accepted += 1
+            skip = alpha if kind == "expand" else -1
+        report.move_energies.append(energy)
+    return labels, energy, accepted
+
+
 def alpha_expansion(
     problem: MRFProblem,
     labels: np.ndarray | None = None,
@@ -611,6 +637,7 @@ def alpha_expansion(
     scale: float = 1000.0,
     fallback: bool = False,
     swaps: bool = False,
+    tol: float = 0.0,
 ) -> tuple[np.ndarray, ExpansionReport]:
     """Minimise Eq. 3 by α-expansion with truncated moves and the accept-if-lower rule.
 
@@ -619,7 +646,8 @@ def alpha_expansion(
     problem : the MRF.
     labels : (N,) int initial labelling; default the Voronoi labelling argmin_k E_d.
     max_cycles : cap on the cycles (a cycle expands every label once); iteration stops
-        earlier after a cycle without an accepted move.
+        earlier after a cycle without an accepted move. A move is skipped when no move was
+        accepted since it was last tried (its result would be the same).
     scale : Q, the integer scale of the max-flow capacities.
     fallback : when the truncated move of a label is rejected, try the majorised move of
         the same label (``expansion_move(mode="majorize")``) before going on; it reaches
@@ -629,6 +657,8 @@ def alpha_expansion(
         uniform random data costs in [0, 60] it reaches the brute-force optimum on 194 of 200
         seeds, stuck in the other six at a one-label state from which only a two-label move
         helps (swaps do not rescue those either).
+    tol : also stop after a cycle that lowered the energy by at most ``tol * |E|`` (0: run
+        to convergence).
 
     Returns
     -------
@@ -639,29 +669,16 @@ def alpha_expansion(
     labels = voronoi_labels(problem.unary) if labels is None else np.array(labels, np.int64)
     energy = problem.energy(labels)
     report = ExpansionReport(initial_energy=energy)
-    if problem.n_sites == 0:
-        report.seconds = time.perf_counter() - t0
-        return labels, report
-    for _ in range(max_cycles):
-        accepted = 0
-        skip = -1
-        for kind, alpha, extra in _moves(problem.n_labels, fallback, swaps):
-            if kind == "expand" and extra == "majorize" and skip == alpha:
-                continue  # the truncated move of this label was accepted
-            if kind == "expand":
-                result = _try_expansion(problem, labels, alpha, energy, scale, extra)
-            else:
-                result = _try_swap(problem, labels, alpha, extra, energy, scale)
-            report.moves_tried += 1
-            if result is not None:
-                labels, energy = result
-                accepted += 1
-                skip = alpha if kind == "expand" else -1
-            report.move_energies.append(energy)
+    tried: dict = {}
+    for _ in range(max_cycles if problem.n_sites else 0):
+        before = energy
+        labels, energy, accepted = _cycle(
+            problem, labels, energy, scale, fallback, swaps, report, tried
+        )
         energy = problem.energy(labels)
         report.cycle_energies.append(energy)
         report.moves_accepted += accepted
-        if accepted == 0:
+        if accepted == 0 or before - energy <= tol * abs(energy):
             break
     report.seconds = time.perf_counter() - t0
     return labels, report
