@@ -111,15 +111,20 @@ def build_registry(extra_folders: list[Path] | None = None, entry_points: bool =
     return reg
 
 
+#: A registry to use instead of the built one (tests and embedding tools set it).
 _DEFAULT: Registry | None = None
+_BUILT: dict[str, Registry] = {}
 
 
 def default_registry() -> Registry:
-    """The process-wide registry, built on first use."""
-    global _DEFAULT
-    if _DEFAULT is None:
-        _DEFAULT = build_registry()
-    return _DEFAULT
+    """The process-wide registry, built on first use, and built again when
+    ``HAIRGRAPH_NODE_PATH`` has changed since (a test, a tool embedding hairgraph)."""
+    if _DEFAULT is not None:
+        return _DEFAULT
+    path = os.environ.get("HAIRGRAPH_NODE_PATH", "")
+    if path not in _BUILT:
+        _BUILT[path] = build_registry()
+    return _BUILT[path]
 
 
 def _node_classes(module: ModuleType) -> list[type[Node]]:
