@@ -27,7 +27,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from hairgraph.hair.grid import Grid, block_any, block_sum
+from hairgraph.hair.grid import Grid, block_any
 from hairgraph.hair.mrf import (
     MRFProblem,
     SiteGraph,
@@ -115,20 +115,27 @@ def fine_energy(
     smooth: Smoothness,
     d_max: float | None = None,
     e_scale: float = 1.0,
+    mask: np.ndarray | None = None,
 ) -> float:
     """Eq. 3 of a labelling of ``sites`` without building the (N, K) problem: E_d only for
-    each site's own label (one KD-tree query per site), E_s from the volumes directly."""
+    each site's own label (one KD-tree query per site), E_s from the volumes directly.
+    With ``mask`` (N,) bool: only the masked sites and the edges between two of them."""
     centres = grid.index_to_world(sites.site_ijk)
     labels = np.asarray(labels, dtype=np.int64)
+    p, q = sites.edges[:, 0], sites.edges[:, 1]
+    if mask is not None:
+        both = mask[p] & mask[q]
+        p, q = p[both], q[both]
     bound = np.inf if d_max is None else float(d_max)
     data = 0.0
     for lab in np.unique(labels):
         m = labels == lab
+        if mask is not None:
+            m &= mask
         pts = np.asarray(strand_samples[int(lab)], dtype=np.float64).reshape(-1, 3)
         d, _ = cKDTree(pts).query(centres[m], distance_upper_bound=bound, workers=2)
         data += float(np.minimum(d, bound).sum()) * e_scale
     f = _gather_labelled(directions, labels, sites.site_ijk, np.empty((labels.size, 3)))
-    p, q = sites.edges[:, 0], sites.edges[:, 1]
     dot = np.einsum("ij,ij->i", f[p], f[q])
     if not smooth.signed:
         dot = np.abs(dot)
@@ -148,14 +155,34 @@ def _normalize(v: np.ndarray) -> np.ndarray:
     return np.divide(v, n, out=np.zeros_like(v), where=n > 1e-12)
 
 
+def _block_fields(directions, blocks: np.ndarray, factor: int) -> np.ndarray:
+    """(K, M, 3) float32: each label's field summed over the ``factor**3`` blocks ``blocks``
+    (M, 3) (voxels past the high end count as zero, as in ``block_sum``) and renormalised;
+    gathered at the listed blocks only, once per distinct direction array."""
+    d = np.arange(factor)
+    offs = np.stack(np.meshgrid(d, d, d, indexing="ij"), axis=-1).reshape(-1, 3)
+    out, done = [], {}
+    for vol in directions:
+        if id(vol) not in done:
+            shape = np.asarray(vol.shape[:3])
+            total = np.zeros((blocks.shape[0], 3), dtype=np.float32)
+            for off in offs:
+                ijk = blocks * factor + off
+                ok = (ijk < shape).all(axis=1)
+                i, j, k = ijk[ok].T
+                total[ok] += vol[i, j, k]
+            done[id(vol)] = _normalize(total)
+        out.append(done[id(vol)])
+    return np.stack(out)
+
+
 def _coarse_problem(sites, directions, strand_samples, grid, factor, smooth, d_max, escale):
     """The coarse sites (blocks holding a fine site) and their MRF."""
     coarse_grid = grid.downsample(factor)
     mask = np.zeros(sites.site_id.shape, dtype=bool)
     mask[tuple(sites.site_ijk.T)] = True
     coarse = SiteGraph.from_mask(block_any(mask, factor))
-    i, j, k = coarse.site_ijk.T
-    fields = np.stack([_normalize(block_sum(d, factor)[i, j, k]) for d in directions])
+    fields = _block_fields(directions, coarse.site_ijk, factor)
     centres = coarse_grid.index_to_world(coarse.site_ijk)
     unary = data_costs(strand_samples, centres, d_max, escale(coarse_grid.spacing))
     return coarse, MRFProblem(unary, fields, coarse.edges, smooth)
@@ -305,12 +332,6 @@ def combine_fields(
         sites, directions, strand_samples, grid, factor, sm, d_max, es, solve, rep
     )
     t["coarse"] = time.perf_counter()
-    ekw = dict(smooth=sm, d_max=d_max, e_scale=es(grid.spacing))
-    if report_energy:
-        rep["energy_upsampled"] = fine_energy(
-            sites, labels, directions, strand_samples, grid, **ekw
-        )
-    t["energy_upsampled"] = time.perf_counter()
     reach = band_coarse_vox if label_reach is None else label_reach
     rep["_band_width"] = (band_coarse_vox, reach)
     labels = _solve_band(
@@ -327,8 +348,10 @@ def combine_fields(
         restrict_labels,
     )
     t["band"] = time.perf_counter()
+    in_band = rep.pop("_in_band", None)
     if report_energy:
-        rep["energy"] = fine_energy(sites, labels, directions, strand_samples, grid, **ekw)
+        ekw = dict(smooth=sm, d_max=d_max, e_scale=es(grid.spacing))
+        _report_energy(rep, sites, in_band, labels, directions, strand_samples, grid, ekw)
     t["energy"] = time.perf_counter()
     vol = label_volume(sites, labels, n_labels)
     direction, occ = combined_outputs(vol, directions, occupancies)
@@ -337,6 +360,21 @@ def combine_fields(
     rep["seconds"] = {b: t[b] - t[a] for a, b in zip(names[:-1], names[1:], strict=True)}
     rep["seconds"]["total"] = t["outputs"] - t["start"]
     return CombineResult(vol, direction, occ, rep)
+
+
+def _report_energy(rep, sites, in_band, labels, directions, strands, grid, ekw) -> None:
+    """rep["energy_upsampled"], rep["energy"]: the fine Eq. 3 before and after the band
+    solve. With a band: the energy of the sites off the band and their edges (constant) plus
+    the band problem's initial and final energies (whose unaries hold the edges across)."""
+    band = rep.get("band")
+    if band is None or in_band is None:
+        rep["energy_upsampled"] = rep["energy"] = fine_energy(
+            sites, labels, directions, strands, grid, **ekw
+        )
+        return
+    off = fine_energy(sites, labels, directions, strands, grid, **ekw, mask=~in_band)
+    rep["energy_upsampled"] = off + band.initial_energy
+    rep["energy"] = off + band.energy
 
 
 def _solve_coarse(sites, directions, strands, grid, factor, sm, d_max, es, solve, rep):
@@ -378,6 +416,7 @@ def _solve_band(sites, labels, directions, strands, grid, sm, d_max, es, solve, 
     rep["band_edges"] = int(problem.edges.shape[0])
     band_labels, report = alpha_expansion(problem, labels[idx], **solve)
     rep["band"] = report
+    rep["_in_band"] = in_band
     labels = labels.copy()
     labels[idx] = band_labels
     return labels
