@@ -161,17 +161,18 @@ def _block_fields(directions, blocks: np.ndarray, factor: int) -> np.ndarray:
     gathered at the listed blocks only, once per distinct direction array."""
     d = np.arange(factor)
     offs = np.stack(np.meshgrid(d, d, d, indexing="ij"), axis=-1).reshape(-1, 3)
-    out, done = [], {}
+    out, done, flat = [], {}, None
     for vol in directions:
         if id(vol) not in done:
-            shape = np.asarray(vol.shape[:3])
-            total = np.zeros((blocks.shape[0], 3), dtype=np.float32)
-            for off in offs:
-                ijk = blocks * factor + off
-                ok = (ijk < shape).all(axis=1)
-                i, j, k = ijk[ok].T
-                total[ok] += vol[i, j, k]
-            done[id(vol)] = _normalize(total)
+            if flat is None:
+                shape = np.asarray(vol.shape[:3])
+                ijk = blocks[:, None, :] * factor + offs[None]  # (M, f^3, 3)
+                ok = (ijk < shape).all(axis=2)
+                flat = np.ravel_multi_index(tuple(np.minimum(ijk, shape - 1).T), vol.shape[:3])
+                flat = flat.T
+            vecs = np.take(np.asarray(vol, dtype=np.float32).reshape(-1, 3), flat, axis=0)
+            vecs[~ok] = 0.0
+            done[id(vol)] = _normalize(vecs.sum(axis=1))
         out.append(done[id(vol)])
     return np.stack(out)
 
