@@ -3,7 +3,7 @@ standard head: the 8 mm α-expansion, the 2 mm band re-solve, energies, cycles, 
 
 Plain script (no asserts), synthetic data only:
 
-    .venv/bin/python benchmarks/combine.py
+    .venv/bin/python benchmarks/combine.py [band_coarse_vox]   (default: combine_fields')
 
 Labels: six hair shells over the standard head's implicit surface (thickness 20-45 mm, cut
 at label-dependent heights, long at the back), each with a smooth directed field: downward
@@ -15,6 +15,7 @@ samples along a meridian at azimuth 60 k degrees.
 from __future__ import annotations
 
 import resource
+import sys
 import time
 
 import numpy as np
@@ -71,7 +72,8 @@ def main() -> None:
     setup = time.perf_counter() - t0
     print(f"setup: grid {grid.shape} ({grid.size / 1e6:.2f} M voxels), {setup:.1f} s")
     t1 = time.perf_counter()
-    res = combine_fields(directions, occupancies, strands, grid, head_inside=head_inside)
+    kw = {"band_coarse_vox": float(sys.argv[1])} if len(sys.argv) > 1 else {}
+    res = combine_fields(directions, occupancies, strands, grid, head_inside=head_inside, **kw)
     total = time.perf_counter() - t1
     r = res.report
     sec = r["seconds"]
@@ -93,8 +95,7 @@ def main() -> None:
         )
     print(f"fine Eq. 3 energy: upsampled {r['energy_upsampled']:.0f} -> final {r['energy']:.0f}")
     print("stage seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in sec.items()))
-    no_energy = total - sec["energy_upsampled"] - sec["energy"]
-    print(f"total {total:.2f} s (without the two energy reports {no_energy:.2f} s)")
+    print(f"total {total:.2f} s (without the energy report {total - sec['energy']:.2f} s)")
     counts = np.bincount(res.labels[res.labels >= 0], minlength=K)
     print(f"label counts {counts.tolist()}, occ_c voxels {int(res.occupancy.sum()):,}")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

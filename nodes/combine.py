@@ -18,7 +18,9 @@ of Eq. 3-5 (ALGORITHMS §4), solved coarse-to-fine; the solver is
   stores as ``head.usdc``, whose SDF is not stored.
 * **Schedule (§4.5).** The coarse level is the database's preview grid (block factor
   ``coarse_factor``, 4: 8 mm), then a band of ``band`` coarse voxels around the coarse label
-  boundaries is re-solved at 2 mm. With ``grid_scale``, E_d is multiplied by h / grid_mm (4
+  boundaries is re-solved at 2 mm. A label is allowed in the band only within ``band`` coarse
+  voxels of its coarse region; each level stops when a cycle gains less than 1e-4 of the
+  energy. With ``grid_scale``, E_d is multiplied by h / grid_mm (4
   at 8 mm). ``preview`` solves the 8 mm fields directly (sites dilated by one 8 mm voxel,
   the 2 mm schedule's 2-voxel dilation rounded up) and outputs the 8 mm field.
 * **Edge reading of Eq. 3.** ``pair_factor`` 1 counts each unordered neighbour pair once
@@ -55,7 +57,7 @@ BYTES_PER_VOXEL_COMMON = 40
 class Combine(Node):
     """Combine the retrieved examples into one directed 3D field by the MRF of Eq. 3-5."""
 
-    version = 1
+    version = 2
     inputs = [
         Input("retrieval", "Retrieval", "per stroke the retrieved example and strand (the "
               "labels)"),
@@ -83,7 +85,7 @@ class Combine(Node):
                   "against smoothness as the 2 mm solve does"),
         Param("max_cycles", "int", default=20, minimum=1, maximum=1000, unit="cycles",
               doc="alpha-expansion cycle cap per level (it stops earlier at convergence)"),
-        Param("band", "float", default=3.0, minimum=0.0, maximum=64.0, unit="coarse voxels",
+        Param("band", "float", default=1.5, minimum=0.0, maximum=64.0, unit="coarse voxels",
               doc="half-width of the 2 mm re-solve band around the coarse label boundaries"),
         Param("preview", "bool", default=False,
               doc="solve on the 8 mm grid only (the interactive mode); the field is 8 mm"),

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hairgraph.hair.combine import combine_fields, combined_outputs, label_volume
+from hairgraph.hair.combine import combine_fields, combined_outputs, fine_energy, label_volume
 from hairgraph.hair.grid import Grid
 from hairgraph.hair.mrf import (
     MRFProblem,
@@ -167,6 +167,71 @@ def test_move_graph_min_cut_equals_binary_brute_force(seed):
         assert value == pytest.approx(move.energy(x) - move.const, abs=1e-9)
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_active_move_equals_full_move_up_to_a_constant(seed):
+    """The move on the active sites (label != α) is the full expansion move with the sites
+    labelled α at x = 0 (they keep α either way), up to a constant; its cut is optimal."""
+    problem = random_problem(seed, shape=(2, 3, 3), k=3)
+    rng = np.random.default_rng(seed + 20)
+    labels = rng.integers(0, 3, problem.n_sites)
+    for alpha in range(3):
+        full = problem.expansion_move(labels, alpha)
+        move, idx = problem.active_expansion_move(labels, alpha)
+        np.testing.assert_array_equal(idx, np.flatnonzero(labels != alpha))
+        offsets = []
+        for xs in rng.integers(0, 2, (20, idx.size)).astype(bool):
+            x_full = np.zeros(problem.n_sites, dtype=bool)
+            x_full[idx] = xs
+            offsets.append(full.energy(x_full) - move.energy(xs))
+        np.testing.assert_allclose(offsets, offsets[0], atol=1e-9)
+        x, _ = move.solve(scale=1e6)
+        xs = ((np.arange(2**idx.size)[:, None] >> np.arange(idx.size)) & 1).astype(bool)
+        assert move.energy(x) == pytest.approx(min(move.energy(r) for r in xs), abs=1e-3)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_active_move_with_allowed_labels_is_exact_for_a_metric(seed):
+    """With disallowed sites fixed (x = 0) and a metric Eq. 5 (costs 0 / 5 / 10: no
+    truncation), the active move's energy is Eq. 3 of the moved labelling up to a constant."""
+    problem = random_problem(seed, shape=(2, 3, 3), k=3, smooth=Smoothness((0.0, 5.0, 10.0)))
+    rng = np.random.default_rng(seed + 30)
+    problem.allowed = rng.random((problem.n_sites, 3)) > 0.3
+    labels = rng.integers(0, 3, problem.n_sites)
+    for alpha in range(3):
+        move, idx = problem.active_expansion_move(labels, alpha)
+        want = (labels != alpha) & problem.allowed[:, alpha]
+        np.testing.assert_array_equal(idx, np.flatnonzero(want))
+        offsets = []
+        for xs in rng.integers(0, 2, (20, idx.size)).astype(bool):
+            new = labels.copy()
+            new[idx[xs]] = alpha
+            offsets.append(problem.energy(new) - move.energy(xs))
+        np.testing.assert_allclose(offsets, offsets[0], atol=1e-9)
+
+
+def test_allowed_labels_are_respected_and_tol_stops_early():
+    problem = random_problem(3, shape=(3, 3, 3), k=4)
+    rng = np.random.default_rng(1)
+    start = rng.integers(0, 4, problem.n_sites)
+    problem.allowed = rng.random((problem.n_sites, 4)) > 0.4
+    problem.allowed[np.arange(problem.n_sites), start] = True
+    labels, report = alpha_expansion(problem, labels=start)
+    assert problem.allowed[np.arange(problem.n_sites), labels].all()
+    energies = [report.initial_energy, *report.move_energies]
+    assert all(b <= a + 1e-9 for a, b in zip(energies, energies[1:], strict=False))
+    _, loose = alpha_expansion(problem, labels=start, tol=1.0)  # any gain below 100 %: stop
+    assert loose.cycles == 1 and loose.energy <= loose.initial_energy
+    assert loose.moves_tried <= problem.n_labels
+
+
+def test_skipped_moves_do_not_change_the_result():
+    """A move tried on the same labelling is skipped: the last cycle tries fewer than K."""
+    problem = random_problem(2, shape=(3, 3, 3), k=4)
+    labels, report = alpha_expansion(problem)
+    assert report.moves_tried < report.cycles * problem.n_labels
+    assert problem.energy(labels) == pytest.approx(report.energy, abs=1e-9)
+
+
 def test_solve_binary_random_against_enumeration():
     rng = np.random.default_rng(5)
     for _ in range(10):
@@ -253,6 +318,10 @@ def test_combine_fields_two_labels(factor, restrict):
     assert not res.direction[~sites].any()
     np.testing.assert_array_equal(res.occupancy, occs[0])
     assert r["energy"] <= r["energy_upsampled"] + 1e-6
+    sites_graph = build_sites(np.asarray(occs), None, 2.0)
+    flat = res.labels[tuple(sites_graph.site_ijk.T)].astype(np.int64)
+    full = fine_energy(sites_graph, flat, dirs, strands, grid, Smoothness(), 300.0, 1.0)
+    assert r["energy"] == pytest.approx(full, rel=1e-9)  # the off-band + band derivation
     if factor == 4:
         assert 0 < r["band_sites"] < r["sites"]
 

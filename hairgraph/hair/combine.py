@@ -272,7 +272,7 @@ def combine_fields(
     head_inside: np.ndarray | None = None,
     smooth: Smoothness | None = None,
     factor: int = 4,
-    band_coarse_vox: float = 3.0,
+    band_coarse_vox: float = 1.5,
     dilate_vox: float = 2.0,
     d_max: float | None = 300.0,
     grid_scale: bool = True,
@@ -296,6 +296,8 @@ def combine_fields(
     factor : coarse block size in fine voxels (4: 2 mm -> 8 mm); 1 solves the fine grid
         directly.
     band_coarse_vox : half-width of the band around coarse label boundaries, coarse voxels.
+        On the demo (5 labels, 2.1M sites) 1.5 keeps 97.5 % of the energy decrease of 3.0
+        (the final energy is 7e-5 higher) with 72 % of its band sites and 40 % of its time.
     dilate_vox : site dilation of the occupancies, fine voxels.
     d_max : cap of E_d, mm (None: no cap).
     grid_scale, reference_mm : multiply E_d by h / reference_mm at each level.

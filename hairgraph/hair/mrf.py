@@ -284,9 +284,9 @@ class MRFProblem:
         other sites keep their label whatever x is (x_p = 0); an edge from an active site p to
         such a site q (label b) adds V(l_p, b) to u0_p and V(alpha, b) to u1_p exactly, and
         edges between inactive sites are constant. Only the edges with an active end are
-        gathered, so the move costs O(active sites), and its binary energy equals the
-        energy of :meth:`expansion_move` (same truncation of the active-active edges) up to a
-        constant.
+        gathered, so the move costs O(active sites). Without ``allowed`` its binary energy is
+        that of :meth:`expansion_move` (same truncation of the active-active edges) up to a
+        constant; the edges to sites where α is not allowed are exact (never truncated).
 
         Returns
         -------
