@@ -1,4 +1,4 @@
-"""Synthetic strand sets with known answers, shared by the field and growth tests."""
+"""Synthetic strand sets with known answers, shared by the field, growth and database tests."""
 
 import numpy as np
 
@@ -21,3 +21,13 @@ def helix_strands(n: int, samples: int = 100, length: float = 100.0, seed: int =
     dphi = np.linspace(0.0, length, samples)[None, :] / (r * np.sqrt(1 + RISE**2))
     x, z = r * np.cos(phi0 + dphi), r * np.sin(phi0 + dphi)
     return np.stack([x, y0 + RISE * r * dphi, z], axis=-1).astype(np.float32)
+
+
+def drooping(roots, side: float, length: float = 120.0, n: int = 40) -> np.ndarray:
+    """(R, n, 3) float32 mm: strands leaving each root along its normal, bending down and
+    toward +x * side (``roots``: positions and normals, e.g. a ScalpRoots)."""
+    t = np.linspace(0.0, 1.0, n)[None, :, None]
+    pos, nor = roots.positions[:, None, :], roots.normals[:, None, :]
+    drift = np.array([side, -1.0, 0.0]) / np.hypot(side, 1.0)
+    return (pos + length * (t * 0.3 * nor + t**2 * 0.7 * drift)
+            + 2.0 * t * nor).astype(np.float32)

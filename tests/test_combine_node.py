@@ -27,6 +27,7 @@ from hairgraph.testing import check_node_type
 from hairgraph_nodes.combine import Combine
 
 from helpers import FIXTURE_NODES
+from synthetic import drooping
 
 ROOTS = 1200
 
@@ -62,15 +63,6 @@ nodes:
 """
 
 
-def drooping(roots, side: float, length: float = 110.0, n: int = 30):
-    """Strands leaving each root along its normal, bending down and toward +x * side."""
-    t = np.linspace(0.0, 1.0, n)[None, :, None]
-    pos, nor = roots.positions[:, None, :], roots.normals[:, None, :]
-    drift = np.array([side, -1.0, 0.0]) / np.hypot(side, 1.0)
-    return (pos + length * (t * 0.3 * nor + t**2 * 0.7 * drift)
-            + 2.0 * t * nor).astype(np.float32)
-
-
 @pytest.fixture(scope="module")
 def env(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("combine")
@@ -81,8 +73,8 @@ def env(tmp_path_factory):
     _, roots, _ = load_standard(standard_geometry(ctx, ROOTS, 0))
     writer = ExampleSetWriter(tmp / "examples")
     for name, side in (("down", 0.0), ("swept_left", 0.9)):
-        writer.add(name, Strands.from_fixed(drooping(roots, side)), source={"test": name},
-                   on_standard_roots=True)
+        x = drooping(roots, side, length=110.0, n=30)
+        writer.add(name, Strands.from_fixed(x), source={"test": name}, on_standard_roots=True)
     params = BuildParams(grid_mm=4.0, root_count=ROOTS, samples=30, workers=1,
                          contact_sheet=False)
     db = build_database(writer.close(), tmp / "database", params, ctx)

@@ -14,16 +14,9 @@ from hairgraph.node import Context
 from hairgraph.standard import load_standard, standard_geometry
 from hairgraph.strands import Strands
 
+from synthetic import drooping
+
 ROOTS = 1500
-
-
-def drooping(roots, side: float, length: float = 120.0, n: int = 40):
-    """Strands leaving each root along its normal, bending down and toward +x * side."""
-    t = np.linspace(0.0, 1.0, n)[None, :, None]
-    pos, nor = roots.positions[:, None, :], roots.normals[:, None, :]
-    drift = np.array([side, -1.0, 0.0]) / np.hypot(side, 1.0)
-    return (pos + length * (t * 0.3 * nor + t**2 * 0.7 * drift)
-            + 2.0 * t * nor).astype(np.float32)
 
 
 @pytest.fixture(scope="module")
