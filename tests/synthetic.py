@@ -31,3 +31,33 @@ def drooping(roots, side: float, length: float = 120.0, n: int = 40) -> np.ndarr
     drift = np.array([side, -1.0, 0.0]) / np.hypot(side, 1.0)
     return (pos + length * (t * 0.3 * nor + t**2 * 0.7 * drift)
             + 2.0 * t * nor).astype(np.float32)
+
+
+def drooping_database(tmp, roots_count: int, sides=(0.0, 0.8), samples: int = 40,
+                      length: float = 120.0, n: int = 40):
+    """A small database built from drooping examples ``down`` and ``swept_left`` (4 mm grid,
+    mirrors included, no contact sheet) in ``tmp``.
+
+    Returns ``(database, examples, roots, ctx, params)``; ``ctx`` stores its memo pieces in
+    ``tmp / "cache"``.
+    """
+    from hairgraph.cache import Cache
+    from hairgraph.database import BuildParams, build_database
+    from hairgraph.examples import ExampleSetWriter
+    from hairgraph.node import Context
+    from hairgraph.standard import load_standard, standard_geometry
+    from hairgraph.strands import Strands
+
+    ctx = Context(node="db", inputs={}, params={}, workdir=tmp / "work",
+                  memo_store=Cache(tmp / "cache").memo_store(),
+                  memo_prefix={"type": "test", "version": 1})
+    ctx.workdir.mkdir()
+    _, roots, _ = load_standard(standard_geometry(ctx, roots_count, 0))
+    writer = ExampleSetWriter(tmp / "examples")
+    for name, side in zip(("down", "swept_left"), sides, strict=True):
+        x = drooping(roots, side, length=length, n=n)
+        writer.add(name, Strands.from_fixed(x), source={"test": name}, on_standard_roots=True)
+    examples = writer.close()
+    params = BuildParams(grid_mm=4.0, root_count=roots_count, samples=samples, workers=1,
+                         contact_sheet=False)
+    return build_database(examples, tmp / "database", params, ctx), examples, roots, ctx, params

@@ -15,19 +15,16 @@ from hairgraph.artifacts.retrieval import Retrieval, StrokeMatch
 from hairgraph.cache import Cache
 from hairgraph.cli import main
 from hairgraph.cook import Cooker
-from hairgraph.database import BuildParams, build_database
 from hairgraph.errors import DataError
-from hairgraph.examples import ExampleSetWriter
 from hairgraph.graph import load_graph
 from hairgraph.node import Context
 from hairgraph.registry import build_registry
 from hairgraph.standard import load_standard, standard_geometry
-from hairgraph.strands import Strands
 from hairgraph.testing import check_node_type
 from hairgraph_nodes.combine import Combine
 
 from helpers import FIXTURE_NODES
-from synthetic import drooping
+from synthetic import drooping_database
 
 ROOTS = 1200
 
@@ -66,18 +63,8 @@ nodes:
 @pytest.fixture(scope="module")
 def env(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("combine")
-    ctx = Context(node="db", inputs={}, params={}, workdir=tmp / "work",
-                  memo_store=Cache(tmp / "cache").memo_store(),
-                  memo_prefix={"type": "test", "version": 1})
-    ctx.workdir.mkdir()
-    _, roots, _ = load_standard(standard_geometry(ctx, ROOTS, 0))
-    writer = ExampleSetWriter(tmp / "examples")
-    for name, side in (("down", 0.0), ("swept_left", 0.9)):
-        x = drooping(roots, side, length=110.0, n=30)
-        writer.add(name, Strands.from_fixed(x), source={"test": name}, on_standard_roots=True)
-    params = BuildParams(grid_mm=4.0, root_count=ROOTS, samples=30, workers=1,
-                         contact_sheet=False)
-    db = build_database(writer.close(), tmp / "database", params, ctx)
+    db, _, roots, ctx, _ = drooping_database(tmp, ROOTS, sides=(0.0, 0.9), samples=30,
+                                             length=110.0, n=30)
     nodes = tmp / "nodes"
     nodes.mkdir()
     (nodes / "combine_test_nodes.py").write_text(dedent(RETRIEVAL_NODE))

@@ -5,16 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from hairgraph.cache import Cache
-from hairgraph.database import BuildParams, Database, build_database
-from hairgraph.examples import ExampleSetWriter
+from hairgraph.database import Database, build_database
 from hairgraph.hair.field import mirror_field
 from hairgraph.hair.resample import resample_fixed
-from hairgraph.node import Context
-from hairgraph.standard import load_standard, standard_geometry
-from hairgraph.strands import Strands
 
-from synthetic import drooping
+from synthetic import drooping_database
 
 ROOTS = 1500
 
@@ -22,19 +17,7 @@ ROOTS = 1500
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("db")
-    ctx = Context(node="db", inputs={}, params={}, workdir=tmp / "work",
-                  memo_store=Cache(tmp / "cache").memo_store(),
-                  memo_prefix={"type": "test", "version": 1})
-    ctx.workdir.mkdir()
-    _, roots, _ = load_standard(standard_geometry(ctx, ROOTS, 0))
-    writer = ExampleSetWriter(tmp / "examples")
-    for name, side in (("down", 0.0), ("swept_left", 0.8)):
-        x = drooping(roots, side)
-        writer.add(name, Strands.from_fixed(x), source={"test": name}, on_standard_roots=True)
-    examples = writer.close()
-    params = BuildParams(grid_mm=4.0, root_count=ROOTS, samples=40, workers=1,
-                         contact_sheet=False)
-    db = build_database(examples, tmp / "database", params, ctx)
+    db, examples, roots, ctx, params = drooping_database(tmp, ROOTS)
     return db, examples, roots, ctx, params, tmp
 
 
