@@ -153,6 +153,17 @@ class Database:
                 self._roots = StandardRoots(**{k: data[k] for k in StandardRoots.FIELDS})
         return self._roots
 
+    def standard_geometry(self, ctx):
+        """``(head, roots, sdf)`` the database was built on: the standard (or custom) head,
+        its roots and the head's signed distance field, from the shared memo piece the build
+        used (built again only in a cache that does not hold it). The one place Combine,
+        Grow and Cut get the head from."""
+        from .standard import load_standard, standard_geometry
+
+        build = self.manifest["build"]
+        return load_standard(standard_geometry(ctx, int(build["root_count"]),
+                                               int(build["root_seed"]), build.get("head")))
+
     def head_mesh(self) -> dict:
         from .usd_io import read_mesh
 

@@ -13,7 +13,7 @@ of Eq. 3-5 (ALGORITHMS §4), solved coarse-to-fine; the solver is
   retrieved root index (the database's ``samples`` points, 100 by default).
 * **Head interior.** Removed from the sites: the voxel centres where the signed distance of
   the head the database was built with is negative. That head is rebuilt (or found in the
-  memo store) by :func:`hairgraph.standard.standard_geometry` from the database's recorded
+  memo store, shared with the build) by :meth:`hairgraph.database.Database.standard_geometry`, from the recorded
   build params (root count and seed, custom head description); it is the head the database
   stores as ``head.usdc``, whose SDF is not stored.
 * **Schedule (§4.5).** The coarse level is the database's preview grid (block factor
@@ -113,7 +113,7 @@ class Combine(Node):
         ctx.progress(0.0, "example fields")
         grid, directions, occupancies = common_fields(db, retrieval, p["preview"], ctx.node)
         strands = label_strands(db, retrieval)
-        head_inside = head_interior(ctx, build, grid)
+        head_inside = head_interior(ctx, db, grid)
         smooth = Smoothness(costs=tuple(float(c) for c in p["costs"]), tau=p["tau"],
                             signed=p["signed"], pair_factor=float(p["pair_factor"]))
         ctx.progress(0.1, f"MRF: {len(strands)} labels on {grid.shape} voxels")
@@ -216,14 +216,11 @@ def label_strands(db, retrieval) -> list[np.ndarray]:
     return out
 
 
-def head_interior(ctx: Context, build: dict, grid) -> np.ndarray:
+def head_interior(ctx: Context, db, grid) -> np.ndarray:
     """(Nx, Ny, Nz) bool: voxel centres inside the database's head (SDF < 0)."""
     from hairgraph.database import head_inside
-    from hairgraph.standard import load_standard, standard_geometry
 
-    folder = standard_geometry(ctx, int(build["root_count"]), int(build["root_seed"]),
-                               build.get("head"))
-    head, _, sdf = load_standard(folder)
+    head, _, sdf = db.standard_geometry(ctx)
     return head_inside(sdf, grid, head.vertices)
 
 

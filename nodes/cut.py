@@ -135,11 +135,11 @@ def _head_depth(ctx: Context, camera):
 
     db = ctx.inputs.get("database")
     if db is not None:
-        mesh = db.head_mesh()
-        return head_depth_buffer(camera, mesh["points"], mesh["faces"])
-    from hairgraph.standard import load_standard, standard_geometry
+        head, _, _ = db.standard_geometry(ctx)
+    else:
+        from hairgraph.standard import load_standard, standard_geometry
 
-    head, _, _ = load_standard(standard_geometry(ctx, head=ctx.params["head"]))
+        head, _, _ = load_standard(standard_geometry(ctx, head=ctx.params["head"]))
     return head_depth_buffer(camera, head.vertices, head.faces)
 
 

@@ -20,7 +20,7 @@ class Grow(Node):
     is -1 and every strand gets the plain hair colour.
     """
 
-    version = 1
+    version = 2
     inputs = [
         Input("field", "Field3D", "the orientation field and hair volume to grow through "
               "(Combine's combined field F_c, or one example's field)"),
@@ -56,7 +56,7 @@ class Grow(Node):
         if p["preview"]:
             index = index[::PREVIEW_STRIDE]
         ctx.progress(0.05, "head distance field")
-        sdf = _head_sdf(ctx, db)
+        _, _, sdf = db.standard_geometry(ctx)  # the SDF the database's own regrowth used
         ctx.progress(0.1, f"growing {index.size:,} strands")
         grown = grow_strands(ctx.inputs["field"], roots.positions[index], roots.normals[index],
                              samples=p["samples"], sdf=sdf.sample,
@@ -74,28 +74,6 @@ class Grow(Node):
                                   metadata={"grow": {"preview": bool(p["preview"])}})
         _write_report(ctx, grown, index.size, labels is not None, time.time() - t0)
         return {"hair": hair}
-
-
-def _head_sdf(ctx: Context, db):
-    """The signed distance field of the database's head mesh (the head its examples grew
-    around), on the standard geometry's grid spacing; stored as a memo piece per database."""
-    from types import SimpleNamespace
-
-    import numpy as np
-
-    from hairgraph.hair.head import SDFGrid, head_sdf_grid
-    from hairgraph.standard import SDF_SPACING_MM
-
-    def build(folder):
-        mesh = db.head_mesh()
-        head = SimpleNamespace(vertices=mesh["points"], faces=mesh["faces"])
-        sdf = head_sdf_grid(head, spacing_mm=SDF_SPACING_MM, pad_mm=40.0)
-        np.savez(folder / "sdf.npz", origin=sdf.origin, spacing=sdf.spacing, values=sdf.values)
-
-    key = ctx.input_keys.get("database") or str(db.path.resolve())
-    folder = ctx.memo({"piece": "head-sdf", "database": key, "sdf_mm": SDF_SPACING_MM}, build)
-    with np.load(folder / "sdf.npz") as s:
-        return SDFGrid(origin=s["origin"], spacing=float(s["spacing"]), values=s["values"])
 
 
 def _strand_labels(labels, positions) -> dict:
