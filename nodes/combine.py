@@ -12,10 +12,10 @@ of Eq. 3-5 (ALGORITHMS §4), solved coarse-to-fine; the solver is
 * **Data term (Eq. 4).** Distance to the label's strand, ``Database.strands(example)`` at the
   retrieved root index (the database's ``samples`` points, 100 by default).
 * **Head interior.** Removed from the sites: the voxel centres where the signed distance of
-  the head the database was built with is negative. That head is rebuilt (or found in the
-  memo store, shared with the build) by :meth:`hairgraph.database.Database.standard_geometry`, from the recorded
-  build params (root count and seed, custom head description); it is the head the database
-  stores as ``head.usdc``, whose SDF is not stored.
+  the head the database was built with is negative: its SDF comes from
+  :meth:`hairgraph.database.Database.standard_geometry` (the memo piece the build made, or
+  rebuilt from the recorded root count, seed and custom head); it is the head the database
+  stores as ``head.usdc``.
 * **Schedule (§4.5).** The coarse level is the database's preview grid (block factor
   ``coarse_factor``, 4: 8 mm), then a band of ``band`` coarse voxels around the coarse label
   boundaries is re-solved at 2 mm. A label is allowed in the band only within ``band`` coarse
