@@ -205,17 +205,23 @@ def grabcut_hair_mask(
     -------
     (H, W) bool, True = hair.
     """
-    img = _as_uint8_rgb(image_rgb)
-    H, W = img.shape[:2]
-    lines = _check_strokes(strokes, W, H)
+    img, lines, small, scale = _prepare(image_rgb, strokes, iterations)
     box = _check_face_box(face_box)
-    _check_iterations(iterations)
-    small, scale = _work_copy(img)
     fg, pr_fg, bg = _seed_masks(small.shape[:2], lines, box, scale)
     bg &= ~fg  # the user's strokes win over every automatic seed
     hair = _grabcut(small, fg, pr_fg, bg, iterations)
     hair = _clean(hair, fg, bg)
     return _upsample(hair, img) if scale < 1.0 else hair
+
+
+def _prepare(image_rgb: Any, strokes: Any, iterations: Any):
+    """Checked inputs of both GrabCut masks: the uint8 photo, the strokes as int polylines,
+    and the work copy GrabCut runs on with its u scale."""
+    img = _as_uint8_rgb(image_rgb)
+    lines = _check_strokes(strokes, img.shape[1], img.shape[0])
+    _check_iterations(iterations)
+    small, scale = _work_copy(img)
+    return img, lines, small, scale
 
 
 def _check_iterations(iterations: Any) -> None:
@@ -486,14 +492,11 @@ def pose_hair_mask(
     -------
     (H, W) bool, True = hair.
     """
-    img = _as_uint8_rgb(image_rgb)
+    img, lines, small, scale = _prepare(image_rgb, strokes, iterations)
     H, W = img.shape[:2]
     if (camera.width, camera.height) != (W, H):
         raise HairMaskError(f"camera image size {camera.width}x{camera.height} != photo {W}x{H}")
-    lines = _check_strokes(strokes, W, H)
     v, f, lm, scalp = _check_head(head)
-    _check_iterations(iterations)
-    small, scale = _work_copy(img)
     posed = _Posed(camera, scale, small.shape[:2], float(v[:, 1].max() - lm[8, 1]))
     regions = _regions(posed, v, f, lm, scalp)
     fg, pr_fg, bg = _pose_seeds(small.shape[:2], lines, scale, regions)
