@@ -20,6 +20,7 @@ from hairgraph.hair.camera import (
     project_mesh_outline,
     visible_points,
 )
+from hairgraph.hair.head_id import STANDARD_HEAD, HeadId, custom_head_id, mesh_digest
 from hairgraph.hair.tuft import uv_sphere
 
 
@@ -153,6 +154,66 @@ def test_camera_from_dict_errors_name_the_source_and_field():
             camera_from_dict(d, source="shot/camera.json")
         msg = str(info.value)
         assert "shot/camera.json" in msg and field in msg and "\n" not in msg
+
+
+def test_camera_from_dict_refuses_a_malformed_head_or_an_unknown_version():
+    good = weak_camera().to_dict()
+    cases = [
+        ({**good, "head": "studio"}, "'head'"),
+        ({**good, "head": {"name": "studio"}}, "'head'"),
+        ({**good, "version": 3}, "'version'"),
+    ]
+    for d, field in cases:
+        with pytest.raises(CameraError) as info:
+            camera_from_dict(d, source="shot/camera.json")
+        msg = str(info.value)
+        assert "shot/camera.json" in msg and field in msg and "\n" not in msg
+
+
+# ----------------------------------------------------------------------------------------------
+# The head a camera was posed on
+# ----------------------------------------------------------------------------------------------
+
+SQUARE = (np.array([[-50, 0, 0], [50, 0, 0], [50, 100, 0], [-50, 100, 0]], np.float32),
+          np.array([[0, 1, 2], [0, 2, 3]]))
+
+
+@pytest.mark.parametrize("cam", CAMERAS, ids=lambda c: c.model)
+def test_the_head_goes_through_the_description(cam):
+    studio = custom_head_id("/shows/x/studio/head.json", *SQUARE)
+    assert studio.name == "studio/head.json" and studio.digest.startswith("sha256:")
+    posed = cam.with_head(studio)
+    assert cam.head == STANDARD_HEAD and posed.head == studio  # a copy, the original unchanged
+    np.testing.assert_array_equal(posed.K, cam.K)
+    d = json.loads(json.dumps(posed.to_dict()))
+    assert d["version"] == 2 and d["head"] == {"digest": studio.digest, "name": studio.name}
+    back = camera_from_dict(d)
+    assert back.head == studio and back.head.name == "studio/head.json"
+    assert camera_from_dict(json.loads(json.dumps(cam.to_dict()))).head == STANDARD_HEAD
+
+
+def test_a_version_1_description_is_on_the_standard_head():
+    d = weak_camera().to_dict()
+    del d["head"]
+    d["version"] = 1
+    back = camera_from_dict(d)
+    assert back.head == STANDARD_HEAD and back.head.is_standard and str(back.head) == "standard"
+    del d["version"]  # a hand-written description with neither
+    assert camera_from_dict(d).head == STANDARD_HEAD
+
+
+def test_the_mesh_digest_is_the_geometry():
+    v, f = SQUARE
+    assert mesh_digest(v, f) == mesh_digest(v.astype(np.float64), f.astype(np.int32))
+    moved = v.copy()
+    moved[2, 1] += 0.01
+    assert mesh_digest(moved, f) != mesh_digest(v, f)
+    assert mesh_digest(v, f[:, ::-1]) != mesh_digest(v, f)
+    # the name is for messages: the same mesh from another file is the same head
+    a, b = custom_head_id("a/head.json", v, f), custom_head_id("b/other.json", v, f)
+    assert a == b and a.name != b.name and a != STANDARD_HEAD
+    assert str(a) == f"a/head.json ({a.digest})"
+    assert HeadId.from_dict(a.to_dict()) == a
 
 
 def test_view_direction_at():

@@ -1,7 +1,9 @@
 """The ``Camera`` artifact: the photo's camera as a USD layer (``/Camera``) plus a JSON of
-K, R, t and the image size (beside it as ``<name>.json``).
+K, R, t, the image size and the head it was posed on (beside it as ``<name>.json``).
 
 The value is a :class:`hairgraph.hair.camera.Camera` (weak perspective or pinhole).
+Version 2 records the head (``head``: digest and name, see :mod:`hairgraph.hair.head_id`);
+version 1 files, without it, read as cameras on the built-in standard head.
 """
 
 from __future__ import annotations
@@ -36,5 +38,6 @@ def _review(path: Path) -> ReviewPart:
 
 
 ARTIFACT = ArtifactType(
-    "Camera", 1, ".usda", _write, _read, review=_review,
-    doc="the photo's camera: USD layer with /Camera, plus <name>.json (K, R, t, image size)")
+    "Camera", 2, ".usda", _write, _read, review=_review,
+    doc="the photo's camera: USD layer with /Camera, plus <name>.json (K, R, t, image size, "
+        "the head it was posed on)")

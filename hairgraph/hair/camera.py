@@ -16,10 +16,16 @@ frame-H coordinates (+yaw turns the nose toward the subject's left, +pitch nods 
 * :class:`PinholeCamera` — ``(u, v, 1) ~ K @ X_c``; depth = ``X_c.z``.
 
 Everything downstream uses only :meth:`Camera.project` and :meth:`Camera.unproject`.
+
+A camera also records the head it was posed on (:attr:`Camera.head`, a
+:class:`~hairgraph.hair.head_id.HeadId`): frame H is that head's frame, so a database built on
+another head cannot be projected through it. A camera that says nothing (built in code, or a
+camera file of format version 1) is on hairgraph's built-in standard head.
 """
 
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
 from collections import defaultdict
 from typing import Any
@@ -28,6 +34,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..errors import DataError
+from .head_id import STANDARD_HEAD, HeadId
 
 #: Frontal camera rotation: a 180 degree turn about x (frame H y-up/z-out -> OpenCV y-down/z-in).
 R0 = np.diag([1.0, -1.0, -1.0])
@@ -35,6 +42,9 @@ R0.setflags(write=False)
 
 #: Depth (mm) of the frame-H origin for weak-perspective cameras built without a known distance.
 DEFAULT_WEAK_DISTANCE_MM = 1000.0
+
+#: Version of the :meth:`Camera.to_dict` description (2 added ``head``).
+CAMERA_FORMAT = 2
 
 POSE_ORDER = "R_cam = R0 @ Rz(roll) @ Rx(pitch) @ Ry(yaw), R0 = diag(1, -1, -1)"
 
@@ -132,9 +142,12 @@ class Camera(ABC):
     R : (3, 3) float64, frame H -> camera rotation.
     t : (3,) float64, mm, camera-frame position of the frame-H origin.
     width, height : image size in px.
+    head : the head the camera was posed on (frame H is its frame); the built-in standard
+        head unless :meth:`with_head` says otherwise.
     """
 
     model: str = ""
+    head: HeadId = STANDARD_HEAD
 
     def __init__(self, R: Any, t: Any, width: int, height: int, *, source: str = "camera"):
         self.R = _check_rotation(R, source, "R")
@@ -228,13 +241,20 @@ class Camera(ABC):
         """Head pose angles in degrees (see :func:`euler_from_rotation`)."""
         return euler_from_rotation(self.R)
 
-    # -- serialisation ----------------------------------------------------------------------
+    # -- identity and serialisation -------------------------------------------------------
+
+    def with_head(self, head: HeadId) -> Camera:
+        """This camera, posed on ``head`` (a copy; cameras are not changed in place)."""
+        out = copy.copy(self)
+        out.head = head
+        return out
 
     def _common_dict(self) -> dict[str, Any]:
         yaw, pitch, roll = self.yaw_pitch_roll
         return {
             "format": "hairgraph.camera",
-            "version": 1,
+            "version": CAMERA_FORMAT,
+            "head": self.head.to_dict(),
             "model": self.model,
             "image_size": [self.width, self.height],
             "K": self.K.tolist(),
@@ -459,6 +479,9 @@ def _field(d: dict, key: str, source: str) -> Any:
 def camera_from_dict(d: dict[str, Any], source: str = "camera.json") -> Camera:
     """Rebuild a camera from :meth:`Camera.to_dict` output.
 
+    A description without ``head`` (format version 1, written before cameras recorded their
+    head) is a camera posed on the built-in standard head, the only head there was.
+
     Raises
     ------
     CameraError
@@ -466,6 +489,21 @@ def camera_from_dict(d: dict[str, Any], source: str = "camera.json") -> Camera:
     """
     if not isinstance(d, dict):
         raise CameraError(f"{source}: camera description must be a JSON object")
+    version = d.get("version", 1)
+    if not (isinstance(version, int) and 1 <= version <= CAMERA_FORMAT):
+        raise CameraError(f"{source}: field 'version' is {version!r}; this hairgraph reads "
+                          f"camera descriptions of versions 1 to {CAMERA_FORMAT}")
+    head = STANDARD_HEAD
+    if "head" in d:
+        try:
+            head = HeadId.from_dict(d["head"], source)
+        except DataError as exc:
+            raise CameraError(exc.message) from None
+    return _camera_model(d, source).with_head(head)
+
+
+def _camera_model(d: dict[str, Any], source: str) -> Camera:
+    """The weak or pinhole camera of a description (without its head)."""
     model = _field(d, "model", source)
     size = _field(d, "image_size", source)
     if not (isinstance(size, list | tuple) and len(size) == 2):
