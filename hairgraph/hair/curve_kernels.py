@@ -1,0 +1,129 @@
+"""Compiled closest-segment searches along polylines, windowed in normalised arc length, for
+the non-rigid ICP of curves (ALGORITHMS §9.3, :mod:`hairgraph.hair.icp`) and the skinning
+weights (§9.5, :mod:`hairgraph.hair.skinning`).
+
+Both ask, for every query point, which segments of one polyline are nearest among those whose
+arc-length interval lies within a window of the point's own arc-length position (so a match
+cannot jump across the turns of a curl). The window start is a binary search on the sorted
+joint arc lengths and the scan stops past the window's end, so a query costs its window's
+segments only; a k-nearest selection with a window per query has no cheap numpy form (a dense
+(points x segments x 3) table at 10,000 x 100 members x 99 bones is 1.2 GB). Both kernels sit
+in this one module so that numba's on-disk cache of a kernel never outlives an edit of the
+shared segment helper.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["closest_on_polylines", "nearest_segments"]
+
+
+@njit(cache=True, nogil=True)
+def _to_segment(p0, p1, p2, pts, c, j):  # pragma: no cover
+    """(u, d2): parameter in [0, 1] of the point of segment ``pts[c, j] -> pts[c, j + 1]``
+    nearest to ``(p0, p1, p2)``, and the squared distance to it."""
+    a0, a1, a2 = pts[c, j, 0], pts[c, j, 1], pts[c, j, 2]
+    e0, e1, e2 = pts[c, j + 1, 0] - a0, pts[c, j + 1, 1] - a1, pts[c, j + 1, 2] - a2
+    q0, q1, q2 = p0 - a0, p1 - a1, p2 - a2
+    ee = e0 * e0 + e1 * e1 + e2 * e2
+    u = 0.0
+    if ee > 1e-18:
+        u = min(max((q0 * e0 + q1 * e1 + q2 * e2) / ee, 0.0), 1.0)
+    r0, r1, r2 = q0 - u * e0, q1 - u * e1, q2 - u * e2
+    return u, r0 * r0 + r1 * r1 + r2 * r2
+
+
+@njit(cache=True, nogil=True)
+def _window_start(arc, c, lo):  # pragma: no cover
+    """First segment of polyline ``c`` whose arc-length interval reaches ``lo``."""
+    return max(np.searchsorted(arc[c], lo) - 1, 0)
+
+
+@njit(cache=True, nogil=True)
+def closest_on_polylines(y, ty, pts, arc, window, out, dist):  # pragma: no cover
+    """Closest point of polyline ``c`` to each point ``y[c, i]``, among the segments whose
+    normalised arc-length interval meets ``[ty[c, i] - window, ty[c, i] + window]``.
+
+    Parameters
+    ----------
+    y : (C, n, 3) float64 query points.  ty : (C, n) float64 their normalised arc length.
+    pts : (C, M, 3) float64 polylines, M >= 2.  arc : (C, M) float64 normalised arc length
+        of their vertices, non-decreasing from 0 to 1.  window : float >= 0.
+    out : (C, n, 3) float64, written: the closest points.  dist : (C, n) float64, written:
+        the distances to them.
+
+    A query with ty in [0, 1] always has a segment in its window; one outside with none in
+    reach is matched against the whole polyline.
+    """
+    nseg = pts.shape[1] - 1
+    for c in range(y.shape[0]):
+        for i in range(y.shape[1]):
+            p0, p1, p2 = y[c, i, 0], y[c, i, 1], y[c, i, 2]
+            lo, hi = ty[c, i] - window, ty[c, i] + window
+            j = _window_start(arc, c, lo)
+            if j >= nseg or arc[c, j] > hi:
+                j, hi = 0, np.inf
+            best, bu, bj = np.inf, 0.0, 0
+            while j < nseg and arc[c, j] <= hi:
+                u, d2 = _to_segment(p0, p1, p2, pts, c, j)
+                if d2 < best:
+                    best, bu, bj = d2, u, j
+                j += 1
+            for k in range(3):
+                out[c, i, k] = pts[c, bj, k] + bu * (pts[c, bj + 1, k] - pts[c, bj, k])
+            dist[c, i] = np.sqrt(best)
+
+
+@njit(cache=True, nogil=True)
+def _insert(best_d, best_j, d2, j):  # pragma: no cover
+    """Insert (d2, j) into the ascending k-best lists if it beats the worst."""
+    k = best_d.shape[0]
+    if d2 >= best_d[k - 1]:
+        return
+    s = k - 1
+    while s > 0 and best_d[s - 1] > d2:
+        best_d[s] = best_d[s - 1]
+        best_j[s] = best_j[s - 1]
+        s -= 1
+    best_d[s] = d2
+    best_j[s] = j
+
+
+@njit(cache=True, nogil=True)
+def nearest_segments(x, tx, label, pts, arc, window, k, idx, dist):  # pragma: no cover
+    """The ``k`` nearest segments (exact point-to-segment distance) of polyline
+    ``label[s]`` to each sample ``x[s, i]``, among those whose normalised arc-length interval
+    meets ``[tx[s, i] - window, tx[s, i] + window]``.
+
+    Parameters
+    ----------
+    x : (N, m, 3) float samples.  tx : (N, m) float64 their normalised arc length (may
+        exceed 1).  label : (N,) int64 polyline of each row, in [0, C).
+    pts : (C, M, 3) float64 polylines.  arc : (C, M) float64 normalised joint arc lengths.
+    window : float >= 0.  k : number of segments wanted, >= 1.
+    idx : (N, m, k) int32, written: segment indices, nearest first.  dist : (N, m, k)
+        float64, written: their distances; ``inf`` where the window held fewer than ``k``
+        segments (``idx`` then repeats the nearest).  A sample with no segment in its window
+        gets the last segment, at its true distance.
+    """
+    nseg = pts.shape[1] - 1
+    best_d = np.empty(k)
+    best_j = np.empty(k, dtype=np.int64)
+    for s in range(x.shape[0]):
+        c = label[s]
+        for i in range(x.shape[1]):
+            p0, p1, p2 = x[s, i, 0], x[s, i, 1], x[s, i, 2]
+            lo, hi = tx[s, i] - window, tx[s, i] + window
+            best_d[:] = np.inf
+            best_j[:] = nseg - 1
+            j = _window_start(arc, c, lo)
+            while j < nseg and arc[c, j] <= hi:
+                _insert(best_d, best_j, _to_segment(p0, p1, p2, pts, c, j)[1], j)
+                j += 1
+            if best_d[0] == np.inf:
+                best_d[0] = _to_segment(p0, p1, p2, pts, c, nseg - 1)[1]
+            for r in range(k):
+                idx[s, i, r] = best_j[r] if best_d[r] < np.inf else best_j[0]
+                dist[s, i, r] = np.sqrt(best_d[r])
