@@ -152,7 +152,7 @@ def main(profile: bool = False) -> None:
           "(target <= 5 s)")
     sk = strokes(proj, STROKES)
     reload_times(proj, camera, sk)
-    cold, coarse, box, warm, results = [], [], [], [], []
+    cold, coarse, box, warm, warm_cpu, results = [], [], [], [], [], []
     for u in sk:
         t0 = time.perf_counter()
         results.append(retrieve(u, proj))
@@ -164,13 +164,14 @@ def main(profile: bool = False) -> None:
         t0 = time.perf_counter()
         retrieve(u, proj, refine=0, sample_bound=False)
         box.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         retrieve(u, proj)
         warm.append(time.perf_counter() - t0)
+        warm_cpu.append(time.process_time() - c0)
     print(f"per stroke, coarse pass only (refine=0), before (box bound): {ms(box)}")
-    print(f"per stroke, coarse pass only (refine=0), after (sample bound): {ms(coarse)} "
-          "(target <= 50 ms)")
-    print(f"per stroke, + refinement of 4 examples, projections memoised: {ms(warm)}")
+    print(f"per stroke, coarse pass only (refine=0), after (sample bound): {ms(coarse)}")
+    print(f"per stroke, + refinement of 4 examples, projections memoised: {ms(warm)} "
+          f"(target <= 50 ms; CPU time of both threads {ms(warm_cpu)})")
     print(f"per stroke, first time (full strands generated + projected): {ms(cold)}")
     print("evaluated strands per stroke:", [r.evaluated for r in results])
     for r in results:

@@ -61,15 +61,16 @@ float rounding can never make a bound exceed the distance it bounds.
 
 from __future__ import annotations
 
-import threading
 from collections import OrderedDict
 from collections.abc import Callable
-from contextlib import contextmanager
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from hairgraph.errors import DataError
+from hairgraph.hair.retrieval_kernels import sample_bound_sums, strand_distances
 
 #: §3.3 direction-aware variant: weight of the tangent term (times rho px).
 LAMBDA_O = 0.5
@@ -101,8 +102,10 @@ _PILOT = 256
 _PILOT_RAD = 0.5
 #: Most (stroke point, sample) pairs of one sample bound; beyond, the box bound is used.
 _GRID_BUDGET = 4_000_000
-#: Entries (stroke points x strands) of the sample bound's float32 minimum table per block.
-_DENSE_MAX = 1 << 24
+
+#: Pairs above which the sample bound runs on two threads.
+_SPLIT_PAIRS = 200_000
+_POOL = ThreadPoolExecutor(max_workers=2, thread_name_prefix="retrieval")
 
 #: Project full-resolution examples with a sample grid (sample bound in the refinement).
 _FULL_GRID = True
@@ -156,6 +159,13 @@ class _Stroke:
     def m(self) -> int:
         return len(self.uv)
 
+    @cached_property
+    def order(self) -> np.ndarray:
+        """Stroke point order of :func:`_evaluate`: the |I| = 12 bound points, then the rest
+        (the partial sum over the first can stop a strand)."""
+        pts = _lb_points(self.m)
+        return np.r_[pts, np.setdiff1d(np.arange(self.m), pts)].astype(np.int64)
+
 
 def _as_stroke(stroke_uv, direction: bool, lambda_o: float, lambda_r: float) -> _Stroke:
     u = np.asarray(stroke_uv, dtype=np.float32)
@@ -170,71 +180,30 @@ def _as_stroke(stroke_uv, direction: bool, lambda_o: float, lambda_r: float) -> 
     return _Stroke(u, True, directed_tangents(u), float(lambda_o) * rho, float(lambda_r))
 
 
-def _point_terms(st: _Stroke, g: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Per stroke point i in ``pts``, ``min_j`` of the Eq. 1 (or §3.3) term against each strand
-    of a chunk g (C, n, 2): (C, len(pts)) float32. Samples are laid out (n, C) so the min over
-    j is an elementwise minimum across rows."""
-    sx, sy = np.ascontiguousarray(g[..., 0].T), np.ascontiguousarray(g[..., 1].T)
-    dx, dy = np.empty_like(sx), np.empty_like(sy)
-    out = np.empty((len(pts), len(g)), dtype=np.float32)
-    if st.direction:
-        tg = directed_tangents(g)
-        tx, ty = np.ascontiguousarray(tg[..., 0].T), np.ascontiguousarray(tg[..., 1].T)
-        w = np.float32(st.w_orient)
-    for k, i in enumerate(pts):
-        ux, uy = st.uv[i]
-        np.subtract(sx, ux, out=dx)
-        np.multiply(dx, dx, out=dx)
-        np.subtract(sy, uy, out=dy)
-        np.multiply(dy, dy, out=dy)
-        dx += dy
-        if st.direction:
-            np.sqrt(dx, out=dx)
-            vx, vy = st.tangent[i]
-            np.multiply(tx, -w * vx, out=dy)
-            dy -= (w * vy) * ty
-            dy += w
-            dx += dy
-            np.min(dx, axis=0, out=out[k])
-        else:
-            np.min(dx, axis=0, out=out[k])
-            np.sqrt(out[k], out=out[k])
-    return out.T
-
-
 def _root_term(st: _Stroke, g: np.ndarray) -> np.ndarray:
     """§3.3 root term ``lambda_r ||u_1 - s_1||`` of a chunk (C, n, 2): (C,) float64."""
     r = g[:, 0, :] - st.uv[0]
     return st.lambda_r * np.sqrt(np.sum(r * r, axis=1, dtype=np.float32)).astype(np.float64)
 
 
-def _stages(m: int) -> list[np.ndarray]:
-    """Stroke point order of :func:`_evaluate`: the |I| = 12 bound points, then the rest
-    (the partial sum over the first can stop a strand)."""
-    pts = _lb_points(m)
-    return [p for p in (pts, np.setdiff1d(np.arange(m), pts)) if len(p)]
+#: Stroke and strand tangents of Eq. 1 (the kernel takes the §3.3 variant when they exist).
+_NO_TANGENTS = np.zeros((0, 2), dtype=np.float32), np.zeros((0, 1, 2), dtype=np.float32)
 
 
-def _evaluate(st: _Stroke, g: np.ndarray, thr: float = np.inf) -> np.ndarray:
-    """Exact distances of a chunk of strands g (C, n, 2): (C,) float64, px.
+def _evaluate(st: _Stroke, uv: np.ndarray, sel: np.ndarray, thr: float = np.inf) -> np.ndarray:
+    """Exact distances of the strands ``uv[sel]`` (uv (N, n, 2) float32 px): (C,) float64 px.
 
-    With a finite ``thr``, the stroke points are taken in stages (:func:`_stages`) and a
+    With a finite ``thr``, the 12 bound points are summed first (``_Stroke.order``) and a
     strand whose partial sum already exceeds ``thr`` gets inf (its distance is > thr); the
     others get their exact distance, summed in the same order as without ``thr``."""
-    terms = np.zeros((len(g), st.m), dtype=np.float32)
-    base = _root_term(st, g) if st.direction else np.zeros(len(g))
-    live = np.arange(len(g))
-    for k, pts in enumerate(_stages(st.m)):
-        if k and np.isfinite(thr):
-            partial = base[live] + np.sum(terms[live], axis=1, dtype=np.float64)
-            live = live[partial * _LB_SHRINK <= thr]
-        if len(live) == len(g):
-            terms[:, pts] = _point_terms(st, g, pts)
-        elif len(live):
-            terms[np.ix_(live, pts)] = _point_terms(st, g[live], pts)
-    out = np.full(len(g), np.inf)
-    out[live] = base[live] + np.sum(terms[live].astype(np.float64), axis=1)
-    return out
+    sel = np.asarray(sel, dtype=np.int64)
+    if st.direction:
+        g = uv[sel]
+        base, tg, tu = _root_term(st, g), directed_tangents(g), st.tangent
+    else:
+        base, (tu, tg) = np.zeros(len(sel)), _NO_TANGENTS
+    return strand_distances(st.uv, uv, sel, st.order, len(_lb_points(st.m)), base, float(thr),
+                            tu, tg, np.float32(st.w_orient))
 
 
 def stroke_distance(
@@ -273,7 +242,7 @@ def stroke_distance(
     idx = np.flatnonzero(ok)
     for a in range(0, len(idx), max(1, int(chunk))):
         sel = idx[a:a + chunk]
-        out[sel] = _evaluate(st, s[sel])
+        out[sel] = _evaluate(st, s, sel)
     return out
 
 
@@ -415,10 +384,6 @@ class _Grid:
         grid.strand = strand[order]
         return grid
 
-    def __post_init__(self):
-        self._buf = np.empty(0, dtype=np.float32)
-        self._lock = threading.Lock()
-
     def to_arrays(self) -> dict[str, np.ndarray]:
         """The grid as arrays (``grid_key``, ``grid_x``, ``grid_y``, ``grid_strand``,
         ``grid_meta`` = y0, cy, rows, x0, xw)."""
@@ -435,20 +400,6 @@ class _Grid:
         return cls(a["grid_key"], a["grid_x"], a["grid_y"], a["grid_strand"], y0, cy,
                    int(rows), x0, xw)
 
-    @contextmanager
-    def scratch(self, size: int):
-        """A float32 buffer of at least ``size`` (kept between strokes; a fresh one while
-        another thread holds it). Its contents are arbitrary."""
-        if not self._lock.acquire(blocking=False):
-            yield np.empty(size, dtype=np.float32)
-            return
-        try:
-            if len(self._buf) < size:
-                self._buf = np.empty(size, dtype=np.float32)
-            yield self._buf
-        finally:
-            self._lock.release()
-
     def row(self, y) -> np.ndarray:
         r = np.floor((np.asarray(y, dtype=np.float64) - self.y0) / self.cy)
         return np.clip(r, 0, self.rows - 1)
@@ -458,14 +409,20 @@ class _Grid:
         return np.clip(f, 0.0, _FX_MAX)
 
     def runs(self, u: np.ndarray, r: float):
-        """Runs of samples covering the squares of half-side ``r`` around the points u (k, 2):
-        start (J,) and length (J,) per run, the point of each run (J,), sorted by point."""
+        """Runs of samples covering the discs of radius ``r`` around the points u (k, 2):
+        start (J,) and length (J,) per run, the point of each run (J,), sorted by point. Each
+        row's run spans the disc's chord over the row's band (edge rows reach to infinity)."""
         r0, r1 = self.row(u[:, 1] - r), self.row(u[:, 1] + r)
         nr = (r1 - r0).astype(np.int64) + 1
         pt = np.repeat(np.arange(len(u)), nr)
         rows = np.repeat(r0, nr) + (np.arange(len(pt)) - np.repeat(np.cumsum(nr) - nr, nr))
-        a = np.searchsorted(self.key, rows + self.fx(u[pt, 0] - r), side="left")
-        b = np.searchsorted(self.key, rows + self.fx(u[pt, 0] + r), side="right")
+        band_lo = np.where(rows > 0, self.y0 + rows * self.cy, -np.inf)
+        band_hi = np.where(rows < self.rows - 1, self.y0 + (rows + 1) * self.cy, np.inf)
+        uy = u[pt, 1]
+        gap = np.maximum(np.maximum(band_lo - uy, uy - band_hi), 0.0)
+        half = np.sqrt(np.maximum(r * r - gap * gap, 0.0))
+        a = np.searchsorted(self.key, rows + self.fx(u[pt, 0] - half), side="left")
+        b = np.searchsorted(self.key, rows + self.fx(u[pt, 0] + half), side="right")
         return a, b - a, pt
 
 
@@ -740,8 +697,9 @@ class _Bests:
 def _seeds(st: _Stroke, sset: _Set, extra) -> np.ndarray:
     """§3.4 step 1: the SEED_COUNT nearest projected roots overall, each group's nearest root,
     and ``extra`` flat indices; valid strands only."""
-    r = sset.roots - st.uv[0]
-    d = np.sum(r * r, axis=1)
+    dx, dy = sset.roots[:, 0] - st.uv[0, 0], sset.roots[:, 1] - st.uv[0, 1]
+    d = dx * dx
+    d += dy * dy
     d[~sset.valid] = np.inf
     k = min(SEED_COUNT, len(d))
     near = np.argpartition(d, k - 1)[:k]
@@ -786,34 +744,24 @@ def _sample_bound(st: _Stroke, grid: _Grid, count: int, rad: float, pts=None):
     total = int(length.sum())
     if total > _GRID_BUDGET:
         return None
-    ends = np.cumsum(length)
-    idx = np.arange(total, dtype=np.int64) + np.repeat(a - (ends - length), length)
-    d2 = grid.x[idx]
-    d2 -= np.repeat(st.uv[pts, 0][pt], length)
-    d2 *= d2
-    dy = grid.y[idx]
-    dy -= np.repeat(st.uv[pts, 1][pt], length)
-    dy *= dy
-    d2 += dy
-    sid = grid.strand[idx]
-    pp = np.repeat(pt.astype(np.int64), length)
-    mask = np.zeros(count, dtype=bool)
-    mask[sid] = True
-    touched = np.flatnonzero(mask)
-    block = max(1, _DENSE_MAX // max(1, count))
-    cuts = np.r_[0, np.cumsum(np.bincount(pt, weights=length, minlength=len(pts)))]
-    cuts = cuts.astype(np.int64)[np.r_[np.arange(0, len(pts), block), len(pts)]]
-    lb = np.zeros(len(touched))
-    with grid.scratch(min(block, len(pts)) * count) as buf:
-        for k, (c0, c1) in enumerate(zip(cuts[:-1], cuts[1:], strict=True)):
-            p1 = min(len(pts), (k + 1) * block) - k * block
-            dense = buf[: p1 * count].reshape(p1, count)
-            dense[:, touched] = rad32 * rad32  # only touched entries are read
-            key = sid[c0:c1].astype(np.int64)
-            key += (pp[c0:c1] - k * block) * count
-            np.minimum.at(dense.reshape(-1), key, d2[c0:c1])
-            lb += np.sum(np.sqrt(dense[:, touched]), axis=0, dtype=np.float64)
-    return touched, lb
+    u = np.ascontiguousarray(st.uv[pts], dtype=np.float32)
+    a, length, pt = a.astype(np.int64), length.astype(np.int64), pt.astype(np.int64)
+
+    def part(lo: int, hi: int):
+        return sample_bound_sums(grid.x, grid.y, grid.strand, a[lo:hi], length[lo:hi],
+                                 pt[lo:hi], u, rad32, count)
+
+    if total < _SPLIT_PAIRS:
+        touched, lb = part(0, len(a))
+    else:  # two halves of the stroke points on two threads (the kernel releases the GIL)
+        mid = int(np.searchsorted(pt, len(pts) // 2))
+        (t1, lb), (t2, lb2) = _POOL.map(part, (0, mid), (mid, len(a)))
+        touched = t1 | t2
+        lb += lb2
+    idx = np.flatnonzero(touched)
+    lb = lb[idx]
+    lb += len(pts) * float(rad32)
+    return idx, lb
 
 
 def _grid_candidates(st: _Stroke, sset: _Set, thr: float, done: np.ndarray):
@@ -833,6 +781,16 @@ def _grid_candidates(st: _Stroke, sset: _Set, thr: float, done: np.ndarray):
     return idx[order], lb[order]
 
 
+def _group_argmin(g: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Per run of equal values in the sorted ``g``, the position of the smallest ``v`` (the
+    first one on ties)."""
+    starts = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
+    mins = np.minimum.reduceat(v, starts)
+    hit = np.flatnonzero(v == np.repeat(mins, np.diff(np.r_[starts, len(v)])))
+    run = np.searchsorted(starts, hit, side="right")
+    return hit[np.r_[True, run[1:] != run[:-1]]]
+
+
 def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray) -> None:
     """A better threshold before the sample bound: the sample bound on every 4th stroke point
     with half the radius ranks the strands near the stroke; the best _PILOT of them and each
@@ -844,12 +802,10 @@ def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray)
     idx, lb = found[0][~done[found[0]]], found[1][~done[found[0]]]
     if not len(idx):
         return
-    g = idx // sset.block
-    o = np.lexsort((lb, g))
-    first = o[np.r_[True, g[o][1:] != g[o][:-1]]]
+    first = _group_argmin(idx // sset.block, lb)
     near = np.argpartition(lb, min(_PILOT, len(lb)) - 1)[:_PILOT]
     sel = np.unique(idx[np.r_[first, near]])
-    bests.update(sel, _evaluate(st, sset.uv[sel], thr), sset.block)
+    bests.update(sel, _evaluate(st, sset.uv, sel, thr), sset.block)
     done[sel] = True
 
 
@@ -862,7 +818,7 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True) -> 
     if keep == 0:
         return bests
     seeds = _seeds(st, sset, extra)
-    bests.update(seeds, _evaluate(st, sset.uv[seeds]), sset.block)
+    bests.update(seeds, _evaluate(st, sset.uv, seeds), sset.block)
     done = np.zeros(len(sset.valid), dtype=bool)
     done[seeds] = True
     thr = bests.threshold(keep)
@@ -876,7 +832,7 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True) -> 
     while pos < len(order) and lb[pos] <= thr:
         end = min(pos + CHUNK, int(np.searchsorted(lb, thr, side="right")))
         sel = order[pos:end]
-        bests.update(sel, _evaluate(st, sset.uv[sel], thr), sset.block)
+        bests.update(sel, _evaluate(st, sset.uv, sel, thr), sset.block)
         thr = bests.threshold(keep)
         pos = end
     return bests
