@@ -4,17 +4,19 @@ from pathlib import Path
 
 from hairgraph.node import Context, Input, Node, Output
 from hairgraph.params import Param
-from hairgraph_nodes._head import head_param
+from hairgraph_nodes._head import head_identity, head_param
 from hairgraph_nodes.manual_camera import manual_pose, pose_params
 
 
 class HeadPose(Node):
-    """Pose the standard head in the photo: auto (Haar face + eyes), landmarks (dlib), manual."""
+    """Pose the standard head in the photo: auto (Haar face + eyes), landmarks (dlib), manual.
+    The camera records the head it was posed on (Retrieve refuses a database built on
+    another)."""
 
-    version = 1
+    version = 2  # 2: the camera records its head
     inputs = [Input("image", "Image", "the photo")]
     outputs = [Output("camera", "Camera", "the photo camera: USD /Camera layer plus JSON "
-                      "(K, R, t, image size)")]
+                      "(K, R, t, image size, the head it was posed on)")]
     params = [
         Param("method", "enum", default="auto", choices=("auto", "landmarks", "manual"),
               doc="auto: OpenCV Haar face and eye boxes (frontal photos; scale, translation, "
@@ -70,4 +72,4 @@ class HeadPose(Node):
 
         write_png(ctx.extra_file("overlay.png"),
                   pose_overlay(rgb, camera, head.vertices, head.faces, head.landmarks, detected))
-        return {"camera": camera}
+        return {"camera": camera.with_head(head_identity(p["head"], head))}

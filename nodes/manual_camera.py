@@ -2,6 +2,7 @@
 
 from hairgraph.node import Context, Node, Output
 from hairgraph.params import Param
+from hairgraph_nodes._head import head_identity, head_param
 
 
 def pose_params() -> list[Param]:
@@ -37,16 +38,20 @@ def manual_pose(p: dict, width: int, height: int):
 
 
 class ManualCamera(Node):
-    """A camera from explicit pose numbers (yaw, pitch, roll, scale, origin) and image size."""
+    """A camera from explicit pose numbers (yaw, pitch, roll, scale, origin) and image size,
+    posed on the standard head or the custom ``head`` (recorded in the camera)."""
 
-    version = 1
-    outputs = [Output("camera", "Camera", "the camera: USD /Camera layer plus JSON")]
+    version = 2  # 2: the camera records its head
+    outputs = [Output("camera", "Camera", "the camera: USD /Camera layer plus JSON (with "
+                      "the head it is posed on)")]
     params = [
         Param("width", "int", default=768, minimum=16, maximum=16384, unit="px",
               doc="image width"),
         Param("height", "int", default=768, minimum=16, maximum=16384, unit="px",
               doc="image height"),
-    ] + pose_params()
+    ] + pose_params() + [head_param()]
 
     def compute(self, ctx: Context) -> dict:
-        return {"camera": manual_pose(ctx.params, ctx.params["width"], ctx.params["height"])}
+        p = ctx.params
+        camera = manual_pose(p, p["width"], p["height"])
+        return {"camera": camera.with_head(head_identity(p["head"]))}
