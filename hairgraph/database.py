@@ -164,6 +164,17 @@ class Database:
         return load_standard(standard_geometry(ctx, int(build["root_count"]),
                                                int(build["root_seed"]), build.get("head")))
 
+    def head_id(self):
+        """The :class:`~hairgraph.hair.head_id.HeadId` of the head the database was built on:
+        the standard head, or a custom head's mesh as stored in the database (``head.usdc``)."""
+        from .hair.head_id import STANDARD_HEAD, custom_head_id
+
+        description = self.manifest["build"].get("head")
+        if description is None:
+            return STANDARD_HEAD
+        mesh = self.head_mesh()
+        return custom_head_id(description, mesh["points"], mesh["faces"])
+
     def head_mesh(self) -> dict:
         from .usd_io import read_mesh
 

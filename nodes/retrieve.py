@@ -17,6 +17,10 @@ The work is :mod:`hairgraph.hair.retrieval`; this node adds what a graph needs a
   strands with the 5 px stroke (``retrieve(..., pin=e)``), so the pick's D (and D/m, m the
   5 px stroke's points) are full-resolution values. Runners-up that were not refined report
   their coarse D rescaled to the 5 px stroke's m (same D/m).
+* **One head.** The database's strands are projected through the camera, so the camera must
+  be posed on the head the database was built on (``Camera.head`` against
+  ``Database.head_id()``); another head is a one-line error on ``inputs.camera`` before
+  anything is projected or stored.
 * **Outputs.** ``retrieval`` (per stroke: example, strand, D, D/m, runners-up) and
   ``matched``, the chosen full-resolution strand of every stroke (``exampleId`` = the example,
   ``displayColor`` = the stroke's colour), plus ``overlay.png``: strokes and matched strands
@@ -52,7 +56,8 @@ class Retrieve(Node):
     version = 1
     inputs = [
         Input("database", "Database", "the hairstyle database"),
-        Input("camera", "Camera", "the photo's camera (HeadPose or ManualCamera)"),
+        Input("camera", "Camera", "the photo's camera (HeadPose or ManualCamera), posed on "
+              "the head the database was built on"),
         Input("strokes", "Strokes", "the user's root-to-tip strokes (px, the camera's image)"),
         Input("image", "Image", "the photo, drawn under the overlay (else a neutral canvas)",
               optional=True),
@@ -119,6 +124,7 @@ def _check_inputs(inputs: dict) -> None:
     db, camera, strokes = inputs["database"], inputs["camera"], inputs["strokes"]
     if len(db) == 0:
         raise NodeFailure(f"{db.path}: the database has no examples", field="inputs.database")
+    _check_head(db, camera)
     if len(strokes) == 0:
         raise NodeFailure("there are no strokes: draw at least one, root to tip",
                           field="inputs.strokes")
@@ -131,6 +137,17 @@ def _check_inputs(inputs: dict) -> None:
     if image is not None and (image.width, image.height) != size:
         raise NodeFailure(f"the image is {image.width}x{image.height} but the camera's is "
                           f"{size[0]}x{size[1]}", field="inputs.image")
+
+
+def _check_head(db, camera) -> None:
+    """Frame H is the head's frame: the camera must be posed on the head the database was
+    built on (a camera that records no head is on the standard head)."""
+    built_on = db.head_id()
+    if camera.head != built_on:
+        raise NodeFailure(f"the camera was posed on head '{camera.head}' but the database "
+                          f"was built on head '{built_on}': pose the camera on the database's "
+                          "head (the head param of HeadPose or ManualCamera)",
+                          field="inputs.camera")
 
 
 def parse_pins(items: list[str]) -> dict[int, str]:

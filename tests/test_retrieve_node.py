@@ -53,10 +53,11 @@ def strokes_file(path: Path, strokes, size=(SIZE, SIZE)) -> Path:
     return path
 
 
-def pick_strand(db, cam, e, side):
-    """A long projected strand of example e, inside the image, its root on ``side`` of x = 0
-    (away from the mirror image), kept in the coarse copy, and the clear brute-force best of
-    every strand of the database for a stroke drawn along it: (strand, (n, 2) px)."""
+def pick_strands(db, cam, e, side, count=1):
+    """``count`` long projected strands of example e, inside the image, their roots on
+    ``side`` of x = 0 (away from the mirror image), kept in the coarse copy, each the clear
+    brute-force best of every strand of the database for a stroke drawn along it:
+    [(strand, (n, 2) px), ...]."""
     from hairgraph.hair.retrieval import stroke_distance
     from hairgraph.hair.strokes import prepare_stroke
 
@@ -67,12 +68,20 @@ def pick_strand(db, cam, e, side):
     ok = valid & inside & (side * x[:, 0, 0] > 30.0) & (np.arange(len(x)) % COARSE_STEP == 0)
     every = [cam.project(db.strands(i)[0])[0] for i in range(len(db))]
     valids = np.concatenate([db.strands(i)[1] for i in range(len(db))])
+    picks = []
     for s in np.argsort(-np.where(ok, length, -1.0))[:40]:
         d = stroke_distance(prepare_stroke(uv[s]), np.concatenate(every), valids)
         own = e * len(x) + s
         if d[own] * 1.1 < np.delete(d, own).min():
-            return int(s), uv[s]
-    raise AssertionError(f"no clear strand in example {e}")
+            picks.append((int(s), uv[s]))
+            if len(picks) == count:
+                return picks
+    raise AssertionError(f"no {count} clear strands in example {e}")
+
+
+def pick_strand(db, cam, e, side):
+    """One strand of :func:`pick_strands`: (strand, (n, 2) px)."""
+    return pick_strands(db, cam, e, side)[0]
 
 
 @pytest.fixture(scope="module")
@@ -113,7 +122,23 @@ def world(tmp_path_factory):
     manifest["examples"] = []
     (empty / "database.json").write_text(json.dumps(manifest))
     return {"db": db, "cam": cam, "picks": [(0, s0), (1, s1)], "files": files,
-            "cache": tmp / "cache", "cache_db_only": tmp / "cache_db_only", "empty": empty}
+            "cache": tmp / "cache", "cache_db_only": tmp / "cache_db_only", "empty": empty,
+            "studio": studio_head(files / "studio", db)}
+
+
+def studio_head(folder: Path, db, scale=1.1) -> Path:
+    """A custom head description: the database's (standard) head ``scale`` times larger."""
+    from types import SimpleNamespace
+
+    from test_custom_head import export_head
+
+    mesh = db.head_mesh()
+    scalp = np.zeros(len(mesh["faces"]), bool)
+    scalp[mesh["face_sets"]["scalp"]] = True
+    head = SimpleNamespace(vertices=mesh["points"] * scale, faces=mesh["faces"],
+                           scalp_faces=scalp,
+                           landmarks=np.asarray(mesh["metadata"]["landmarks"]) * scale)
+    return export_head(folder, head)
 
 
 def graph(world, strokes="two.json", params=None, database=None, camera=None,
@@ -133,11 +158,11 @@ def graph(world, strokes="two.json", params=None, database=None, camera=None,
     return nodes
 
 
-def read_outputs(out: Path):
+def read_outputs(out: Path, node="ret"):
     from hairgraph.usd_io import read_strands
 
-    doc = json.loads((out / "ret.retrieval.json").read_text())
-    return doc["strokes"], read_strands(out / "ret.matched.usdc")
+    doc = json.loads((out / f"{node}.retrieval.json").read_text())
+    return doc["strokes"], read_strands(out / f"{node}.matched.usdc")
 
 
 def test_node_contract():
@@ -258,6 +283,7 @@ def test_overlay_on_the_photo(world, tmp_path):
     ("far", "stroke 2: no strand of the database comes near it"),
     ("empty_db", "inputs.database: "),
     ("image_size", "inputs.image: the image is 120x100 but the camera's is 256x256"),
+    ("other_head", "inputs.camera: the camera was posed on head 'studio/head.json (sha256:"),
 ])
 def test_errors_exit_2_with_one_line(world, tmp_path, case, needle):
     g = {
@@ -271,8 +297,151 @@ def test_errors_exit_2_with_one_line(world, tmp_path, case, needle):
         "far": lambda: graph(world, "far.json"),
         "empty_db": lambda: graph(world, database=world["empty"]),
         "image_size": lambda: graph(world, photo="small.png"),
+        "other_head": lambda: graph(world, camera={"type": "ManualCamera", "params": {
+            "width": SIZE, "height": SIZE, "head": str(world["studio"])}}),
     }[case]()
     code, err, _ = run(tmp_path, g, world["cache"])
     assert code == 2, err
     assert "node 'ret'" in err and needle in err, err
     assert err.count("\n") == 1 and "Traceback" not in err
+
+
+# ------------------------------------------------------------------ one head for both inputs
+
+
+def cache_files(cache: Path) -> set[Path]:
+    """Every entry, memo piece and temporary file of a cache (not its lock files)."""
+    return {f for sub in ("entries", "memo", "tmp") for f in (cache / sub).rglob("*")}
+
+
+def test_a_camera_posed_on_another_head_is_refused_and_nothing_is_written(world, tmp_path):
+    """HeadPose on a custom head, a database built on the standard head: exit 2, one line
+    naming the node, the field and both heads; no Retrieve entry or memo piece is left."""
+    from hairgraph.custom_head import read_head_description
+    from hairgraph.hair.head_id import custom_head_id
+
+    studio = world["studio"]
+    nodes = graph(world, photo="photo.png", camera={
+        "type": "HeadPose", "inputs": {"image": "photo"},
+        "params": {"method": "manual", "head": str(studio)}})
+    cache = tmp_path / "cache"
+    shutil.copytree(world["cache_db_only"], cache)
+    for node in ("db", "cam", "strokes"):  # all Retrieve reads is cooked and cached first
+        code, err, out = run(tmp_path / node, nodes, cache, "--node", node)
+        assert code == 0, err
+    camera = json.loads((tmp_path / "cam" / "out" / "cam.camera.json").read_text())
+    head = read_head_description(studio)
+    assert camera["head"] == custom_head_id(studio, head.vertices, head.faces).to_dict()
+    assert camera["head"]["name"] == "studio/head.json"
+    before = cache_files(cache)
+    code, err, out = run(tmp_path / "ret", nodes, cache)
+    assert code == 2, err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert (f"node 'ret': inputs.camera: the camera was posed on head 'studio/head.json "
+            f"({camera['head']['digest']})' but the database was built on head 'standard': "
+            "pose the camera on the database's head") in err, err
+    assert cache_files(cache) == before
+    assert not (out / "ret.retrieval.json").exists()
+
+
+@pytest.fixture(scope="module")
+def studio_world(world, tmp_path_factory):
+    """A small database built on the custom head, and a stroke along one of its strands."""
+    tmp = tmp_path_factory.mktemp("studio")
+    head = str(world["studio"])
+    small = {"roots": 400, "samples": 16, "workers": 1, "head": head}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(hairgraph.registry, "_DEFAULT", registry())
+        code, err, out = run(tmp, {
+            "ex": {"type": "GenerateExamples", "params": {"styles": "bob_chin", **small}},
+            "db": {"type": "BuildDatabase", "inputs": {"examples": "ex"},
+                   "params": {"grid": 8.0, "preview_factor": 2, "contact_sheet": False,
+                              **small}},
+            "cam": {**CAMERA, "params": {**CAMERA["params"], "head": head}}}, tmp / "cache")
+    assert code == 0, err
+    db = Database(out / "db.database")
+    cam = camera_from_dict(json.loads((out / "cam.camera.json").read_text()))
+    strand, uv = pick_strand(db, cam, 0, +1)
+    strokes_file(world["files"] / "studio.json", [uv])
+    return {"db": db, "cache": tmp / "cache", "head": head, "pick": (0, strand)}
+
+
+def test_the_database_knows_the_custom_head_it_was_built_on(world, studio_world):
+    from hairgraph.custom_head import read_head_description
+    from hairgraph.hair.head_id import STANDARD_HEAD, custom_head_id
+
+    head = read_head_description(studio_world["head"])
+    built_on = studio_world["db"].head_id()  # digested from the database's head.usdc
+    assert built_on == custom_head_id(studio_world["head"], head.vertices, head.faces)
+    assert built_on != STANDARD_HEAD and world["db"].head_id() == STANDARD_HEAD
+
+
+def test_a_camera_on_the_database_head_retrieves(world, studio_world, tmp_path):
+    """Camera and database on the same custom head: the check passes and the strand the
+    stroke was drawn along comes back; the standard head's camera is refused."""
+    db = studio_world["db"]
+    camera = {**CAMERA, "params": {**CAMERA["params"], "head": studio_world["head"]}}
+    nodes = graph(world, "studio.json", database=db.path, camera=camera)
+    code, err, out = run(tmp_path / "same", nodes, studio_world["cache"])
+    assert code == 0, err
+    matches, _ = read_outputs(out)
+    assert [(m["example_index"], m["strand"]) for m in matches] == [studio_world["pick"]]
+    code, err, _ = run(tmp_path / "other", graph(world, "studio.json", database=db.path),
+                       studio_world["cache"])
+    assert code == 2 and err.count("\n") == 1, err
+    assert (f"node 'ret': inputs.camera: the camera was posed on head 'standard' but the "
+            f"database was built on head 'studio/head.json ({db.head_id().digest})'") in err, err
+
+
+# ---------------------------------------------------- sweep: projected strands come back
+
+
+SWEEP_POSES = ({}, {"yaw": 30.0, "pitch": 10.0}, {"yaw": -40.0, "roll": 10.0})
+PER_EXAMPLE = 2
+
+
+@pytest.fixture(scope="module")
+def sweep(world, tmp_path_factory):
+    """Per camera pose, strokes drawn along PER_EXAMPLE strands of every example (mirrors
+    included), and the Retrieve graph of all poses."""
+    tmp = tmp_path_factory.mktemp("sweep")
+    db = world["db"]
+    cameras = {f"cam{k}": {"type": "ManualCamera",
+                           "params": {"width": SIZE, "height": SIZE, **pose}}
+               for k, pose in enumerate(SWEEP_POSES)}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(hairgraph.registry, "_DEFAULT", registry())
+        code, err, out = run(tmp / "cameras", cameras, world["cache"])
+    assert code == 0, err
+    nodes = {"db": {"type": "OpenDatabase", "params": {"path": str(db.path)}}, **cameras}
+    picks = {}
+    for k in range(len(SWEEP_POSES)):
+        cam = camera_from_dict(json.loads((out / f"cam{k}.camera.json").read_text()))
+        strokes = []
+        for e in range(len(db)):
+            for s, uv in pick_strands(db, cam, e, +1 if e % 2 == 0 else -1, PER_EXAMPLE):
+                picks.setdefault(k, []).append((e, s))
+                strokes.append(uv)
+        path = strokes_file(tmp / f"sweep{k}.json", strokes)
+        nodes[f"strokes{k}"] = {"type": "Strokes", "params": {"path": str(path)}}
+        nodes[f"ret{k}"] = {"type": "Retrieve", "inputs": {
+            "database": "db", "camera": f"cam{k}", "strokes": f"strokes{k}"}}
+    return {"nodes": nodes, "picks": picks}
+
+
+def test_sweep_strokes_along_database_strands_retrieve_them(world, sweep, tmp_path):
+    """>= 20 strokes, each the projection of a database strand, half of them on mirrored
+    examples, under three camera poses: the Retrieve node returns that example and strand."""
+    db, picks = world["db"], sweep["picks"]
+    cases = [ep for k in picks for ep in picks[k]]
+    assert len(picks) == 3 and len(cases) >= 20
+    assert sum(db.source_index(e)[1] for e, _ in cases) >= len(cases) // 2
+    code, err, out = run(tmp_path, sweep["nodes"], world["cache"])
+    assert code == 0, err
+    for k, want in picks.items():
+        matches, matched = read_outputs(out, f"ret{k}")
+        assert [(m["example_index"], m["strand"]) for m in matches] == want, k
+        assert [m["example"] for m in matches] == [db.names[e] for e, _ in want]
+        assert [m["mirrored"] for m in matches] == [db.source_index(e)[1] for e, _ in want]
+        for i, (e, s) in enumerate(want):
+            assert np.allclose(matched.strand(i), db.strands(e)[0][s], atol=1e-3)
