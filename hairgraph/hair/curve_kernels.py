@@ -20,7 +20,7 @@ from numba import njit
 __all__ = ["closest_on_polylines", "nearest_segments"]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _to_segment(p0, p1, p2, pts, c, j):  # pragma: no cover
     """(u, d2): parameter in [0, 1] of the point of segment ``pts[c, j] -> pts[c, j + 1]``
     nearest to ``(p0, p1, p2)``, and the squared distance to it."""
@@ -76,7 +76,7 @@ def closest_on_polylines(y, ty, pts, arc, window, out, dist):  # pragma: no cove
             dist[c, i] = np.sqrt(best)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _insert(best_d, best_j, d2, j):  # pragma: no cover
     """Insert (d2, j) into the ascending k-best lists if it beats the worst."""
     k = best_d.shape[0]
@@ -120,7 +120,9 @@ def nearest_segments(x, tx, label, pts, arc, window, k, idx, dist):  # pragma: n
             best_j[:] = nseg - 1
             j = _window_start(arc, c, lo)
             while j < nseg and arc[c, j] <= hi:
-                _insert(best_d, best_j, _to_segment(p0, p1, p2, pts, c, j)[1], j)
+                d2 = _to_segment(p0, p1, p2, pts, c, j)[1]
+                if d2 < best_d[k - 1]:
+                    _insert(best_d, best_j, d2, j)
                 j += 1
             if best_d[0] == np.inf:
                 best_d[0] = _to_segment(p0, p1, p2, pts, c, nseg - 1)[1]

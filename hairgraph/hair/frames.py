@@ -14,6 +14,7 @@ __all__ = [
     "cross",
     "edge_tangents",
     "frames_along",
+    "minimal_rotation",
     "perpendicular",
     "tangents",
     "transport",
@@ -97,6 +98,32 @@ def transport(a: np.ndarray, b: np.ndarray, u: np.ndarray) -> np.ndarray:
     rot = u - (_dot(ab, u) / np.where(ok, c, 1.0))[:, None] * ab + 2.0 * _dot(a, u)[:, None] * b
     u = np.where(ok[:, None], rot, u)
     return _normalise(u - _dot(u, b)[:, None] * b, fallback=np.array([0.0, 1.0, 0.0]))
+
+
+def minimal_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rotation matrices taking unit vectors ``a`` to ``b`` about ``a x b``: the matrix form of
+    :func:`transport`, ``I - (a+b)(a+b)ᵀ / (1 + a·b) + 2 b aᵀ``. Where the pair is (nearly)
+    antiparallel, where any half turn about an axis perpendicular to ``a`` would do, it is the
+    one about :func:`perpendicular` ``(a, None)`` (``transport`` turns about ``u`` instead).
+
+    Parameters
+    ----------
+    a, b : (S, 3) float unit vectors.
+
+    Returns
+    -------
+    (S, 3, 3) float64.
+    """
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    c = 1.0 + _dot(a, b)
+    ok = c > 1e-6
+    ab = a + b
+    rot = (np.eye(3) - ab[:, :, None] * ab[:, None, :] / np.where(ok, c, 1.0)[:, None, None]
+           + 2.0 * b[:, :, None] * a[:, None, :])
+    p = perpendicular(a, None)
+    half = 2.0 * p[:, :, None] * p[:, None, :] - np.eye(3)
+    return np.where(ok[:, None, None], rot, half)
 
 
 def transport_frames(x: np.ndarray, u0: np.ndarray | None, coarse: int = 40):

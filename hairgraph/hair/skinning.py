@@ -1,0 +1,324 @@
+"""Linear blend skinning of cluster members on their centre strand's bones (ALGORITHMS §9.4–9.5;
+paper §5.3, Figure 7).
+
+Each cluster's rest centre strand S_c and its deformed version S_d (the helix-fitted strand
+aligned by non-rigid ICP, :mod:`hairgraph.hair.icp`) are cut into the same B bones (segment k
+of each). A bone's transform re-emits a point expressed in the rest bone's twist-free frame
+from the deformed bone: ``M_k(x) = o_k^d + F_k^d F_k^cᵀ (x - o_k^c)`` (``o`` the bone's start,
+``F = [t u v]`` the Bishop frame, :func:`hairgraph.hair.frames.bishop_frames`), i.e.
+``R_k = F_k^d F_k^cᵀ`` and ``T_k = o_k^d - R_k o_k^c``. Every sample of every member is moved
+by the blend ``Σ w_b (R_b x + T_b)`` over the 4 bones of its cluster nearest to it (exact
+point-to-segment distances, ``w_b ∝ (d_b + ε)⁻²``, ε = 0.5 mm), among the bones within ±0.2
+normalised arc length of the sample; samples past S_c's length by more than that use the
+last bone. Finally each member's root is put back where it was (on the scalp) and the
+correction fades out linearly over the first 20 mm of arc length.
+
+Root frames. The first deformed frame is the rest one carried by a rotation ``R_root`` that
+takes the first rest tangent to the first deformed one; the reference vector ``u_0^c`` itself
+cancels in ``F^d F^cᵀ``. ALGORITHMS §9.4 takes ``R_root`` minimal (no turn about the tangent),
+but then a rigid motion of a curved centre strand that turns it about its first segment does
+not move its members rigidly. Here ``R_root`` is the minimal rotation followed by the turn
+about the deformed first tangent that best aligns the two strands (least squares over their
+root-relative samples): exact for any rigid motion. The turn is only observable on a strand
+that leaves the line of its first segment, so it fades to 0 (the minimal rotation) as the RMS
+distance of either strand from that line drops from 2 mm to 1 mm.
+
+Cost (benchmarks/skinning.py, 300 clusters, 10,000 members x 100 samples): frames and
+transforms a few ms, the weight search (compiled, :mod:`hairgraph.hair.curve_kernels`) and
+the blend (numpy, in chunks of members) well under a second each.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hairgraph.hair.curve_kernels import nearest_segments
+from hairgraph.hair.frames import bishop_frames, cross, edge_tangents, minimal_rotation
+from hairgraph.hair.icp import normalised_arc
+from hairgraph.hair.resample import arc_lengths, resample_fixed
+
+__all__ = [
+    "Bones",
+    "blend",
+    "bone_transforms",
+    "offset_transfer",
+    "pin_roots",
+    "root_rotation",
+    "skin",
+    "skinning_weights",
+]
+
+BONES_PER_SAMPLE = 4  # [paper]
+EPS_MM = 0.5  # ε of the inverse-square weights [default]
+WINDOW = 0.2  # arc-length window of the bones a sample may use [default]
+FADE_MM = 20.0  # the root correction fades out over this arc length [default]
+TWIST_MIN_MM, TWIST_FULL_MM = 1.0, 2.0  # see root_rotation
+_CHUNK_SAMPLES = 1 << 17  # samples blended per numpy pass (bounds the gathered transforms)
+
+
+@dataclass(frozen=True)
+class Bones:
+    """The bones of the rest centre strands and their rest -> deformed transforms.
+
+    Attributes
+    ----------
+    joints : (C, B + 1, 3) float64, mm: the rest strands' vertices; bone k runs from joint k
+        to joint k + 1.
+    arc : (C, B + 1) float64 normalised arc length of the rest joints (0 ... 1).
+    length : (C,) float64, mm, the rest strands' lengths.
+    rotation : (C, B, 3, 3) float64 R_k (a rotation, or with ``scale_length`` a rotation
+        times a stretch along the rest bone).
+    translation : (C, B, 3) float64 T_k, mm.
+    """
+
+    joints: np.ndarray
+    arc: np.ndarray
+    length: np.ndarray
+    rotation: np.ndarray
+    translation: np.ndarray
+
+    @property
+    def count(self) -> int:
+        """B, bones per cluster."""
+        return self.rotation.shape[1]
+
+
+def _apply(r: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``r (C, 3, 3)`` applied to the points ``x (C, n, 3)``."""
+    return np.einsum("cij,cnj->cni", r, x)
+
+
+def root_rotation(rest: np.ndarray, deformed: np.ndarray, twist_min_mm: float = TWIST_MIN_MM,
+                  twist_full_mm: float = TWIST_FULL_MM) -> np.ndarray:
+    """``R_root``: the rotation carrying the first rest frame to the first deformed one.
+
+    The minimal rotation taking the first rest edge tangent ``t^c`` to the deformed one
+    ``t^d``, then the turn φ about ``t^d`` minimising ``Σ_i |Rot(t^d, φ) a_i - b_i|²`` over
+    the root-relative samples ``a_i = R_min (x^c_i - x^c_0)``, ``b_i = x^d_i - x^d_0``
+    (closed form: φ = atan2(Σ (a⊥ x b⊥)·t^d, Σ a⊥·b⊥), ⊥ = across ``t^d``). φ is scaled by
+    ``clip((ρ - twist_min_mm) / (twist_full_mm - twist_min_mm), 0, 1)`` with ρ the smaller
+    RMS |a⊥|, |b⊥| (mm): a strand along the line of its first edge shows no turn.
+
+    Parameters
+    ----------
+    rest, deformed : (C, n, 3) float, mm, the same sample count (corresponding samples).
+
+    Returns
+    -------
+    (C, 3, 3) float64 rotations; for a rigid motion ``deformed = Q rest + b`` of strands that
+    leave their first edge's line by more than ``twist_full_mm``, exactly Q.
+    """
+    rest = np.asarray(rest, dtype=np.float64)
+    deformed = np.asarray(deformed, dtype=np.float64)
+    tc, td = edge_tangents(rest)[:, 0], edge_tangents(deformed)[:, 0]
+    r_min = minimal_rotation(tc, td)
+    a = _apply(r_min, rest - rest[:, :1])
+    b = deformed - deformed[:, :1]
+    a -= np.einsum("cni,ci->cn", a, td)[..., None] * td[:, None]
+    b -= np.einsum("cni,ci->cn", b, td)[..., None] * td[:, None]
+    s_cos = np.einsum("cni,cni->c", a, b)
+    s_sin = np.einsum("cni,ci->c", cross(a, b), td)
+    rho = np.sqrt(np.minimum((a * a).sum(-1).mean(-1), (b * b).sum(-1).mean(-1)))
+    gate = np.clip((rho - twist_min_mm) / (twist_full_mm - twist_min_mm), 0.0, 1.0)
+    phi = np.arctan2(s_sin, s_cos) * gate
+    return Rotation.from_rotvec(td * phi[:, None]).as_matrix() @ r_min
+
+
+def bone_transforms(rest: np.ndarray, deformed: np.ndarray, scale_length: bool = False,
+                    bones: int | None = None) -> Bones:
+    """Per-bone rigid transforms from the rest centre strands to the deformed ones (§9.4–9.5).
+
+    Parameters
+    ----------
+    rest : (C, n, 3) float, mm, S_c, root first.  deformed : (C, n', 3) float, mm, S_d.
+    scale_length : stretch each bone's along-tangent coordinate by the deformed/rest bone
+        length (then S_c's vertices map exactly onto S_d's); default rigid bones.
+    bones : B; default n - 1. Both strands are resampled to B + 1 points uniform in arc
+        length (float32 precision) when B + 1 differs from n or n' (bone k <-> bone k);
+        otherwise they are used as given, sample k <-> sample k.
+
+    Returns
+    -------
+    :class:`Bones`.
+    """
+    rest = np.asarray(rest, dtype=np.float64)
+    deformed = np.asarray(deformed, dtype=np.float64)
+    if rest.ndim != 3 or deformed.ndim != 3 or rest.shape[0] != deformed.shape[0]:
+        raise ValueError(f"skinning: rest {rest.shape} and deformed {deformed.shape} strands "
+                         "must be (C, n, 3) with the same C")
+    count = (rest.shape[1] if bones is None else bones + 1)
+    if count < 2:
+        raise ValueError("skinning: centre strands need at least one bone")
+    if rest.shape[1] != count or deformed.shape[1] != count:
+        rest = resample_fixed(rest, count).astype(np.float64)
+        deformed = resample_fixed(deformed, count).astype(np.float64)
+    f_rest = bishop_frames(rest)
+    u0 = np.einsum("cij,cj->ci", root_rotation(rest, deformed), f_rest[:, 0, :, 1])
+    f_def = bishop_frames(deformed, u0)
+    if scale_length:
+        ratio = np.linalg.norm(np.diff(deformed, axis=1), axis=-1) / np.maximum(
+            np.linalg.norm(np.diff(rest, axis=1), axis=-1), 1e-12)
+        f_def = f_def.copy()
+        f_def[..., 0] *= ratio[..., None]
+    rot = f_def @ np.swapaxes(f_rest, -1, -2)
+    trans = deformed[:, :-1] - np.einsum("cbij,cbj->cbi", rot, rest[:, :-1])
+    return Bones(joints=rest, arc=normalised_arc(rest), length=arc_lengths(rest)[:, -1],
+                 rotation=rot, translation=trans)
+
+
+def _check_members(members: np.ndarray, labels: np.ndarray, clusters: int):
+    members = np.asarray(members)
+    labels = np.asarray(labels)
+    if members.ndim != 3 or members.shape[1] < 2 or members.shape[2] != 3:
+        raise ValueError(f"skinning: members must be (N, m >= 2, 3), got {members.shape}")
+    if labels.shape != members.shape[:1]:
+        raise ValueError(f"skinning: {labels.shape} labels for {members.shape[0]} members")
+    if labels.size and (labels.min() < 0 or labels.max() >= clusters):
+        raise ValueError(f"skinning: labels must lie in [0, {clusters})")
+    return members, labels.astype(np.int64)
+
+
+def skinning_weights(members: np.ndarray, labels: np.ndarray, bones: Bones,
+                     k: int = BONES_PER_SAMPLE, eps_mm: float = EPS_MM,
+                     window: float = WINDOW) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` nearest bones of each member sample and their weights (§9.5).
+
+    Parameters
+    ----------
+    members : (N, m, 3) float, mm, rest strands, root first.  labels : (N,) int, the cluster
+        of each member, in [0, C).  bones : from :func:`bone_transforms`.
+    k : bones per sample (4 [paper]).  eps_mm : ε of ``w ∝ (d + ε)⁻²`` (0.5 mm).
+    window : a sample at arc length s (mm) may use the bones whose normalised arc-length
+        interval meets ``s / L_c ± window`` (L_c its centre strand's length); with none
+        there, the last bone.
+
+    Returns
+    -------
+    idx : (N, m, k) int32 bone indices within the member's cluster, nearest first.
+    weights : (N, m, k) float32, summing to 1 over k; 0 for the slots of a sample that had
+        fewer than ``k`` bones in its window.
+    """
+    members, labels = _check_members(members, labels, bones.rotation.shape[0])
+    x = np.ascontiguousarray(members)
+    if x.dtype not in (np.float32, np.float64):
+        x = x.astype(np.float64)
+    tx = arc_lengths(x) / np.maximum(bones.length[labels], 1e-9)[:, None]
+    idx = np.empty(x.shape[:2] + (k,), dtype=np.int32)
+    dist = np.empty(x.shape[:2] + (k,))
+    nearest_segments(x, tx, labels, np.ascontiguousarray(bones.joints),
+                     np.ascontiguousarray(bones.arc), float(window), int(k), idx, dist)
+    w = np.where(np.isfinite(dist), 1.0 / (dist + eps_mm) ** 2, 0.0)
+    w /= w.sum(axis=-1, keepdims=True)
+    return idx, w.astype(np.float32)
+
+
+def blend(members: np.ndarray, labels: np.ndarray, idx: np.ndarray, weights: np.ndarray,
+          bones: Bones) -> np.ndarray:
+    """Linear blend skinning ``x' = Σ_b w_b (R_b x + T_b)`` (§9.5).
+
+    Parameters
+    ----------
+    members : (N, m, 3) float, mm.  labels : (N,) int clusters.  idx, weights : (N, m, k)
+        from :func:`skinning_weights`.  bones : from :func:`bone_transforms`.
+
+    Returns
+    -------
+    (N, m, 3), mm, in the members' float dtype (float64 for other inputs).
+    """
+    members, labels = _check_members(members, labels, bones.rotation.shape[0])
+    dtype = members.dtype if members.dtype in (np.float32, np.float64) else np.float64
+    c_count, b_count = bones.rotation.shape[:2]
+    packed = np.concatenate([bones.rotation.reshape(c_count * b_count, 9),
+                             bones.translation.reshape(c_count * b_count, 3)], axis=1)
+    packed = packed.astype(dtype)  # (C B, 12): one gather fetches a bone's R and T
+    out = np.empty(members.shape, dtype=dtype)
+    m = members.shape[1]
+    step = max(1, _CHUNK_SAMPLES // m)
+    for lo in range(0, members.shape[0], step):
+        sl = slice(lo, lo + step)
+        g = (labels[sl, None, None] * b_count + idx[sl]).reshape(-1, idx.shape[-1])
+        w = weights[sl].reshape(g.shape).astype(dtype)
+        w /= w.sum(axis=-1, keepdims=True)  # float32 weights: sum exactly 1 in dtype
+        mix = np.einsum("pk,pkq->pq", w, packed[g])  # (P, 12) blended R | T
+        x = members[sl].reshape(-1, 3).astype(dtype, copy=False)
+        y = np.einsum("pij,pj->pi", mix[:, :9].reshape(-1, 3, 3), x) + mix[:, 9:]
+        out[sl] = y.reshape(-1, m, 3)
+    return out
+
+
+def pin_roots(original: np.ndarray, skinned: np.ndarray, fade_mm: float = FADE_MM):
+    """Put each skinned member's root back on the original root (the scalp).
+
+    Translates member i by ``original_i,0 - skinned_i,0``, faded linearly to 0 over the first
+    ``fade_mm`` of the original's arc length (0: the root sample only).
+
+    Parameters
+    ----------
+    original, skinned : (N, m, 3) float, mm.
+
+    Returns
+    -------
+    (N, m, 3) in ``skinned``'s dtype; its root samples equal ``original``'s.
+    """
+    arc = arc_lengths(original)
+    fade = (arc == 0.0) if fade_mm <= 0 else np.clip(1.0 - arc / fade_mm, 0.0, 1.0)
+    fade[:, 0] = 1.0
+    shift = np.asarray(original[:, :1], dtype=np.float64) - skinned[:, :1]
+    out = skinned + (fade[..., None] * shift).astype(skinned.dtype)
+    out[:, 0] = original[:, 0]
+    return out
+
+
+def skin(members: np.ndarray, labels: np.ndarray, rest: np.ndarray, deformed: np.ndarray,
+         k: int = BONES_PER_SAMPLE, eps_mm: float = EPS_MM, window: float = WINDOW,
+         fade_mm: float = FADE_MM, scale_length: bool = False) -> np.ndarray:
+    """Carry the deformation rest -> deformed of each cluster's centre strand to its members.
+
+    :func:`bone_transforms`, :func:`skinning_weights`, :func:`blend`, :func:`pin_roots`.
+
+    Parameters
+    ----------
+    members : (N, m, 3) float, mm, root first.  labels : (N,) int cluster of each, in [0, C).
+    rest : (C, n, 3) float, mm, the centre strands S_c.  deformed : (C, n', 3) float, mm, S_d.
+    k, eps_mm, window : see :func:`skinning_weights`.  fade_mm : see :func:`pin_roots`.
+    scale_length : see :func:`bone_transforms`.
+
+    Returns
+    -------
+    (N, m, 3), mm, in the members' float dtype, roots unchanged.
+    """
+    bones = bone_transforms(rest, deformed, scale_length=scale_length)
+    idx, w = skinning_weights(members, labels, bones, k=k, eps_mm=eps_mm, window=window)
+    return pin_roots(members, blend(members, labels, idx, w, bones), fade_mm)
+
+
+def offset_transfer(members: np.ndarray, labels: np.ndarray, rest: np.ndarray,
+                    deformed: np.ndarray) -> np.ndarray:
+    """The naive transfer the paper rejects (Figure 7c), for comparisons only: every member
+    sample moves by ``S_d(t) - S_c(t)``, interpolated at the sample's normalised arc length t
+    along its member (t measured along S_c for S_c's samples).
+
+    Parameters
+    ----------
+    members : (N, m, 3) float, mm.  labels : (N,) int.  rest, deformed : (C, n, 3) float,
+        mm, corresponding samples.
+
+    Returns
+    -------
+    (N, m, 3) float64, mm.
+    """
+    members, labels = _check_members(members, labels, np.shape(rest)[0])
+    rest = np.asarray(rest, np.float64)
+    c_count, n = rest.shape[:2]
+    shift = (np.asarray(deformed, np.float64) - rest).reshape(-1, 3)  # (C n, 3)
+    # One sorted key for every cluster's arc lengths: cluster c owns [2c, 2c + 1].
+    key = (2.0 * np.arange(c_count)[:, None] + normalised_arc(rest)).ravel()
+    q = 2.0 * labels[:, None] + normalised_arc(members)
+    start = (labels * n)[:, None]
+    j = np.clip(np.searchsorted(key, q, side="right") - 1, start, start + n - 2)
+    span = key[j + 1] - key[j]
+    f = np.divide(q - key[j], span, out=np.zeros_like(q), where=span > 0)[..., None]
+    return members + (1.0 - f) * shift[j] + f * shift[j + 1]
