@@ -8,6 +8,7 @@ process (``os.wait4``'s ``ru_maxrss``) and the first line of its stderr. The tes
 (tests/test_*_hostile.py, test_yaml_limits.py, test_limits.py) check that each input is
 refused before the expensive work; this script measures how long the refusal takes. Target:
 every refusal within a few seconds and a few hundred MB of the baseline, on a 2-core machine.
+The Retrieve case (tests/test_retrieve_node.py) first builds a small database once, untimed.
 """
 
 from __future__ import annotations
@@ -140,6 +141,57 @@ def build_f10_run_resample_budget(root: Path) -> list[str]:
             str(root / "resample_cache"), "--progress", "none"]
 
 
+DATABASE_GRAPH = """hairgraph: 1
+nodes:
+  ex: {type: GenerateExamples, params: {styles: bob_chin, roots: 400, samples: 16, workers: 1}}
+  db:
+    type: BuildDatabase
+    inputs: {examples: ex}
+    params: {roots: 400, samples: 16, grid: 8.0, preview_factor: 2, workers: 1,
+             contact_sheet: false}
+"""
+OTHER_HEAD_GRAPH = """hairgraph: 1
+nodes:
+  db: {{type: OpenDatabase, params: {{path: {db}}}}}
+  cam: {{type: ManualCamera, params: {{width: 256, height: 256, head: {head}}}}}
+  strokes: {{type: Strokes, params: {{path: {strokes}}}}}
+  ret: {{type: Retrieve, inputs: {{database: db, camera: cam, strokes: strokes}}}}
+"""
+
+
+def _small_database(root: Path) -> Path:
+    """A small database on the standard head, built once under ``root`` (not timed)."""
+    db = root / "shared_database" / "out" / "db.database"
+    if not db.is_dir():
+        graph = _write(root / "shared_database.yaml", DATABASE_GRAPH)
+        subprocess.run(CLI + ["run", "--progress", "none", str(graph), "-o", str(db.parent),
+                              "--cache", str(root / "shared_database" / "cache")],
+                       check=True, stdout=subprocess.DEVNULL)
+    return db
+
+
+def build_retrieve_other_head(root: Path) -> list[str]:
+    """Retrieve with a camera posed on a custom head (the database's head, 10 % larger: its
+    head.usdc with the scalp face set and the landmarks it records) and a database built on
+    the standard head."""
+    from hairgraph.usd_io import read_mesh
+
+    db = _small_database(root.parent)
+    studio = root / "studio"
+    studio.mkdir()
+    _write(studio / "head.usdc", (db / "head.usdc").read_bytes())
+    mesh = read_mesh(studio / "head.usdc")
+    _write(studio / "landmarks.json", json.dumps(mesh["metadata"]["landmarks"]))
+    head = _write(studio / "head.json", json.dumps(
+        {"mesh": "head.usdc", "scalp": "scalp", "landmarks": "landmarks.json", "scale": 1.1}))
+    strokes = _write(root / "s.json", json.dumps(
+        {"image": {"width": 256, "height": 256}, "strokes": [[[120, 40], [125, 90]]]}))
+    graph = _write(root / "other_head.yaml",
+                   OTHER_HEAD_GRAPH.format(db=db, head=head, strokes=strokes))
+    return ["run", "--progress", "none", str(graph), "-o", str(root / "out"), "--cache",
+            str(root / "cache")]
+
+
 #: (case, builder, expected exit code, extra environment)
 CASES = [
     ("baseline: check a 1-node graph", build_baseline, 0, {}),
@@ -154,6 +206,7 @@ CASES = [
     ("F10 GenerateCurves 1e6 x 1e4 (check)", build_f10_generate_curves, 2, {}),
     ("F10 Resample 1e4 x 1e4, 0.1 GiB budget (run)", build_f10_run_resample_budget, 2,
      {"HAIRGRAPH_MEMORY_LIMIT_GB": "0.1"}),
+    ("Retrieve: camera on another head than the database", build_retrieve_other_head, 2, {}),
 ]
 
 
