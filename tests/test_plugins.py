@@ -112,7 +112,7 @@ def test_builtin_types_have_versioned_labels():
     from hairgraph.artifacts import artifact_types
 
     labels = {kind.label for kind in artifact_types().values()}
-    assert {"Strands.1", "Camera.1", "Strokes.1", "Image.1", "Mask.1", "OrientationMap.1",
+    assert {"Strands.1", "Camera.2", "Strokes.1", "Image.1", "Mask.1", "OrientationMap.1",
             "Examples.1", "Database.1", "Json.1"} <= labels
 
 
