@@ -77,18 +77,15 @@ def closest_on_polylines(y, ty, pts, arc, window, out, dist):  # pragma: no cove
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _insert(best_d, best_j, d2, j):  # pragma: no cover
-    """Insert (d2, j) into the ascending k-best lists if it beats the worst."""
-    k = best_d.shape[0]
-    if d2 >= best_d[k - 1]:
-        return
-    s = k - 1
-    while s > 0 and best_d[s - 1] > d2:
-        best_d[s] = best_d[s - 1]
-        best_j[s] = best_j[s - 1]
-        s -= 1
-    best_d[s] = d2
-    best_j[s] = j
+def _take_smallest(buf, n):  # pragma: no cover
+    """(index, value) of the smallest of ``buf[:n]`` (the first on ties), which is then
+    replaced by inf; (0, inf) when all are inf."""
+    bj, bd = 0, np.inf
+    for j in range(n):
+        if buf[j] < bd:
+            bj, bd = j, buf[j]
+    buf[bj] = np.inf
+    return bj, bd
 
 
 @njit(cache=True, nogil=True)
@@ -97,35 +94,37 @@ def nearest_segments(x, tx, label, pts, arc, window, k, idx, dist):  # pragma: n
     ``label[s]`` to each sample ``x[s, i]``, among those whose normalised arc-length interval
     meets ``[tx[s, i] - window, tx[s, i] + window]``.
 
+    The window's squared distances go to a buffer, from which the ``k`` smallest are taken
+    by ``k`` passes (faster here than keeping a sorted k-best list while scanning: the scan
+    runs toward the nearest segment, so nearly every segment would enter the list).
+
     Parameters
     ----------
     x : (N, m, 3) float samples.  tx : (N, m) float64 their normalised arc length (may
         exceed 1).  label : (N,) int64 polyline of each row, in [0, C).
     pts : (C, M, 3) float64 polylines.  arc : (C, M) float64 normalised joint arc lengths.
     window : float >= 0.  k : number of segments wanted, >= 1.
-    idx : (N, m, k) int32, written: segment indices, nearest first.  dist : (N, m, k)
-        float64, written: their distances; ``inf`` where the window held fewer than ``k``
-        segments (``idx`` then repeats the nearest).  A sample with no segment in its window
-        gets the last segment, at its true distance.
+    idx : (N, m, k) int32, written: segment indices, nearest first (the lower index on
+        ties).  dist : (N, m, k) float64, written: their distances; ``inf`` where the window
+        held fewer than ``k`` segments (``idx`` then repeats the nearest). A sample with no
+        segment in its window gets the last segment, at its true distance.
     """
     nseg = pts.shape[1] - 1
-    best_d = np.empty(k)
-    best_j = np.empty(k, dtype=np.int64)
+    buf = np.empty(nseg)
     for s in range(x.shape[0]):
         c = label[s]
         for i in range(x.shape[1]):
             p0, p1, p2 = x[s, i, 0], x[s, i, 1], x[s, i, 2]
-            lo, hi = tx[s, i] - window, tx[s, i] + window
-            best_d[:] = np.inf
-            best_j[:] = nseg - 1
-            j = _window_start(arc, c, lo)
-            while j < nseg and arc[c, j] <= hi:
-                d2 = _to_segment(p0, p1, p2, pts, c, j)[1]
-                if d2 < best_d[k - 1]:
-                    _insert(best_d, best_j, d2, j)
-                j += 1
-            if best_d[0] == np.inf:
-                best_d[0] = _to_segment(p0, p1, p2, pts, c, nseg - 1)[1]
-            for r in range(k):
-                idx[s, i, r] = best_j[r] if best_d[r] < np.inf else best_j[0]
-                dist[s, i, r] = np.sqrt(best_d[r])
+            j_lo = _window_start(arc, c, tx[s, i] - window)
+            j_hi = min(np.searchsorted(arc[c], tx[s, i] + window, side="right") - 1, nseg - 1)
+            if j_lo > j_hi:  # nothing in reach: the last segment
+                j_lo = j_hi = nseg - 1
+            n = j_hi - j_lo + 1
+            for j in range(n):
+                buf[j] = _to_segment(p0, p1, p2, pts, c, j_lo + j)[1]
+            first, d2 = _take_smallest(buf, n)
+            idx[s, i, 0], dist[s, i, 0] = j_lo + first, np.sqrt(d2)
+            for r in range(1, k):
+                j, d2 = _take_smallest(buf, n)
+                idx[s, i, r] = j_lo + (j if d2 < np.inf else first)
+                dist[s, i, r] = np.sqrt(d2)
