@@ -9,8 +9,9 @@ Synthetic clusters: centre strands S_c fall from roots on a 90 mm sphere with a 
 S_f is S_c with helical curls of a random radius and period (about a third of the clusters
 straight), as a helix fit would give; members are S_c with a smooth offset growing from the
 root (clumping) and a little noise. The first run compiles the numba kernels (cached on disk
-afterwards): "warm-up" is timed separately. Peak memory: tracemalloc's peak of the timed
-stage (numpy allocations) and the process's max RSS.
+afterwards): "warm-up" is timed separately. Each stage is timed once untraced (wall and
+CPU seconds: the CPU time is the steadier number on a shared machine) and run again under
+tracemalloc for its peak of numpy allocations; the process's max RSS is printed last.
 """
 
 from __future__ import annotations
@@ -93,13 +94,14 @@ def distance_to_centre(x, labels, centre):
 
 
 def timed(label: str, fn, *args, **kwargs):
+    t0, c0 = time.perf_counter(), time.process_time()
+    fn(*args, **kwargs)  # untraced: tracemalloc slows numpy's allocations down
+    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
     tracemalloc.start()
-    t0 = time.perf_counter()
     out = fn(*args, **kwargs)
-    dt = time.perf_counter() - t0
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    print(f"{label:<34s} {dt:8.3f} s   peak {peak / 2**20:8.1f} MiB")
+    print(f"{label:<36s} {dt:7.3f} s wall {cpu:7.3f} s cpu   peak {peak / 2**20:7.1f} MiB")
     return out
 
 
@@ -118,7 +120,7 @@ def main() -> None:
     b = bone_transforms(rest[small], helix_fit[small])
     skinning_weights(members[:2], labels[:2] % 4, b)
     nonrigid_icp(helix_fit[small], rest[small], iterations=2)
-    print(f"{'warm-up (numba compile or load)':<34s} {time.perf_counter() - t0:8.3f} s")
+    print(f"{'warm-up (numba compile or load)':<36s} {time.perf_counter() - t0:7.3f} s wall")
 
     icp = timed("ICP, 40 iterations", nonrigid_icp, helix_fit, rest, 40, lam)
     md = icp.mean_distance
@@ -129,12 +131,6 @@ def main() -> None:
     idx, w = timed("skinning weights (4 nearest bones)", skinning_weights, members, labels, bones)
     x = timed("linear blend skinning", blend, members, labels, idx, w, bones)
     final = timed("root pinning", pin_roots, members, x)
-    t0 = time.perf_counter()
-    bone_transforms(rest, deformed)
-    skinning_weights(members, labels, bones)
-    blend(members, labels, idx, w, bones)
-    print(f"{'frames..LBS again, untraced':<34s} {time.perf_counter() - t0:8.3f} s")
-
     moved = np.linalg.norm(final - members, axis=-1)
     print(f"members moved {moved.mean():.2f} mm on average (max {moved.max():.1f}); "
           f"roots moved {moved[:, 0].max():.2e} mm")

@@ -26,8 +26,8 @@ removed, exactly the ``d_0 = 0`` system of §9.3 on the translated S_f.
 All curves are solved at once: the correspondences by one compiled windowed closest-segment
 search over every (curve, sample) (:mod:`hairgraph.hair.curve_kernels`), the systems by one
 batched pentadiagonal LDLᵀ solve (each curve has its own λ_k and weights; the band is 5
-wide, so a solve is O(n)). 300 curves x 100 samples x 40 iterations take about 0.1 s
-(benchmarks/skinning.py).
+wide, so a solve is O(n)). 300 curves x 100 samples x 40 iterations take about 0.5 s of
+CPU on one core, 85 % of it in the correspondences (benchmarks/skinning.py).
 """
 
 from __future__ import annotations

@@ -23,9 +23,11 @@ root-relative samples): exact for any rigid motion. The turn is only observable 
 that leaves the line of its first segment, so it fades to 0 (the minimal rotation) as the RMS
 distance of either strand from that line drops from 2 mm to 1 mm.
 
-Cost (benchmarks/skinning.py, 300 clusters, 10,000 members x 100 samples): frames and
-transforms a few ms, the weight search (compiled, :mod:`hairgraph.hair.curve_kernels`) and
-the blend (numpy, in chunks of members) well under a second each.
+Cost (benchmarks/skinning.py, 300 clusters, 10,000 members x 100 samples, CPU seconds on
+one core): frames and transforms 0.06 s, the weights 0.8 s (the compiled windowed search of
+:mod:`hairgraph.hair.curve_kernels`, about 36 exact point-segment distances per sample), the
+blend 0.4 s (numpy, one gather of packed R | T per chunk of members), root pinning 0.06 s;
+about 120 MiB of numpy temporaries at the peak.
 """
 
 from __future__ import annotations
