@@ -5,18 +5,25 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy import ndimage
+from scipy.spatial import cKDTree
 
 from hairgraph.hair.combine import combine_fields, combined_outputs, fine_energy, label_volume
 from hairgraph.hair.grid import Grid
 from hairgraph.hair.mrf import (
+    BRUTE_FORCE_SAMPLES,
     MRFProblem,
     SiteGraph,
     Smoothness,
+    _ball,
     alpha_expansion,
     build_sites,
     data_costs,
+    dilate_ball,
     grid_edges,
+    min_cut,
     solve_binary,
+    strand_distance,
 )
 
 
@@ -339,3 +346,213 @@ def test_combined_outputs_gather():
         np.testing.assert_array_equal(direction[i, j, k], dirs[lab, i, j, k])
         assert occ[i, j, k] == occs[lab, i, j, k]
     assert (vol[sites.site_id < 0] == -1).all() and not occ[sites.site_id < 0].any()
+
+
+# ---------------------------------------------------------------------------------------------
+# The compiled paths against straightforward numpy (the same numbers, not merely close)
+# ---------------------------------------------------------------------------------------------
+
+
+def test_strand_distance_equals_kd_tree_exactly():
+    rng = np.random.default_rng(7)
+    samples = rng.uniform(-50, 50, (100, 3))
+    points = rng.uniform(-90, 90, (250_001, 3))  # two threads
+    for d_max in (None, 40.0):
+        bound = np.inf if d_max is None else d_max
+        want, _ = cKDTree(samples).query(points, distance_upper_bound=bound)
+        got = strand_distance(samples, points, d_max)
+        np.testing.assert_array_equal(got, np.minimum(want, bound))
+    many = rng.uniform(-50, 50, (BRUTE_FORCE_SAMPLES + 1, 3))  # the KD-tree branch
+    want = np.linalg.norm(points[:300, None] - many[None], axis=-1).min(axis=1)
+    np.testing.assert_allclose(strand_distance(many, points[:300]), want, rtol=1e-12)
+
+
+def test_dilate_ball_equals_binary_dilation():
+    rng = np.random.default_rng(3)
+    for radius in (1.0, 1.5, 2.0, 2.5, 3.0):
+        mask = rng.random((17, 13, 15)) > 0.96
+        mask[0, 0, 0] = mask[-1, -1, -1] = True  # the box reaches the volume's faces
+        want = ndimage.binary_dilation(mask, structure=_ball(radius))
+        np.testing.assert_array_equal(dilate_ball(mask, radius), want)
+    assert not dilate_ball(np.zeros((4, 4, 4), bool), 2.0).any()
+
+
+def test_grid_edges_equal_shifted_comparisons():
+    rng = np.random.default_rng(4)
+    site_id = np.full((9, 8, 7), -1, dtype=np.int32)
+    mask = rng.random(site_id.shape) > 0.4
+    site_id[mask] = rng.permutation(int(mask.sum()))  # any numbering, not only C order
+    want = []
+    for axis in range(3):
+        a = np.moveaxis(site_id, axis, 0)
+        lo, hi = np.moveaxis(a[:-1], 0, axis), np.moveaxis(a[1:], 0, axis)
+        ok = (lo >= 0) & (hi >= 0)
+        want.append(np.stack([lo[ok], hi[ok]], axis=1))
+    np.testing.assert_array_equal(grid_edges(site_id), np.concatenate(want))
+
+
+def numpy_active_move(problem: MRFProblem, labels, alpha):
+    """The truncated active expansion move, written with numpy gathers and bincounts."""
+    active = labels != alpha
+    if problem.allowed is not None:
+        active &= problem.allowed[:, alpha]
+    idx = np.flatnonzero(active)
+    sub = np.full(problem.n_sites, -1)
+    sub[idx] = np.arange(idx.size)
+    p, q = problem.p, problem.q
+    sel = active[p] | active[q]
+    p, q = p[sel], q[sel]
+    a, b = labels[p], labels[q]
+    A, B, C = (problem.pair_cost(x, y, p, q) for x, y in ((a, b), (a, alpha), (alpha, b)))
+    sp, sq = sub[p], sub[q]
+    both, only_p, only_q = (sp >= 0) & (sq >= 0), sq < 0, sp < 0
+    m = idx.size
+    pu0 = np.bincount(sp[only_p], A[only_p], m) + np.bincount(sq[only_q], A[only_q], m)
+    pu1 = np.bincount(sp[only_p], C[only_p], m) + np.bincount(sq[only_q], B[only_q], m)
+    A, B, C, sp, sq = A[both], B[both], C[both], sp[both], sq[both]
+    A = np.minimum(A, B + C)
+    pu1 += np.bincount(sp, C - A, m) - np.bincount(sq, C, m)
+    w = B + C - A
+    u0 = problem.unary[idx, labels[idx]] + pu0
+    u1 = problem.unary[idx, alpha] + pu1
+    return u0, u1, sp[w > 0], sq[w > 0], w[w > 0], float(A.sum()), idx
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_compiled_move_and_energy_equal_numpy(seed):
+    problem = random_problem(seed, shape=(6, 7, 8), k=4)
+    rng = np.random.default_rng(seed)
+    problem.allowed = rng.random((problem.n_sites, 4)) > 0.2
+    labels = rng.integers(0, 4, problem.n_sites)
+    new = np.where(rng.random(problem.n_sites) > 0.8, rng.integers(0, 4, problem.n_sites), labels)
+    for lab in (labels, new):
+        want = problem.unary[np.arange(problem.n_sites), lab].sum()
+        want += problem.pair_cost(lab[problem.p], lab[problem.q]).sum()
+        assert problem.energy(lab) == want  # integer costs: the sums agree exactly
+    assert problem.energy_change(labels, new) == pytest.approx(
+        problem.energy(new) - problem.energy(labels), abs=1e-9)
+    for alpha in range(4):
+        move, idx = problem.active_expansion_move(labels, alpha)
+        u0, u1, p, q, w, const, want_idx = numpy_active_move(problem, labels, alpha)
+        np.testing.assert_array_equal(idx, want_idx)
+        for got, want in ((move.u0, u0), (move.u1, u1), (move.p, p), (move.q, q), (move.w, w)):
+            np.testing.assert_array_equal(got, want)
+        assert move.const == const
+
+
+def straightforward_expansion(problem: MRFProblem, labels, tol: float = 0.0):
+    """α-expansion as §4.4 writes it: the full move graph of every label (numpy), one min cut
+    on all sites, accepted when the recomputed Eq. 3 drops; cycles until one accepts nothing
+    or gains at most tol |E|."""
+    energy = problem.energy(labels)
+    while True:
+        before, accepted = energy, 0
+        for alpha in range(problem.n_labels):
+            move = problem.expansion_move(labels, alpha)
+            x = min_cut(move.u0, move.u1, move.p, move.q, move.w)
+            new = np.where(x, alpha, labels)
+            e = problem.unary[np.arange(problem.n_sites), new].sum()
+            e += problem.pair_cost(new[problem.p], new[problem.q]).sum()
+            if e < energy - 1e-9 * abs(energy):
+                labels, energy, accepted = new, e, accepted + 1
+        if accepted == 0 or before - energy <= tol * abs(energy):
+            return labels, energy
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_alpha_expansion_equals_straightforward_expansion(seed):
+    problem = random_problem(seed, shape=(5, 6, 7), k=4)
+    start = np.random.default_rng(seed).integers(0, 4, problem.n_sites)
+    labels, report = alpha_expansion(problem, labels=start)
+    want, energy = straightforward_expansion(problem, start)
+    np.testing.assert_array_equal(labels, want)
+    assert report.energy == pytest.approx(energy, rel=1e-12)
+    assert set(report.phases) == {"energy", "move", "maxflow", "accept"}
+
+
+def three_label_scene():
+    """A 2 mm slab of three labels whose fields turn by 60 degrees from label to label (so
+    0-1 and 1-2 are compatible, 0-2 not) and strands spread along x."""
+    grid = Grid(origin=np.array([1.0, 1.0, 1.0]), spacing=2.0, dims=np.array([40, 14, 12]))
+    occ = np.zeros(grid.shape, dtype=bool)
+    occ[3:37, 3:11, 3:9] = True
+    dirs, strands = [], []
+    t = np.linspace(0, 1, 100)[:, None]
+    for k in range(3):
+        d = np.zeros(grid.shape + (3,), dtype=np.float32)
+        d[..., 0], d[..., 1] = np.cos(np.radians(60 * k)), np.sin(np.radians(60 * k))
+        dirs.append(d)
+        x0 = 12.0 + 24.0 * k
+        strands.append(np.hstack([x0 + 8 * t, 10 + 6 * t, np.full_like(t, 12.0)]))
+    return grid, dirs, [occ, occ.copy(), occ.copy()], strands
+
+
+def test_band_and_allowed_labels_match_their_volume_definitions():
+    from hairgraph.hair.combine import _allowed_labels, _band, _Level
+
+    grid, dirs, occs, _ = three_label_scene()
+    sites = build_sites(np.asarray(occs), None, 2.0)
+    coarse = SiteGraph.from_mask(np.ones((10, 4, 3), dtype=bool))
+    coarse_labels = np.minimum(coarse.site_ijk[:, 0] // 4, 2).astype(np.int64)
+    blocks = sites.site_ijk // 4
+    parent = coarse.site_id[tuple(blocks.T)].astype(np.int64)
+    level = _Level(coarse, coarse_labels, 4, parent)
+    vol = coarse_labels[coarse.site_id]  # every voxel is a coarse site here
+    boundary = np.zeros(vol.shape, dtype=bool)
+    for axis in range(3):
+        a, b = np.moveaxis(vol, axis, 0), np.moveaxis(boundary, axis, 0)
+        diff = a[:-1] != a[1:]
+        b[:-1] |= diff
+        b[1:] |= diff
+    want = (ndimage.distance_transform_edt(~boundary) <= 1.5)[tuple(blocks.T)]
+    band = _band(level, 1.5)
+    np.testing.assert_array_equal(band, want)
+    assert 0 < band.sum() < sites.n_sites
+    idx = np.flatnonzero(band)
+    allowed = _allowed_labels(idx, level, 3, 1.0)
+    for lab in range(3):
+        near = ndimage.distance_transform_edt(vol != lab) <= 1.0
+        np.testing.assert_array_equal(allowed[:, lab], near[tuple(blocks[idx].T)])
+
+
+def test_fine_energy_equals_the_full_problem_energy():
+    """fine_energy (per-site distance, volumes gathered, compiled edge sum) against Eq. 3 of
+    the straightforward full 2 mm problem, on all sites and on a mask."""
+    grid, dirs, occs, strands = three_label_scene()
+    sites = build_sites(np.asarray(occs), None, 2.0)
+    centres = grid.index_to_world(sites.site_ijk)
+    unary = data_costs(strands, centres, d_max=300.0)
+    i, j, k = sites.site_ijk.T
+    fields = np.stack([d[i, j, k] for d in dirs])
+    problem = MRFProblem(unary, fields, sites.edges, Smoothness())
+    rng = np.random.default_rng(0)
+    labels = np.minimum(sites.site_ijk[:, 0] // 13, 2).astype(np.int64)
+    labels[rng.random(sites.n_sites) > 0.9] = 1
+    got = fine_energy(sites, labels, dirs, strands, grid, Smoothness(), 300.0)
+    assert got == pytest.approx(problem.energy(labels), rel=1e-12)
+    mask = rng.random(sites.n_sites) > 0.3
+    keep = mask[sites.edges[:, 0]] & mask[sites.edges[:, 1]]
+    part = MRFProblem(unary[mask], fields[:, mask], np.zeros((0, 2)), Smoothness())
+    want = part.energy(labels[mask]) + problem.pair_cost(
+        labels[problem.p[keep]], labels[problem.q[keep]], problem.p[keep], problem.q[keep]
+    ).sum()
+    got = fine_energy(sites, labels, dirs, strands, grid, Smoothness(), 300.0, mask=mask)
+    assert got == pytest.approx(want, rel=1e-12)
+
+
+def test_combine_fields_three_labels_result():
+    """The coarse-to-fine combination on a three-label slab: each label holds the part of
+    the slab nearest its strand, and the reported energy is the fine Eq. 3 of the result."""
+    grid, dirs, occs, strands = three_label_scene()
+    res = combine_fields(dirs, occs, strands, grid, factor=4, band_coarse_vox=1.5)
+    sites = build_sites(np.asarray(occs), None, 2.0)
+    labels = res.labels[tuple(sites.site_ijk.T)].astype(np.int64)
+    x = grid.index_to_world(sites.site_ijk)[:, 0]
+    assert set(np.unique(labels)) == {0, 1, 2}
+    np.testing.assert_array_equal(labels[x < 20], 0)
+    np.testing.assert_array_equal(labels[x > 64], 2)
+    full = fine_energy(sites, labels, dirs, strands, grid, Smoothness(), 300.0)
+    assert res.report["energy"] == pytest.approx(full, rel=1e-9)
+    assert res.report["energy"] <= res.report["energy_upsampled"] + 1e-6
+    assert res.report["band_sites"] > 0
+    assert {"sites", "coarse_solve", "band_solve", "energy", "total"} <= set(res.report["seconds"])

@@ -24,26 +24,32 @@ iteration monotone (§4.3).
 
 from __future__ import annotations
 
+import contextlib
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 from ortools.graph.python import max_flow
-from scipy import ndimage
 from scipy.spatial import cKDTree
+
+from hairgraph.hair import mrf_kernels as kernels
 
 __all__ = [
     "BinaryMove",
     "ExpansionReport",
     "MRFProblem",
+    "Seconds",
     "SiteGraph",
     "Smoothness",
     "alpha_expansion",
     "build_sites",
     "data_costs",
+    "dilate_ball",
     "grid_edges",
     "min_cut",
     "solve_binary",
+    "strand_distance",
     "voronoi_labels",
 ]
 
@@ -72,6 +78,11 @@ class SiteGraph:
     def n_sites(self) -> int:
         return int(self.site_ijk.shape[0])
 
+    @property
+    def flat(self) -> np.ndarray:
+        """(N,) int64: the sites' indices into the flattened (C order) grid."""
+        return np.ravel_multi_index(tuple(self.site_ijk.T), self.site_id.shape)
+
     @classmethod
     def from_mask(cls, mask: np.ndarray) -> SiteGraph:
         """Sites = the True voxels of a (Nx, Ny, Nz) bool mask."""
@@ -80,7 +91,7 @@ class SiteGraph:
         site_id = np.full(mask.shape, -1, dtype=np.int32)
         site_id.reshape(-1)[flat] = np.arange(flat.size, dtype=np.int32)
         ijk = np.stack(np.unravel_index(flat, mask.shape), axis=1).astype(np.int32)
-        return cls(ijk, site_id, grid_edges(site_id))
+        return cls(ijk, site_id, _edges_of(site_id, flat, ijk))
 
 
 def _ball(radius: float) -> np.ndarray:
@@ -88,6 +99,57 @@ def _ball(radius: float) -> np.ndarray:
     d = np.arange(-r, r + 1)
     sq = d[:, None, None] ** 2 + d[None, :, None] ** 2 + d[None, None, :] ** 2
     return sq <= radius * radius + 1e-9
+
+
+def _or_shifted(out: np.ndarray, src: np.ndarray, offset) -> None:
+    """out[x] |= src[x - offset] for the voxels where x - offset lies in the volume."""
+    dst, from_ = [], []
+    for d, n in zip(offset, src.shape, strict=True):
+        dst.append(slice(max(d, 0), n + min(d, 0)))
+        from_.append(slice(max(-d, 0), n - max(d, 0)))
+    out[tuple(dst)] |= src[tuple(from_)]
+
+
+def dilate_ball(mask: np.ndarray, radius: float) -> np.ndarray:
+    """Binary dilation of a (Nx, Ny, Nz) mask by the Euclidean ball of ``radius`` voxels
+    (``ndimage.binary_dilation(mask, _ball(radius))``, outside = False), as shifted ORs: the
+    ball is a union of z-runs, one per (dx, dy) of its disc; the mask is dilated along z once
+    per distinct run length, then shifted by each (dx, dy). Only the box of the mask grown by
+    the radius is processed."""
+    mask = np.asarray(mask, dtype=bool)
+    out = np.zeros_like(mask)
+    ball = _ball(radius)
+    r = ball.shape[0] // 2
+    box = _bbox(mask, r)
+    if r == 0 or box is None:
+        return mask.copy()
+    src = mask[box]
+    runs: dict[int, np.ndarray] = {0: src}
+    for length in range(1, r + 1):  # z-dilation by +-length, cumulative
+        z = runs[length - 1].copy()
+        _or_shifted(z, src, (0, 0, length))
+        _or_shifted(z, src, (0, 0, -length))
+        runs[length] = z
+    dst = np.zeros_like(src)
+    for dx in range(-r, r + 1):
+        for dy in range(-r, r + 1):
+            column = ball[dx + r, dy + r]
+            if column.any():
+                _or_shifted(dst, runs[int(column.sum()) // 2], (dx, dy, 0))
+    out[box] = dst
+    return out
+
+
+def _bbox(mask: np.ndarray, margin: int):
+    """Slices of the bounding box of a mask grown by ``margin`` (clipped), None if empty."""
+    box = []
+    for axis in range(mask.ndim):
+        other = tuple(a for a in range(mask.ndim) if a != axis)
+        idx = np.flatnonzero(mask.any(axis=other))
+        if idx.size == 0:
+            return None
+        box.append(slice(max(int(idx[0]) - margin, 0), int(idx[-1]) + 1 + margin))
+    return tuple(box)
 
 
 def build_sites(
@@ -112,7 +174,7 @@ def build_sites(
         raise ValueError(f"build_sites: occupancies must be (K, Nx, Ny, Nz), got {occ.shape}")
     union = occ.any(axis=0)
     if dilate_vox >= 1:
-        union = ndimage.binary_dilation(union, structure=_ball(dilate_vox))
+        union = dilate_ball(union, dilate_vox)
     if head_inside is not None:
         if np.shape(head_inside) != union.shape:
             raise ValueError(
@@ -123,18 +185,25 @@ def build_sites(
 
 
 def grid_edges(site_id: np.ndarray) -> np.ndarray:
-    """(E, 2) int64 6-neighbour site pairs (p, q), p < q, by shifted comparisons of a site-id
-    volume (-1 = no site); grouped by axis (x, y, z), C order within each group."""
+    """(E, 2) int64 6-neighbour site pairs (p, q) = (site_id[g], site_id[g + e_axis]) of a
+    site-id volume (-1 = no site); grouped by axis (x, y, z), C order of g within each
+    group (p < q when the sites are numbered in C order)."""
+    flat = np.flatnonzero(site_id.reshape(-1) >= 0)
+    ijk = np.stack(np.unravel_index(flat, site_id.shape), axis=1)
+    return _edges_of(site_id, flat, ijk)
+
+
+def _edges_of(site_id: np.ndarray, flat: np.ndarray, ijk: np.ndarray) -> np.ndarray:
+    """:func:`grid_edges` from the sites' flat indices (C order) and voxel indices: for each
+    axis, the sites below the last layer whose upper neighbour (flat + stride) is a site."""
+    ids = site_id.reshape(-1)
+    strides = np.cumprod((1,) + site_id.shape[:0:-1])[::-1]  # (ny nz, nz, 1)
     parts = []
     for axis in range(3):
-        lo = [slice(None)] * 3
-        hi = [slice(None)] * 3
-        lo[axis] = slice(None, -1)
-        hi[axis] = slice(1, None)
-        a = site_id[tuple(lo)]
-        b = site_id[tuple(hi)]
-        ok = (a >= 0) & (b >= 0)
-        parts.append(np.stack([a[ok], b[ok]], axis=1).astype(np.int64))
+        lower = flat[ijk[:, axis] < site_id.shape[axis] - 1]
+        upper = ids[lower + strides[axis]]
+        ok = upper >= 0
+        parts.append(np.stack([ids[lower[ok]], upper[ok]], axis=1).astype(np.int64))
     return np.concatenate(parts, axis=0)
 
 
@@ -148,7 +217,7 @@ def data_costs(
     fill: float = 0.0,
 ) -> np.ndarray:
     """Data term of Eq. 4: E_d(g, l) = scale * min_j ||g - s_j|| over the label's strand
-    samples, by cKDTree (exact to the samples).
+    samples (exact to the samples).
 
     Parameters
     ----------
@@ -156,7 +225,7 @@ def data_costs(
     centres : (N, 3) float, mm; the site centres.
     d_max : optional cap of the distance, mm (applied before ``scale``).
     scale : the grid factor h / 2 mm (§4.2 grid scaling; 1 on the 2 mm grid).
-    workers : threads of the KD-tree queries.
+    workers : threads of the distance search.
     mask : optional (N, K) bool; only the True entries are computed, the others get ``fill``.
 
     Returns
@@ -165,16 +234,46 @@ def data_costs(
     """
     centres = np.asarray(centres, dtype=np.float64).reshape(-1, 3)
     out = np.full((centres.shape[0], len(strand_samples)), fill, dtype=np.float64)
-    bound = np.inf if d_max is None else float(d_max)
     for k, samples in enumerate(strand_samples):
-        pts = np.asarray(samples, dtype=np.float64).reshape(-1, 3)
-        if pts.shape[0] == 0:
-            raise ValueError(f"data_costs: label {k} has no strand samples")
         rows = slice(None) if mask is None else mask[:, k]
-        tree = cKDTree(pts)
-        dist, _ = tree.query(centres[rows], distance_upper_bound=bound, workers=workers)
-        out[rows, k] = np.minimum(dist, bound) * scale
+        out[rows, k] = strand_distance(samples, centres[rows], d_max, workers) * scale
     return out
+
+
+#: Strands of at most this many samples are searched by brute force (compiled: 1M sites x
+#: 100 samples in 0.12 s on one thread, 5-9x faster than cKDTree with 2 workers; the same
+#: float64 result).
+BRUTE_FORCE_SAMPLES = 256
+#: Points per thread of the brute-force search (fewer: one thread).
+POINTS_PER_THREAD = 100_000
+
+
+def _nearest_distance(points: np.ndarray, samples: np.ndarray, workers: int) -> np.ndarray:
+    """kernels.nearest_distance on up to ``workers`` threads (the kernel releases the GIL)."""
+    n = points.shape[0]
+    chunks = max(1, min(workers, n // POINTS_PER_THREAD))
+    if chunks == 1:
+        return kernels.nearest_distance(points, samples)
+    bounds = np.linspace(0, n, chunks + 1).astype(np.int64)
+    with ThreadPoolExecutor(chunks) as pool:
+        parts = pool.map(lambda a, b: kernels.nearest_distance(points[a:b], samples),
+                         bounds[:-1], bounds[1:])
+        return np.concatenate(list(parts))
+
+
+def strand_distance(samples, points: np.ndarray, d_max: float | None = None, workers: int = 2):
+    """(N,) float64: min(min_j ||g - s_j||, d_max) from each point (N, 3) mm to one strand's
+    samples (n, 3) mm (Eq. 4 before the grid scale)."""
+    pts = np.ascontiguousarray(samples, dtype=np.float64).reshape(-1, 3)
+    if pts.shape[0] == 0:
+        raise ValueError("data_costs: a label has no strand samples")
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    bound = np.inf if d_max is None else float(d_max)
+    if pts.shape[0] <= BRUTE_FORCE_SAMPLES:
+        dist = _nearest_distance(points, pts, workers)
+    else:
+        dist, _ = cKDTree(pts).query(points, distance_upper_bound=bound, workers=workers)
+    return np.minimum(dist, bound)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -231,6 +330,10 @@ class MRFProblem:
                 raise ValueError(f"MRFProblem: allowed {self.allowed.shape}, want {(n, k)}")
         self.p = np.ascontiguousarray(self.edges[:, 0])
         self.q = np.ascontiguousarray(self.edges[:, 1])
+        sm = self.smooth
+        self._costs = np.array([sm.pair_factor * float(c) for c in sm.costs], dtype=np.float64)
+        # the dot is float32, so is its comparison with tau (numpy's rule for a Python float)
+        self._tau = np.float32(sm.tau)
 
     @property
     def n_sites(self) -> int:
@@ -253,22 +356,27 @@ class MRFProblem:
 
     def energy(self, labels: np.ndarray) -> float:
         """Eq. 3 of a labelling (N,) int, as a float."""
-        labels = np.asarray(labels)
+        labels = np.asarray(labels, dtype=np.int64)
         data = self.unary[np.arange(self.n_sites), labels].sum()
-        if self.p.size == 0:
-            return float(data)
-        return float(data + self.pair_cost(labels[self.p], labels[self.q]).sum())
+        return float(data + self._pair_sum(labels, self.p, self.q))
+
+    def _pair_sum(self, labels: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
+        """Sum of E_s (times pair_factor) over the edges (p, q) under ``labels`` (N,) int64."""
+        return kernels.edge_cost_sum(labels, p, q, self._flat, self.n_sites, self._costs,
+                                     self._tau, self.smooth.signed)
 
     def energy_change(self, labels: np.ndarray, new: np.ndarray) -> float:
         """E(new) - E(labels), evaluated on the changed sites and their edges only."""
+        labels = np.asarray(labels, dtype=np.int64)
+        new = np.asarray(new, dtype=np.int64)
         changed = labels != new
         idx = np.flatnonzero(changed)
         delta = self.unary[idx, new[idx]].sum() - self.unary[idx, labels[idx]].sum()
         touch = changed[self.p] | changed[self.q]
         p, q = self.p[touch], self.q[touch]
         if p.size:
-            delta += self.pair_cost(new[p], new[q], p, q).sum()
-            delta -= self.pair_cost(labels[p], labels[q], p, q).sum()
+            delta += self._pair_sum(new, p, q)
+            delta -= self._pair_sum(labels, p, q)
         return float(delta)
 
     def expansion_move(self, labels: np.ndarray, alpha: int, mode: str = "truncate"):
@@ -283,16 +391,20 @@ class MRFProblem:
         Active sites: label != alpha and alpha allowed (``allowed``, default everywhere). The
         other sites keep their label whatever x is (x_p = 0); an edge from an active site p to
         such a site q (label b) adds V(l_p, b) to u0_p and V(alpha, b) to u1_p exactly, and
-        edges between inactive sites are constant. Only the edges with an active end are
-        gathered, so the move costs O(active sites). Without ``allowed`` its binary energy is
-        that of :meth:`expansion_move` (same truncation of the active-active edges) up to a
-        constant; the edges to sites where α is not allowed are exact (never truncated).
+        edges between inactive sites are constant. One compiled pass over the edges
+        (:func:`~hairgraph.hair.mrf_kernels.expansion_terms`) gathers the terms of the edges
+        with an active end, so the move costs O(E) for the pass and O(active sites) for the
+        rest. Without ``allowed`` its binary energy is that of :meth:`expansion_move` (same
+        truncation of the active-active edges) up to a constant; the edges to sites where α
+        is not allowed are exact (never truncated).
 
         Returns
         -------
         move : BinaryMove on the active sites (``const`` holds the truncated A of its arcs'
             edges only); idx : (M,) int64, the active sites (x_i -> site idx[i]).
         """
+        if mode not in ("truncate", "majorize"):
+            raise ValueError(f"active_expansion_move: unknown mode '{mode}'")
         labels = np.asarray(labels, dtype=np.int64)
         active = labels != alpha
         if self.allowed is not None:
@@ -300,37 +412,12 @@ class MRFProblem:
         idx = np.flatnonzero(active)
         sub = np.full(self.n_sites, -1, dtype=np.int64)
         sub[idx] = np.arange(idx.size)
-        sel = np.flatnonzero(active[self.p] | active[self.q])
-        p, q = self.p[sel], self.q[sel]
-        a, b = labels[p], labels[q]
-        A = self.pair_cost(a, b, p, q)
-        B = self.pair_cost(a, alpha, p, q)
-        C = self.pair_cost(alpha, b, p, q)
-        sp, sq = sub[p], sub[q]
-        both = (sp >= 0) & (sq >= 0)
-        only_p = (sp >= 0) & ~both
-        only_q = (sq >= 0) & ~both
-        m = idx.size
-        u0 = self.unary[idx, labels[idx]].copy()
-        u1 = self.unary[idx, alpha].copy()
-        u0 += np.bincount(sp[only_p], weights=A[only_p], minlength=m)
-        u1 += np.bincount(sp[only_p], weights=C[only_p], minlength=m)
-        u0 += np.bincount(sq[only_q], weights=A[only_q], minlength=m)
-        u1 += np.bincount(sq[only_q], weights=B[only_q], minlength=m)
-        A, B, C, sp, sq = A[both], B[both], C[both], sp[both], sq[both]
-        if mode == "truncate":
-            np.minimum(A, B + C, out=A)
-        elif mode == "majorize":
-            half = 0.5 * np.maximum(A - B - C, 0.0)
-            B += half
-            C += half
-        else:
-            raise ValueError(f"active_expansion_move: unknown mode '{mode}'")
-        u1 += np.bincount(sp, weights=C - A, minlength=m)
-        u1 -= np.bincount(sq, weights=C, minlength=m)
-        w = B + C - A
-        keep = w > 0
-        return BinaryMove(u0, u1, sp[keep], sq[keep], w[keep], float(A.sum())), idx
+        pu0, pu1, p, q, w, const = kernels.expansion_terms(
+            labels, int(alpha), sub, idx.size, self.p, self.q, self._flat, self._costs,
+            self._tau, self.smooth.signed, mode == "majorize")
+        u0 = self.unary[idx, labels[idx]] + pu0
+        u1 = self.unary[idx, alpha] + pu1
+        return BinaryMove(u0, u1, p, q, w, float(const)), idx
 
     def swap_move(self, labels: np.ndarray, alpha: int, beta: int) -> tuple:
         """The α-β swap of ``labels`` (Boykov et al. 2001): the sites labelled alpha or beta
@@ -388,6 +475,11 @@ class MRFProblem:
         w = B + C - A - D
         keep = w > 0
         return BinaryMove(u0, u1, self.p[keep], self.q[keep], w[keep], float(A.sum()))
+
+    @property
+    def _flat(self) -> np.ndarray:
+        """(K * N, 3) float32 view of ``fields``: row l * N + p is label l's field at p."""
+        return self.fields.reshape(-1, 3)
 
     def site_vectors(self, labels: np.ndarray) -> np.ndarray:
         """(N, 3) float32: each site's field under its label, F_{l_p}(g_p)."""
@@ -528,6 +620,18 @@ def min_cut(
 # ---------------------------------------------------------------------------------------------
 
 
+class Seconds(dict):
+    """Wall seconds per phase, accumulated over calls: ``with seconds("maxflow"): ...``."""
+
+    @contextlib.contextmanager
+    def __call__(self, phase: str):
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self[phase] = self.get(phase, 0.0) + time.perf_counter() - start
+
+
 @dataclass
 class ExpansionReport:
     """What :func:`alpha_expansion` did.
@@ -537,6 +641,9 @@ class ExpansionReport:
     move_energies : energy after each move (attempted moves included; never increasing).
     moves_accepted, moves_tried : counts.
     seconds : wall time.
+    phases : wall seconds per phase, summed over the moves: ``move`` (building the move
+        graphs), ``maxflow`` (:func:`solve_binary`), ``accept`` (the energy change of the
+        moved labelling), ``energy`` (the full Eq. 3 at the start and after each cycle).
     """
 
     initial_energy: float = 0.0
@@ -545,6 +652,7 @@ class ExpansionReport:
     moves_accepted: int = 0
     moves_tried: int = 0
     seconds: float = 0.0
+    phases: Seconds = field(default_factory=Seconds)
 
     @property
     def cycles(self) -> int:
@@ -570,26 +678,32 @@ def _accept(problem: MRFProblem, labels, new, energy):
     return None
 
 
-def _try_expansion(problem: MRFProblem, labels, alpha, energy, scale, mode):
+def _try_expansion(problem: MRFProblem, labels, alpha, energy, scale, mode, clock: Seconds):
     """One expansion of ``alpha``: the new (labels, energy) if it lowers the energy."""
-    move, idx = problem.active_expansion_move(labels, alpha, mode)
+    with clock("move"):
+        move, idx = problem.active_expansion_move(labels, alpha, mode)
     if idx.size == 0:
         return None
-    x, _ = move.solve(scale)
+    with clock("maxflow"):
+        x, _ = move.solve(scale)
     if not x.any():
         return None
-    new = labels.copy()
-    new[idx[x]] = alpha
-    return _accept(problem, labels, new, energy)
+    with clock("accept"):
+        new = labels.copy()
+        new[idx[x]] = alpha
+        return _accept(problem, labels, new, energy)
 
 
-def _try_swap(problem: MRFProblem, labels, alpha, beta, energy, scale):
+def _try_swap(problem: MRFProblem, labels, alpha, beta, energy, scale, clock: Seconds):
     """One α-β swap: the new (labels, energy) if it lowers the energy."""
     if not ((labels == alpha).any() or (labels == beta).any()):
         return None
-    move, base, prop = problem.swap_move(labels, alpha, beta)
-    x, _ = move.solve(scale)
-    return _accept(problem, labels, np.where(x, prop, base), energy)
+    with clock("move"):
+        move, base, prop = problem.swap_move(labels, alpha, beta)
+    with clock("maxflow"):
+        x, _ = move.solve(scale)
+    with clock("accept"):
+        return _accept(problem, labels, np.where(x, prop, base), energy)
 
 
 def _moves(n_labels: int, fallback: bool, swaps: bool):
@@ -618,9 +732,9 @@ def _cycle(problem, labels, energy, scale, fallback, swaps, report, tried):
             continue  # nothing changed since this move was last tried
         tried[move] = report.moves_accepted + accepted
         if kind == "expand":
-            result = _try_expansion(problem, labels, alpha, energy, scale, extra)
+            result = _try_expansion(problem, labels, alpha, energy, scale, extra, report.phases)
         else:
-            result = _try_swap(problem, labels, alpha, extra, energy, scale)
+            result = _try_swap(problem, labels, alpha, extra, energy, scale, report.phases)
         report.moves_tried += 1
         if result is not None:
             labels, energy = result
@@ -667,15 +781,17 @@ def alpha_expansion(
     """
     t0 = time.perf_counter()
     labels = voronoi_labels(problem.unary) if labels is None else np.array(labels, np.int64)
-    energy = problem.energy(labels)
-    report = ExpansionReport(initial_energy=energy)
+    report = ExpansionReport()
+    with report.phases("energy"):
+        energy = report.initial_energy = problem.energy(labels)
     tried: dict = {}
     for _ in range(max_cycles if problem.n_sites else 0):
         before = energy
         labels, energy, accepted = _cycle(
             problem, labels, energy, scale, fallback, swaps, report, tried
         )
-        energy = problem.energy(labels)
+        with report.phases("energy"):
+            energy = problem.energy(labels)
         report.cycle_energies.append(energy)
         report.moves_accepted += accepted
         if accepted == 0 or before - energy <= tol * abs(energy):

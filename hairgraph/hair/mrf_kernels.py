@@ -1,0 +1,160 @@
+"""Compiled inner loops of the combination MRF (ALGORITHMS §4.2-§4.5): the Eq. 4 distance to a
+label's strand samples, the Eq. 5 cost of every edge, the terms of an α-expansion move, and the
+block sums of the 8 mm fields.
+
+Each is a single pass numpy can only write as several passes with large temporaries (a
+gathered (E, 3) field array per label pair, a boolean mask per edge group, a bincount per
+term). The arithmetic is the numpy formulation's, so the compiled and the numpy results are
+bit-identical: the field dot is the float32 sum ``a0 b0 + a1 b1 + a2 b2`` from left to right
+(what ``np.einsum("ij,ij->i")`` computes), distances are ``sqrt`` of the float64 squared
+distance summed over x, y, z in order (what ``cKDTree`` computes), block sums add the voxels
+in C order in float32 (what ``ndarray.sum(axis=1)`` does), and the per-site sums of Eq. 5
+costs are sums of the few cost values, exact in any order for integer costs.
+
+Fields are passed flat: ``fields (K * N, 3) float32``, row ``l * N + p`` = label l's field at
+site p (``MRFProblem.fields.reshape(-1, 3)``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "block_sums",
+    "edge_cost_sum",
+    "expansion_terms",
+    "nearest_distance",
+]
+
+
+@njit(cache=True, nogil=True)
+def nearest_distance(points, samples):  # pragma: no cover
+    """(N,) float64: the distance from each point (N, 3) to its nearest sample (n, 3), mm,
+    by brute force over the samples (float64)."""
+    out = np.empty(points.shape[0])
+    for i in range(points.shape[0]):
+        x, y, z = points[i, 0], points[i, 1], points[i, 2]
+        best = np.inf
+        for j in range(samples.shape[0]):
+            dx = x - samples[j, 0]
+            dy = y - samples[j, 1]
+            dz = z - samples[j, 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 < best:
+                best = d2
+        out[i] = np.sqrt(best)
+    return out
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _cost(la, lb, fields, ra, rb, costs, tau, signed):  # pragma: no cover
+    """Eq. 5 of labels ``la``, ``lb`` with field rows ``ra``, ``rb``: costs[0] for the same
+    label, costs[1] for a dot above tau, else costs[2]."""
+    if la == lb:
+        return costs[0]
+    dot = fields[ra, 0] * fields[rb, 0] + fields[ra, 1] * fields[rb, 1]
+    dot = dot + fields[ra, 2] * fields[rb, 2]
+    if not signed:
+        dot = abs(dot)
+    return costs[1] if dot > tau else costs[2]
+
+
+@njit(cache=True, nogil=True)
+def edge_cost_sum(labels, p, q, fields, stride, costs, tau, signed):  # pragma: no cover
+    """Sum over the edges (p, q) of Eq. 5 with labels ``labels[p]``, ``labels[q]``; site s
+    under its label reads field row ``labels[s] * stride + s`` (stride N for flat label
+    fields, 0 for per-site vectors (N, 3))."""
+    total = 0.0
+    for e in range(p.shape[0]):
+        a, b = p[e], q[e]
+        la, lb = labels[a], labels[b]
+        total += _cost(la, lb, fields, la * stride + a, lb * stride + b, costs, tau, signed)
+    return total
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _regular(A, B, C, majorize):  # pragma: no cover
+    """(A, B, C) of a move edge made regular (A <= B + C; D = 0): truncation A <- min(A, B + C)
+    or, with ``majorize``, B and C raised by half the excess each."""
+    if majorize:
+        half = 0.5 * max(A - B - C, 0.0)
+        return A, B + half, C + half
+    return min(A, B + C), B, C
+
+
+@njit(cache=True, nogil=True)
+def expansion_terms(  # pragma: no cover
+    labels, alpha, sub, m, p, q, fields, costs, tau, signed, majorize
+):
+    """The pairwise terms of the expansion of ``alpha`` on its active sites (§4.4).
+
+    Parameters
+    ----------
+    labels : (N,) int64 current labels.  alpha : the expanded label.
+    sub : (N,) int64, the active index of each site (-1: inactive, x = 0), in [0, m).
+    p, q : (E,) int64 edges.  fields : (K * N, 3) float32 flat fields.
+    costs : (3,) float64 Eq. 5 costs (pair factor applied).  tau, signed : Eq. 5.
+    majorize : make the active-active edges regular by majorising, else by truncation.
+
+    Returns
+    -------
+    pu0, pu1 : (M,) float64, the pairwise parts of the active sites' unaries: an edge to an
+        inactive site (label b) adds V(l_p, b) to u0 and V(alpha, b) to u1 exactly; an
+        active-active edge adds C - A to u1_p and -C to u1_q.
+    ap, aq, aw : the arcs p -> q (active indices) with weight B + C - A > 0 (views of
+        buffers of E entries).
+    const : the sum of the (regular) A of the active-active edges.
+    """
+    n = labels.shape[0]
+    pu0 = np.zeros(m)
+    pu1 = np.zeros(m)
+    ap = np.empty(p.shape[0], dtype=np.int64)
+    aq = np.empty(p.shape[0], dtype=np.int64)
+    aw = np.empty(p.shape[0])
+    count = 0
+    const = 0.0
+    for e in range(p.shape[0]):
+        i, j = p[e], q[e]
+        si, sj = sub[i], sub[j]
+        if si < 0 and sj < 0:
+            continue
+        a, b = labels[i], labels[j]
+        ra, rb = a * n + i, b * n + j
+        A = _cost(a, b, fields, ra, rb, costs, tau, signed)
+        B = _cost(a, alpha, fields, ra, alpha * n + j, costs, tau, signed)
+        C = _cost(alpha, b, fields, alpha * n + i, rb, costs, tau, signed)
+        if sj < 0:
+            pu0[si] += A
+            pu1[si] += C
+        elif si < 0:
+            pu0[sj] += A
+            pu1[sj] += B
+        else:
+            A, B, C = _regular(A, B, C, majorize)
+            const += A
+            pu1[si] += C - A
+            pu1[sj] -= C
+            w = B + C - A
+            if w > 0:
+                ap[count], aq[count], aw[count] = si, sj, w
+                count += 1
+    return pu0, pu1, ap[:count], aq[:count], aw[:count], const
+
+
+@njit(cache=True, nogil=True)
+def block_sums(volume, blocks, factor):  # pragma: no cover
+    """(M, 3) float32: the sum of ``volume (X, Y, Z, 3)`` over the ``factor**3`` voxels of each
+    block (M, 3) int (block b covers voxels factor * b + (0..factor-1)^3, added in C order;
+    voxels past the high end count as zero)."""
+    nx, ny, nz = volume.shape[0], volume.shape[1], volume.shape[2]
+    out = np.zeros((blocks.shape[0], 3), dtype=np.float32)
+    for m in range(blocks.shape[0]):
+        i0, j0, k0 = blocks[m, 0] * factor, blocks[m, 1] * factor, blocks[m, 2] * factor
+        for i in range(i0, i0 + factor):
+            for j in range(j0, j0 + factor):
+                for k in range(k0, k0 + factor):
+                    if i < nx and j < ny and k < nz:
+                        for c in range(3):
+                            out[m, c] += volume[i, j, k, c]
+    return out
