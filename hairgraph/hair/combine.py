@@ -25,16 +25,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
-from scipy.spatial import cKDTree
 
+from hairgraph.hair import mrf_kernels as kernels
 from hairgraph.hair.grid import Grid, block_any
 from hairgraph.hair.mrf import (
     MRFProblem,
+    Seconds,
     SiteGraph,
     Smoothness,
     alpha_expansion,
     build_sites,
     data_costs,
+    strand_distance,
 )
 
 __all__ = [
@@ -68,17 +70,22 @@ def label_volume(sites: SiteGraph, labels: np.ndarray, n_labels: int) -> np.ndar
     """(Nx, Ny, Nz) label volume, -1 outside the sites; int8 up to 127 labels, else int16."""
     dtype = np.int8 if n_labels <= 127 else np.int16
     vol = np.full(sites.site_id.shape, -1, dtype=dtype)
-    i, j, k = sites.site_ijk.T
-    vol[i, j, k] = labels
+    vol.reshape(-1)[sites.flat] = labels
     return vol
 
 
-def _gather_labelled(volumes, labels: np.ndarray, ijk: np.ndarray, out: np.ndarray):
-    """out[s] = volumes[labels[s]][ijk[s]] for every s (one gather per label)."""
+def _flat_view(volume) -> np.ndarray:
+    """A (Nx, Ny, Nz[, C]) volume as (Nx * Ny * Nz[, C]) (a view when contiguous)."""
+    volume = np.asarray(volume)
+    return volume.reshape((-1,) + volume.shape[3:])
+
+
+def _gather_labelled(volumes, labels: np.ndarray, flat: np.ndarray, out: np.ndarray):
+    """out[s] = volumes[labels[s]] at the flat voxel index flat[s], for every s (one gather
+    per label)."""
     for lab in np.unique(labels):
         m = labels == lab
-        i, j, k = ijk[m].T
-        out[m] = volumes[int(lab)][i, j, k]
+        out[m] = np.take(_flat_view(volumes[int(lab)]), flat[m], axis=0)
     return out
 
 
@@ -97,13 +104,24 @@ def combined_outputs(labels: np.ndarray, directions, occupancies) -> tuple[np.nd
     occupancy : (Nx, Ny, Nz) bool, False outside the sites.
     """
     labels = np.asarray(labels)
-    ijk = np.argwhere(labels >= 0)
-    lab = labels[tuple(ijk.T)].astype(np.int64)
+    flat = np.flatnonzero(labels.reshape(-1) >= 0)
+    lab = labels.reshape(-1)[flat].astype(np.int64)
     direction = np.zeros(labels.shape + (3,), dtype=np.float32)
     occupancy = np.zeros(labels.shape, dtype=bool)
-    direction[tuple(ijk.T)] = _gather_labelled(directions, lab, ijk, np.empty((lab.size, 3)))
-    occupancy[tuple(ijk.T)] = _gather_labelled(occupancies, lab, ijk, np.empty(lab.size, bool))
+    direction.reshape(-1, 3)[flat] = _gather_labelled(
+        directions, lab, flat, np.empty((lab.size, 3), dtype=np.float32)
+    )
+    occupancy.reshape(-1)[flat] = _gather_labelled(
+        occupancies, lab, flat, np.empty(lab.size, bool)
+    )
     return direction, occupancy
+
+
+def _eq5(smooth: Smoothness, dtype) -> tuple[np.ndarray, np.floating]:
+    """Eq. 5 costs (pair factor applied) and tau in the fields' ``dtype`` (the dot and its
+    comparison with tau run in that precision, as numpy's with a Python float tau)."""
+    costs = np.array([smooth.pair_factor * float(c) for c in smooth.costs])
+    return costs, np.dtype(dtype).type(smooth.tau)
 
 
 def fine_energy(
@@ -118,36 +136,41 @@ def fine_energy(
     mask: np.ndarray | None = None,
 ) -> float:
     """Eq. 3 of a labelling of ``sites`` without building the (N, K) problem: E_d only for
-    each site's own label (one KD-tree query per site), E_s from the volumes directly.
+    each site's own label (one distance per site), E_s from the volumes directly.
     With ``mask`` (N,) bool: only the masked sites and the edges between two of them."""
-    centres = grid.index_to_world(sites.site_ijk)
     labels = np.asarray(labels, dtype=np.int64)
     p, q = sites.edges[:, 0], sites.edges[:, 1]
     if mask is not None:
         both = mask[p] & mask[q]
         p, q = p[both], q[both]
-    bound = np.inf if d_max is None else float(d_max)
     data = 0.0
     for lab in np.unique(labels):
         m = labels == lab
         if mask is not None:
             m &= mask
-        pts = np.asarray(strand_samples[int(lab)], dtype=np.float64).reshape(-1, 3)
-        d, _ = cKDTree(pts).query(centres[m], distance_upper_bound=bound, workers=2)
-        data += float(np.minimum(d, bound).sum()) * e_scale
-    f = _gather_labelled(directions, labels, sites.site_ijk, np.empty((labels.size, 3)))
-    dot = np.einsum("ij,ij->i", f[p], f[q])
-    if not smooth.signed:
-        dot = np.abs(dot)
-    c0, c1, c2 = (smooth.pair_factor * float(c) for c in smooth.costs)
-    cost = np.where(labels[p] == labels[q], c0, np.where(dot > smooth.tau, c1, c2))
-    return data + float(cost.sum())
+        centres = grid.index_to_world(sites.site_ijk[m])
+        d = strand_distance(strand_samples[int(lab)], centres, d_max)
+        data += float(d.sum()) * e_scale
+    f = np.empty((labels.size, 3))  # the own-label vectors of the counted sites
+    counted = slice(None) if mask is None else mask
+    f[counted] = _gather_labelled(directions, labels[counted], sites.flat[counted],
+                                  np.empty((f[counted].shape[0], 3)))
+    costs, tau = _eq5(smooth, f.dtype)
+    return data + kernels.edge_cost_sum(labels, p, q, f, 0, costs, tau, smooth.signed)
 
 
-def _site_fields(directions, ijk: np.ndarray) -> np.ndarray:
-    """(K, N, 3) float32: every label's field at the sites ``ijk (N, 3)``."""
-    i, j, k = ijk.T
-    return np.stack([np.asarray(d[i, j, k], dtype=np.float32) for d in directions])
+def _site_fields(directions, flat: np.ndarray) -> np.ndarray:
+    """(K, N, 3) float32: every label's field at the sites of flat voxel indices ``flat``
+    (one gather per distinct direction array)."""
+    out = np.empty((len(directions), flat.size, 3), dtype=np.float32)
+    done: dict[int, int] = {}
+    for k, vol in enumerate(directions):
+        if id(vol) in done:
+            out[k] = out[done[id(vol)]]
+        else:
+            out[k] = np.take(_flat_view(vol), flat, axis=0)
+            done[id(vol)] = k
+    return out
 
 
 def _normalize(v: np.ndarray) -> np.ndarray:
@@ -158,49 +181,56 @@ def _normalize(v: np.ndarray) -> np.ndarray:
 def _block_fields(directions, blocks: np.ndarray, factor: int) -> np.ndarray:
     """(K, M, 3) float32: each label's field summed over the ``factor**3`` blocks ``blocks``
     (M, 3) (voxels past the high end count as zero, as in ``block_sum``) and renormalised;
-    gathered at the listed blocks only, once per distinct direction array."""
-    d = np.arange(factor)
-    offs = np.stack(np.meshgrid(d, d, d, indexing="ij"), axis=-1).reshape(-1, 3)
-    out, done, flat = [], {}, None
+    one compiled pass over the listed blocks per distinct direction array."""
+    out, done = [], {}
+    blocks = np.ascontiguousarray(blocks, dtype=np.int64)
     for vol in directions:
         if id(vol) not in done:
-            if flat is None:
-                shape = np.asarray(vol.shape[:3])
-                ijk = blocks[:, None, :] * factor + offs[None]  # (M, f^3, 3)
-                ok = (ijk < shape).all(axis=2)
-                flat = np.ravel_multi_index(tuple(np.minimum(ijk, shape - 1).T), vol.shape[:3])
-                flat = flat.T
-            vecs = np.take(np.asarray(vol, dtype=np.float32).reshape(-1, 3), flat, axis=0)
-            vecs[~ok] = 0.0
-            done[id(vol)] = _normalize(vecs.sum(axis=1))
+            vol32 = np.ascontiguousarray(vol, dtype=np.float32)
+            done[id(vol)] = _normalize(kernels.block_sums(vol32, blocks, factor))
         out.append(done[id(vol)])
     return np.stack(out)
+
+
+@dataclass(eq=False)
+class _Level:
+    """The coarse solve as the band sees it: the coarse sites, their labels, the block
+    factor and each fine site's coarse site (its block)."""
+
+    sites: SiteGraph
+    labels: np.ndarray
+    factor: int
+    parent: np.ndarray
+
+    def near(self, region: np.ndarray, width: float) -> np.ndarray:
+        """(N_coarse,) bool: coarse sites within ``width`` coarse voxels of the coarse sites
+        ``region`` (N_coarse,) bool (Euclidean distance between voxel centres)."""
+        vol = np.zeros(self.sites.site_id.shape, dtype=bool)
+        vol.reshape(-1)[self.sites.flat[region]] = True
+        if not vol.any():
+            return np.zeros(self.sites.n_sites, dtype=bool)
+        near = ndimage.distance_transform_edt(~vol) <= width
+        return near.reshape(-1)[self.sites.flat]
 
 
 def _coarse_problem(sites, directions, strand_samples, grid, factor, smooth, d_max, escale):
     """The coarse sites (blocks holding a fine site) and their MRF."""
     coarse_grid = grid.downsample(factor)
-    mask = np.zeros(sites.site_id.shape, dtype=bool)
-    mask[tuple(sites.site_ijk.T)] = True
-    coarse = SiteGraph.from_mask(block_any(mask, factor))
+    coarse = SiteGraph.from_mask(block_any(sites.site_id >= 0, factor))
     fields = _block_fields(directions, coarse.site_ijk, factor)
     centres = coarse_grid.index_to_world(coarse.site_ijk)
     unary = data_costs(strand_samples, centres, d_max, escale(coarse_grid.spacing))
     return coarse, MRFProblem(unary, fields, coarse.edges, smooth)
 
 
-def _band(coarse: SiteGraph, coarse_labels, sites: SiteGraph, factor: int, width: float):
+def _band(level: _Level, width: float) -> np.ndarray:
     """(N_fine,) bool: fine sites whose block is within ``width`` coarse voxels of a coarse
-    label boundary."""
-    p, q = coarse.edges[:, 0], coarse.edges[:, 1]
-    cut = coarse_labels[p] != coarse_labels[q]
-    boundary = np.zeros(coarse.site_id.shape, dtype=bool)
-    for end in (p[cut], q[cut]):
-        boundary[tuple(coarse.site_ijk[end].T)] = True
-    if not boundary.any():
-        return np.zeros(sites.n_sites, dtype=bool)
-    near = ndimage.distance_transform_edt(~boundary) <= width
-    return near[tuple((sites.site_ijk // factor).T)]
+    label boundary (a coarse site with a 6-neighbour of another label)."""
+    p, q = level.sites.edges[:, 0], level.sites.edges[:, 1]
+    cut = level.labels[p] != level.labels[q]
+    boundary = np.zeros(level.sites.n_sites, dtype=bool)
+    boundary[p[cut]] = boundary[q[cut]] = True
+    return level.near(boundary, width)[level.parent]
 
 
 def _fold_fixed(problem_unary, band_fields, sites, in_band, band_index, labels, directions, sm):
@@ -213,7 +243,7 @@ def _fold_fixed(problem_unary, band_fields, sites, in_band, band_index, labels, 
     if inner.size == 0:
         return
     bl = labels[fixed]
-    f_fixed = _gather_labelled(directions, bl, sites.site_ijk[fixed], np.empty((bl.size, 3)))
+    f_fixed = _gather_labelled(directions, bl, sites.flat[fixed], np.empty((bl.size, 3)))
     row = band_index[inner]
     c0, c1, c2 = (sm.pair_factor * float(c) for c in sm.costs)
     n = problem_unary.shape[0]
@@ -228,40 +258,34 @@ def _fold_fixed(problem_unary, band_fields, sites, in_band, band_index, labels, 
 FORBIDDEN = 1e15  # unary cost of a label out of a band site's reach (never chosen)
 
 
-def _allowed_labels(ijk, coarse: SiteGraph, coarse_labels, factor: int, width: float):
-    """(N, K) bool: label l is allowed at the band sites whose block lies within ``width``
-    coarse voxels of the coarse region of l (the coarse solve ruled out the others; the
-    α-expansions of the band then only touch the sites near α's region, and the max-flow
-    graphs stay small). Forbidden labels get the unary cost FORBIDDEN."""
-    blocks = tuple((ijk // factor).T)
-    n_labels = int(coarse_labels.max()) + 1 if coarse_labels.size else 0
-    allowed = np.zeros((ijk.shape[0], n_labels), dtype=bool)
+def _allowed_labels(band: np.ndarray, level: _Level, n_labels: int, width: float):
+    """(N_band, K) bool for the fine sites ``band`` (indices): label l is allowed where the
+    site's block lies within ``width`` coarse voxels of the coarse region of l (the coarse
+    solve ruled out the others; the α-expansions of the band then only touch the sites near
+    α's region, and the max-flow graphs stay small). Forbidden labels get the unary cost
+    FORBIDDEN."""
+    parent = level.parent[band]
+    allowed = np.zeros((band.size, n_labels), dtype=bool)
     for lab in range(n_labels):
-        region = np.zeros(coarse.site_id.shape, dtype=bool)
-        region[tuple(coarse.site_ijk[coarse_labels == lab].T)] = True
-        if region.any():
-            allowed[:, lab] = (ndimage.distance_transform_edt(~region) <= width)[blocks]
+        allowed[:, lab] = level.near(level.labels == lab, width)[parent]
     return allowed
 
 
-def _band_problem(sites, in_band, labels, directions, strands, grid, sm, d_max, es, allowed):
-    """The MRF of the band sites with the fixed neighbours folded in; and the band ids.
-    ``allowed(ijk)`` gives the (N_band, K) allowed labels, or is None (all)."""
-    idx = np.flatnonzero(in_band)
+def _band_problem(sites, band, labels, directions, strands, grid, sm, d_max, es, allowed):
+    """The MRF of the band sites ``band`` (indices) with the fixed neighbours folded in.
+    ``allowed`` is the (N_band, K) mask of allowed labels, or None (all)."""
+    in_band = np.zeros(sites.n_sites, dtype=bool)
+    in_band[band] = True
     band_index = np.full(sites.n_sites, -1, dtype=np.int64)
-    band_index[idx] = np.arange(idx.size)
-    ijk = sites.site_ijk[idx]
-    fields = _site_fields(directions, ijk)
-    mask = None if allowed is None else allowed(ijk)
-    if mask is not None and mask.shape[1] < len(strands):
-        mask = np.pad(mask, ((0, 0), (0, len(strands) - mask.shape[1])))
-    centres = grid.index_to_world(ijk)
-    unary = data_costs(strands, centres, d_max, es(grid.spacing), mask=mask, fill=FORBIDDEN)
+    band_index[band] = np.arange(band.size)
+    fields = _site_fields(directions, sites.flat[band])
+    centres = grid.index_to_world(sites.site_ijk[band])
+    unary = data_costs(strands, centres, d_max, es(grid.spacing), mask=allowed, fill=FORBIDDEN)
     _fold_fixed(unary, fields, sites, in_band, band_index, labels, directions, sm)
     p, q = sites.edges[:, 0], sites.edges[:, 1]
     inside = in_band[p] & in_band[q]
     edges = np.stack([band_index[p[inside]], band_index[q[inside]]], axis=1)
-    return MRFProblem(unary, fields, edges, sm, allowed=mask), idx
+    return MRFProblem(unary, fields, edges, sm, allowed=allowed)
 
 
 def combine_fields(
@@ -306,7 +330,7 @@ def combine_fields(
         (0: to convergence). On the demo's 2 mm band the second cycle gains 9e-6 of the
         energy and the later ones nothing.
     report_energy : evaluate the Eq. 3 energy of the fine labelling before and after the
-        band solve (one KD-tree query per site).
+        band solve (one distance per site off the band).
     restrict_labels : in the band solve, allow a label only at the sites within
         ``band_coarse_vox`` coarse voxels of its coarse region (the labels farther away
         were ruled out by the coarse solve); keeps every band α-expansion local.
@@ -317,109 +341,101 @@ def combine_fields(
     -------
     CombineResult; ``report`` holds ``sites``, ``edges`` (fine), ``coarse_sites``,
     ``coarse_edges``, ``band_sites``, ``band_edges``, ``coarse`` and ``band``
-    (ExpansionReport), ``energy_upsampled`` and ``energy`` (fine Eq. 3, if requested) and
-    ``seconds`` per stage.
+    (ExpansionReport, with seconds per move phase), ``energy_upsampled`` and ``energy``
+    (fine Eq. 3, if requested) and ``seconds`` per stage: ``sites``, ``coarse_problem``
+    (block fields, E_d), ``coarse_solve``, ``band_select`` (band and allowed labels),
+    ``band_problem`` (fields, E_d, folded edges), ``band_solve``, ``energy``, ``outputs``
+    and ``total``.
     """
     sm = Smoothness() if smooth is None else smooth
-    n_labels = len(strand_samples)
 
     def es(h):
         return h / reference_mm if grid_scale else 1.0
 
+    clock = Seconds()
+    start = time.perf_counter()
     solve = {"max_cycles": max_cycles, "tol": tol}
-    t = {"start": time.perf_counter()}
-    sites = build_sites(np.asarray(occupancies, dtype=bool), head_inside, dilate_vox)
-    t["sites"] = time.perf_counter()
+    with clock("sites"):
+        sites = build_sites(np.asarray(occupancies, dtype=bool), head_inside, dilate_vox)
     rep: dict = {"sites": sites.n_sites, "edges": int(sites.edges.shape[0])}
-    labels = _solve_coarse(
-        sites, directions, strand_samples, grid, factor, sm, d_max, es, solve, rep
-    )
-    t["coarse"] = time.perf_counter()
-    reach = band_coarse_vox if label_reach is None else label_reach
-    rep["_band_width"] = (band_coarse_vox, reach)
-    labels = _solve_band(
-        sites,
-        labels,
-        directions,
-        strand_samples,
-        grid,
-        sm,
-        d_max,
-        es,
-        solve,
-        rep,
-        restrict_labels,
-    )
-    t["band"] = time.perf_counter()
-    in_band = rep.pop("_in_band", None)
+    level = _solve_coarse(sites, directions, strand_samples, grid, factor, sm, d_max, es,
+                          solve, rep, clock)
+    labels = np.zeros(0, dtype=np.int64) if level is None else level.labels[level.parent]
+    band = None
+    if level is not None and level.factor > 1:
+        reach = band_coarse_vox if label_reach is None else label_reach
+        band, labels = _solve_band(sites, labels, level, (band_coarse_vox, reach), directions,
+                                   strand_samples, grid, sm, d_max, es, solve, rep,
+                                   restrict_labels, clock)
+    else:
+        rep.update(band_sites=0, band_edges=0, band=None)
     if report_energy:
-        ekw = dict(smooth=sm, d_max=d_max, e_scale=es(grid.spacing))
-        _report_energy(rep, sites, in_band, labels, directions, strand_samples, grid, ekw)
-    t["energy"] = time.perf_counter()
-    vol = label_volume(sites, labels, n_labels)
-    direction, occ = combined_outputs(vol, directions, occupancies)
-    t["outputs"] = time.perf_counter()
-    names = list(t)
-    rep["seconds"] = {b: t[b] - t[a] for a, b in zip(names[:-1], names[1:], strict=True)}
-    rep["seconds"]["total"] = t["outputs"] - t["start"]
+        with clock("energy"):
+            ekw = dict(smooth=sm, d_max=d_max, e_scale=es(grid.spacing))
+            _report_energy(rep, sites, band, labels, directions, strand_samples, grid, ekw)
+    with clock("outputs"):
+        vol = label_volume(sites, labels, len(strand_samples))
+        direction, occ = combined_outputs(vol, directions, occupancies)
+    rep["seconds"] = dict(clock)
+    rep["seconds"]["total"] = time.perf_counter() - start
     return CombineResult(vol, direction, occ, rep)
 
 
-def _report_energy(rep, sites, in_band, labels, directions, strands, grid, ekw) -> None:
+def _report_energy(rep, sites, band, labels, directions, strands, grid, ekw) -> None:
     """rep["energy_upsampled"], rep["energy"]: the fine Eq. 3 before and after the band
-    solve. With a band: the energy of the sites off the band and their edges (constant) plus
-    the band problem's initial and final energies (whose unaries hold the edges across)."""
-    band = rep.get("band")
-    if band is None or in_band is None:
+    solve. With a band (its site indices): the energy of the sites off the band and their
+    edges (constant) plus the band problem's initial and final energies (whose unaries hold
+    the edges across)."""
+    report = rep.get("band")
+    if report is None or band is None:
         rep["energy_upsampled"] = rep["energy"] = fine_energy(
             sites, labels, directions, strands, grid, **ekw
         )
         return
-    off = fine_energy(sites, labels, directions, strands, grid, **ekw, mask=~in_band)
-    rep["energy_upsampled"] = off + band.initial_energy
-    rep["energy"] = off + band.energy
+    off = np.ones(sites.n_sites, dtype=bool)
+    off[band] = False
+    off_energy = fine_energy(sites, labels, directions, strands, grid, **ekw, mask=off)
+    rep["energy_upsampled"] = off_energy + report.initial_energy
+    rep["energy"] = off_energy + report.energy
 
 
-def _solve_coarse(sites, directions, strands, grid, factor, sm, d_max, es, solve, rep):
-    """Coarse solve and nearest upsampling: (N_fine,) int64 labels; fills ``rep``."""
+def _solve_coarse(sites, directions, strands, grid, factor, sm, d_max, es, solve, rep, clock):
+    """The coarse solve, a _Level (None without sites); fills ``rep``."""
     if sites.n_sites == 0:
         rep.update(coarse_sites=0, coarse_edges=0, coarse=None)
-        return np.zeros(0, dtype=np.int64)
-    coarse, problem = _coarse_problem(sites, directions, strands, grid, factor, sm, d_max, es)
-    coarse_labels, report = alpha_expansion(problem, **solve)
+        return None
+    with clock("coarse_problem"):
+        coarse, problem = _coarse_problem(sites, directions, strands, grid, factor, sm, d_max,
+                                          es)
+        parent = coarse.site_id.reshape(-1)[
+            np.ravel_multi_index(tuple((sites.site_ijk // factor).T), coarse.site_id.shape)
+        ].astype(np.int64)
+    with clock("coarse_solve"):
+        coarse_labels, report = alpha_expansion(problem, **solve)
     rep.update(coarse_sites=coarse.n_sites, coarse_edges=int(coarse.edges.shape[0]))
     rep["coarse"] = report
-    parent = coarse.site_id[tuple((sites.site_ijk // factor).T)]
-    rep["_coarse"] = (coarse, coarse_labels, factor)
-    return coarse_labels[parent]
+    return _Level(coarse, coarse_labels, factor, parent)
 
 
-def _solve_band(sites, labels, directions, strands, grid, sm, d_max, es, solve, rep, restrict):
-    """Band re-solve at the fine level; returns the final (N_fine,) labels; fills ``rep``."""
-    coarse_info = rep.pop("_coarse", None)
-    width, reach = rep.pop("_band_width")
-    if coarse_info is None or coarse_info[2] == 1:  # no sites, or already solved at 1:1
-        rep.update(band_sites=0, band_edges=0, band=None)
-        return labels
-    coarse, coarse_labels, factor = coarse_info
-    in_band = _band(coarse, coarse_labels, sites, factor, width)
-    rep["band_sites"] = int(in_band.sum())
-    if not in_band.any():
+def _solve_band(sites, labels, level, widths, directions, strands, grid, sm, d_max, es, solve,
+                rep, restrict, clock):
+    """Band re-solve at the fine level: (band site indices or None, final (N_fine,) labels);
+    fills ``rep``."""
+    width, reach = widths
+    with clock("band_select"):
+        band = np.flatnonzero(_band(level, width))
+        allowed = _allowed_labels(band, level, len(strands), reach) if restrict else None
+    rep["band_sites"] = int(band.size)
+    if band.size == 0:
         rep.update(band_edges=0, band=None)
-        return labels
-    allowed = None
-    if restrict:
-
-        def allowed(ijk):
-            return _allowed_labels(ijk, coarse, coarse_labels, factor, reach)
-
-    problem, idx = _band_problem(
-        sites, in_band, labels, directions, strands, grid, sm, d_max, es, allowed
-    )
+        return None, labels
+    with clock("band_problem"):
+        problem = _band_problem(sites, band, labels, directions, strands, grid, sm, d_max, es,
+                                allowed)
     rep["band_edges"] = int(problem.edges.shape[0])
-    band_labels, report = alpha_expansion(problem, labels[idx], **solve)
+    with clock("band_solve"):
+        band_labels, report = alpha_expansion(problem, labels[band], **solve)
     rep["band"] = report
-    rep["_in_band"] = in_band
     labels = labels.copy()
-    labels[idx] = band_labels
-    return labels
+    labels[band] = band_labels
+    return band, labels
