@@ -57,7 +57,7 @@ BYTES_PER_VOXEL_COMMON = 40
 class Combine(Node):
     """Combine the retrieved examples into one directed 3D field by the MRF of Eq. 3-5."""
 
-    version = 2
+    version = 3
     inputs = [
         Input("retrieval", "Retrieval", "per stroke the retrieved example and strand (the "
               "labels)"),
@@ -189,17 +189,23 @@ def common_fields(db, retrieval, coarse: bool, node: str = ""):
     check_allocation(grid.size * (BYTES_PER_VOXEL_EXAMPLE * len(examples)
                                   + BYTES_PER_VOXEL_COMMON), "Combine", "inputs.retrieval",
                      detail=f"{len(examples)} examples on {grid.shape} voxels", node=node)
-    pasted = {}
-    for i, f in fields.items():
-        lo = _offset(f.grid, grid)
-        sl = tuple(slice(int(a), int(a + n)) for a, n in zip(lo, f.grid.dims, strict=True))
-        direction = np.zeros(grid.shape + (3,), dtype=np.float32)
-        occupancy = np.zeros(grid.shape, dtype=bool)
-        direction[sl], occupancy[sl] = f.direction, f.occupancy
-        pasted[i] = (direction, occupancy)
+    pasted = {i: _paste(fields.pop(i), grid) for i in examples}
     directions = [pasted[m.example_index][0] for m in retrieval.matches]
     occupancies = [pasted[m.example_index][1] for m in retrieval.matches]
     return grid, directions, occupancies
+
+
+def _paste(f, grid) -> tuple[np.ndarray, np.ndarray]:
+    """An example's direction and occupancy on ``grid``: its own arrays when its box is the
+    grid, else slice-assigned into zeros at its voxel offset."""
+    if f.grid == grid:
+        return np.asarray(f.direction, dtype=np.float32), f.occupancy
+    lo = _offset(f.grid, grid)
+    sl = tuple(slice(int(a), int(a + n)) for a, n in zip(lo, f.grid.dims, strict=True))
+    direction = np.zeros(grid.shape + (3,), dtype=np.float32)
+    occupancy = np.zeros(grid.shape, dtype=bool)
+    direction[sl], occupancy[sl] = f.direction, f.occupancy
+    return direction, occupancy
 
 
 def label_strands(db, retrieval) -> list[np.ndarray]:
@@ -233,7 +239,8 @@ def _level(rep) -> dict | None:
         return None
     return {"initial_energy": rep.initial_energy, "cycle_energies": list(rep.cycle_energies),
             "cycles": rep.cycles, "moves_accepted": rep.moves_accepted,
-            "moves_tried": rep.moves_tried, "seconds": rep.seconds}
+            "moves_tried": rep.moves_tried, "seconds": rep.seconds,
+            "phase_seconds": {k: float(v) for k, v in rep.phases.items()}}
 
 
 def json_report(rep: dict, grid, params: dict) -> dict:
