@@ -24,6 +24,19 @@ and the right-hand sides one (n−1) × 2S matrix.
 The new (u, v) are lifted back to 3D at each sample's camera depth from before the stage
 (§7.5), so depths are unchanged and 3D segment lengths may change; the root keeps its exact
 3D position. Strands that may not move keep their points bit for bit.
+
+Cost per iteration at the paper's size (10,000 strands × 100 samples, 1024² map, 2 shared
+cores, best of 10; ``benchmarks/deform2d.py``): the map lookup ``sample_orientation`` ≈ 95 ms
+(cv2.remap ≈ 21 ms of it, the rest its arctan2/mod conversion of the double angle to θ),
+cos/sin 8 ms, midpoints and δ 3 ms, right-hand side 11 ms, solve 6 ms with the banded
+substitution (GEMM with the pre-inverse 35–50 ms; LAPACK's ``cho_solve_banded`` 13–60 ms).
+The midpoints, δ and the right-hand side are compiled loops (one pass over the samples): the
+same arithmetic in numpy took 65–78 ms, about 25 passes over 4–8 MB temporaries.
+
+Convergence: the proximal term Σ‖p_i − p̄_i‖² makes a rigid turn of a whole strand slow (its
+rate per iteration is about α₁ / (α₁ + n²/3) for n samples), while local turns align within a
+few iterations; so 100 iterations straighten waves along the flow on 100-sample strands but
+only partly turn a strand that starts across it (tests/test_deform2d.py shows both).
 """
 
 from __future__ import annotations
@@ -41,7 +54,7 @@ from hairgraph.hair.orientation2d import sample_orientation
 ANCHORS = ("iteration", "initial")
 SOLVERS = ("cholesky", "inverse", "lapack")
 
-_BLOCK = 256  # columns per block of the banded substitution (a block stays in cache)
+_BLOCK = 256  # columns (strands) per block of the compiled loops: a block stays in cache
 
 
 # ----------------------------------------------------------------------------------------------
@@ -163,7 +176,8 @@ def _backward(f, inv_d, x, j0, j1):  # pragma: no cover - compiled
 def _cholesky_substitute(f, inv_d, x, block):  # pragma: no cover - compiled
     """In place: x ← A⁻¹ x for A = L Lᵀ, a block of columns at a time (stays in cache)."""
     k = x.shape[1]
-    for j0 in range(0, k, block):
+    for b in range((k + block - 1) // block):
+        j0 = b * block
         j1 = min(k, j0 + block)
         _forward(f, inv_d, x, j0, j1)
         _backward(f, inv_d, x, j0, j1)
@@ -196,29 +210,28 @@ def map_directions(dmap: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np
 
 
 @njit(cache=True, nogil=True)
-def _mean_segment_lengths(p, out):  # pragma: no cover - compiled
-    """out[s] = δ_s, the mean segment length of strand s of p (n, S, 2)."""
+def _segments(p, mid, delta, block):  # pragma: no cover - compiled
+    """Midpoints mid (n−1, S, 2) float32 and mean segment lengths δ (S,) of p (n, S, 2),
+    a block of strands at a time."""
     n, s = p.shape[0], p.shape[1]
-    out[:] = 0.0
-    for i in range(n - 1):
-        for j in range(s):
-            du, dv = p[i + 1, j, 0] - p[i, j, 0], p[i + 1, j, 1] - p[i, j, 1]
-            out[j] += np.sqrt(du * du + dv * dv)
-    out /= n - 1
+    for b in range((s + block - 1) // block):
+        j0, j1 = b * block, min(s, b * block + block)
+        delta[j0:j1] = 0.0
+        for i in range(n - 1):
+            for j in range(j0, j1):
+                du, dv = p[i + 1, j, 0] - p[i, j, 0], p[i + 1, j, 1] - p[i, j, 1]
+                mid[i, j, 0] = p[i, j, 0] + 0.5 * du
+                mid[i, j, 1] = p[i, j, 1] + 0.5 * dv
+                delta[j] += np.sqrt(du * du + dv * dv)
+        delta[j0:j1] /= n - 1
 
 
 @njit(cache=True, nogil=True)
-def _assemble_rhs(p, anchor, m, conf, delta, alpha, cos2_max, rhs):  # pragma: no cover
-    """rhs = p̄[1:] + α₁ (DᵀM)[1:] for every strand, M from §7.3 (module docstring).
-
-    p, anchor : (n, S, 2) float64 current positions and p̄; m : (n−1, S, 2) float32 map
-    orientations at the midpoints; conf : (n−1, S) float32; delta : (S,) δ per strand;
-    cos2_max : cos² of the largest angle at which the map is used; rhs : (n−1, S, 2) out.
-    (DᵀM)_i = M_{i−1} − M_i for i = 1..n−2 and M_{n−2} for i = n−1.
-    """
-    n, s = p.shape[0], p.shape[1]
+def _rhs_block(p, anchor, m, conf, delta, alpha, cos2_max, rhs, j0, j1):  # pragma: no cover
+    """Strands j0:j1 of :func:`_assemble_rhs`."""
+    n = p.shape[0]
     for i in range(n - 1):
-        for j in range(s):
+        for j in range(j0, j1):
             ou, ov = p[i + 1, j, 0] - p[i, j, 0], p[i + 1, j, 1] - p[i, j, 1]
             mu, mv = m[i, j, 0], m[i, j, 1]
             dot = mu * ou + mv * ov
@@ -233,6 +246,22 @@ def _assemble_rhs(p, anchor, m, conf, delta, alpha, cos2_max, rhs):  # pragma: n
             if i > 0:
                 rhs[i - 1, j, 0] -= tu
                 rhs[i - 1, j, 1] -= tv
+
+
+@njit(cache=True, nogil=True)
+def _assemble_rhs(p, anchor, m, conf, delta, alpha, cos2_max, rhs, block):  # pragma: no cover
+    """rhs = p̄[1:] + α₁ (DᵀM)[1:] for every strand, M from §7.3 (module docstring).
+
+    p, anchor : (n, S, 2) float64 current positions and p̄; m : (n−1, S, 2) float32 map
+    orientations at the midpoints; conf : (n−1, S) float32; delta : (S,) δ per strand;
+    cos2_max : cos² of the largest angle at which the map is used; rhs : (n−1, S, 2) out.
+    (DᵀM)_i = M_{i−1} − M_i for i = 1..n−2 and M_{n−2} for i = n−1; a block of strands at
+    a time.
+    """
+    s = p.shape[1]
+    for b in range((s + block - 1) // block):
+        _rhs_block(p, anchor, m, conf, delta, alpha, cos2_max, rhs, b * block,
+                   min(s, b * block + block))
 
 
 class _Flow:
@@ -256,11 +285,10 @@ class _Flow:
 
     def step(self, dmap: np.ndarray) -> None:
         p, n = self.p, self.p.shape[0]
-        np.add(p[:-1], p[1:], out=self.mid)
-        self.mid *= 0.5
+        _segments(p, self.mid, self.delta, _BLOCK)
         m, conf = map_directions(dmap, self.mid)
-        _mean_segment_lengths(p, self.delta)
-        _assemble_rhs(p, self.anchor, m, conf, self.delta, self.alpha, self.cos2_max, self.rhs)
+        _assemble_rhs(p, self.anchor, m, conf, self.delta, self.alpha, self.cos2_max, self.rhs,
+                      _BLOCK)
         self.rhs[self.coupled] -= self.shift  # the fixed root's column of A
         k = 2 * p.shape[1]
         self.system.solve(self.rhs.reshape(n - 1, k), out=p[1:].reshape(n - 1, k))
