@@ -12,6 +12,7 @@ from hairgraph.hair.combine import combine_fields, combined_outputs, fine_energy
 from hairgraph.hair.grid import Grid
 from hairgraph.hair.mrf import (
     BRUTE_FORCE_SAMPLES,
+    ExpansionFlows,
     MRFProblem,
     SiteGraph,
     Smoothness,
@@ -556,3 +557,21 @@ def test_combine_fields_three_labels_result():
     assert res.report["energy"] <= res.report["energy_upsampled"] + 1e-6
     assert res.report["band_sites"] > 0
     assert {"sites", "coarse_solve", "band_solve", "energy", "total"} <= set(res.report["seconds"])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_warm_started_cuts_equal_fresh_cuts(seed):
+    """ExpansionFlows re-solves a label's move from its last max flow; over a sequence of
+    unrelated labellings (flows far from the new graph's) every cut is the fresh one."""
+    problem = random_problem(seed, shape=(6, 6, 6), k=3)
+    rng = np.random.default_rng(seed)
+    flows = ExpansionFlows()
+    labels = rng.integers(0, 3, problem.n_sites)
+    for step in range(12):
+        alpha = step % 3
+        move, idx = problem.active_expansion_move(labels, alpha)
+        x = flows.min_cut(alpha, move, idx, 1000.0)
+        np.testing.assert_array_equal(x, min_cut(move.u0, move.u1, move.p, move.q, move.w))
+        change = rng.random(problem.n_sites) < (0.5 if step % 4 == 0 else 0.05)
+        labels = np.where(change, rng.integers(0, 3, problem.n_sites), labels)
+        labels[idx[x]] = alpha

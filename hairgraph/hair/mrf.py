@@ -37,6 +37,7 @@ from hairgraph.hair import mrf_kernels as kernels
 
 __all__ = [
     "BinaryMove",
+    "ExpansionFlows",
     "ExpansionReport",
     "MRFProblem",
     "Seconds",
@@ -412,12 +413,12 @@ class MRFProblem:
         idx = np.flatnonzero(active)
         sub = np.full(self.n_sites, -1, dtype=np.int64)
         sub[idx] = np.arange(idx.size)
-        pu0, pu1, p, q, w, const = kernels.expansion_terms(
+        pu0, pu1, p, q, w, edge, const = kernels.expansion_terms(
             labels, int(alpha), sub, idx.size, self.p, self.q, self._flat, self._costs,
             self._tau, self.smooth.signed, mode == "majorize")
         u0 = self.unary[idx, labels[idx]] + pu0
         u1 = self.unary[idx, alpha] + pu1
-        return BinaryMove(u0, u1, p, q, w, float(const)), idx
+        return BinaryMove(u0, u1, p, q, w, float(const), edge), idx
 
     def swap_move(self, labels: np.ndarray, alpha: int, beta: int) -> tuple:
         """The α-β swap of ``labels`` (Boykov et al. 2001): the sites labelled alpha or beta
@@ -515,6 +516,8 @@ class BinaryMove:
     u0, u1 : (N,) float64 unary costs of x = 0 and x = 1.
     p, q : (M,) int64 arc ends; w : (M,) float64 >= 0.
     const : constant term.
+    edge : optional (M,) int64, the MRF edge of each arc (what a warm-started cut keys its
+        flows on, :class:`ExpansionFlows`).
     """
 
     u0: np.ndarray
@@ -523,6 +526,7 @@ class BinaryMove:
     q: np.ndarray
     w: np.ndarray
     const: float = 0.0
+    edge: np.ndarray | None = None
 
     def energy(self, x: np.ndarray) -> float:
         """The binary energy of x (N,) bool/int."""
@@ -615,6 +619,105 @@ def min_cut(
     return x
 
 
+def _solve_flow(tails, heads, caps, s: int, t: int):
+    """OR-Tools max flow of the arcs with positive capacity (plus a zero arc s -> t that keeps
+    both terminals in the graph): (solver, the kept arcs' mask)."""
+    keep = caps > 0
+    flow = max_flow.SimpleMaxFlow()
+    flow.add_arcs_with_capacity(
+        np.concatenate([tails[keep], [s]]), np.concatenate([heads[keep], [t]]),
+        np.concatenate([caps[keep], [0]]),
+    )
+    status = flow.solve(s, t)
+    if status != flow.OPTIMAL:
+        raise RuntimeError(f"min_cut: max-flow failed with status {status}")
+    return flow, keep
+
+
+@dataclass(eq=False)
+class _Flow:
+    """A feasible flow of one move graph (int64, capacity units), keyed by MRF site and edge:
+    ``source`` and ``sink`` on the t-links of the sites ``sites`` (sorted), ``arc`` on the
+    arcs of the edges ``edges`` (sorted)."""
+
+    sites: np.ndarray
+    source: np.ndarray
+    sink: np.ndarray
+    edges: np.ndarray
+    arc: np.ndarray
+
+
+def _lookup(keys: np.ndarray, values: np.ndarray, want: np.ndarray) -> np.ndarray:
+    """values[keys == w] for each w of ``want`` (keys sorted), 0 where absent."""
+    if keys.size == 0:
+        return np.zeros(want.size, dtype=values.dtype)
+    pos = np.minimum(np.searchsorted(keys, want), keys.size - 1)
+    return np.where(keys[pos] == want, values[pos], 0)
+
+
+class ExpansionFlows:
+    """Warm-started min cuts of the expansion moves (dynamic graph cuts, Kohli & Torr 2005).
+
+    The max flow of a label's last move is kept, by site and edge. The next move of that
+    label (other moves changed the labelling meanwhile) starts from it: each arc keeps
+    min(old flow, new capacity); where that breaks conservation at a node, the excess goes
+    to the sink (the deficit comes from the source), raising both t-links of the node by the
+    same amount where they lack room, which adds a constant to every cut. OR-Tools then
+    solves the residual graph, which only carries the flow the changes made possible. The
+    cut is the one of a fresh solve: the source side OR-Tools reports is the set reachable
+    from s in the final residual graph, the same for every maximum flow (the minimal
+    minimum cut), and the residual graph of (warm flow + residual max flow) is that of a
+    maximum flow of the move graph. On the demo's 2 mm band the second cycle's max flows
+    take about half the time of fresh solves.
+    """
+
+    def __init__(self) -> None:
+        self._flows: dict = {}
+
+    def min_cut(self, key, move: BinaryMove, idx: np.ndarray, scale: float) -> np.ndarray:
+        """x (M,) bool minimising ``move`` (on the sites ``idx``, sorted; arcs on the sorted
+        edges ``move.edge``), warm-started from the flow stored under ``key``, which it then
+        replaces."""
+        m = idx.size
+        low = np.minimum(move.u0, move.u1)
+        cs = np.rint((move.u1 - low) * scale).astype(np.int64)
+        ct = np.rint((move.u0 - low) * scale).astype(np.int64)
+        cw = np.rint(move.w * scale).astype(np.int64)
+        fs, ft, fa = self._start(self._flows.get(key), idx, move, cs, ct, cw)
+        nodes = np.arange(m, dtype=np.int64)
+        s, t = m, m + 1
+        tails = np.concatenate([np.full(m, s), nodes, move.p, move.q])
+        heads = np.concatenate([nodes, np.full(m, t), move.q, move.p])
+        caps = np.concatenate([cs - fs, ct - ft, cw - fa, fa])
+        flow, keep = _solve_flow(tails, heads, caps, s, t)
+        source = np.asarray(flow.get_source_side_min_cut(), dtype=np.int64)
+        x = np.ones(m, dtype=bool)
+        x[source[source < m]] = False
+        added = np.zeros(caps.size, dtype=np.int64)
+        added[keep] = np.asarray(flow.flows(np.arange(int(keep.sum()))), dtype=np.int64)
+        g = np.split(added, np.cumsum([m, m, move.p.size]))
+        self._flows[key] = _Flow(idx, fs + g[0], ft + g[1], move.edge, fa + g[2] - g[3])
+        return x
+
+    @staticmethod
+    def _start(old: _Flow | None, idx, move, cs, ct, cw):
+        """The warm flow (source, sink, arc) on the new graph; cs and ct are raised in place
+        where a node's t-links lack room for its imbalance."""
+        if old is None:
+            return np.zeros_like(cs), np.zeros_like(ct), np.zeros_like(cw)
+        fs = np.minimum(_lookup(old.sites, old.source, idx), cs)
+        ft = np.minimum(_lookup(old.sites, old.sink, idx), ct)
+        fa = np.minimum(_lookup(old.edges, old.arc, move.edge), cw)
+        m = idx.size
+        net = fs - ft + np.bincount(move.q, fa, m).astype(np.int64)
+        net -= np.bincount(move.p, fa, m).astype(np.int64)
+        excess, deficit = np.maximum(net, 0), np.maximum(-net, 0)
+        raise_by = np.maximum(excess - (ct - ft), 0) + np.maximum(deficit - (cs - fs), 0)
+        cs += raise_by
+        ct += raise_by
+        return fs + deficit, ft + excess, fa
+
+
 # ---------------------------------------------------------------------------------------------
 # α-expansion (§4.3-§4.5)
 # ---------------------------------------------------------------------------------------------
@@ -678,14 +781,15 @@ def _accept(problem: MRFProblem, labels, new, energy):
     return None
 
 
-def _try_expansion(problem: MRFProblem, labels, alpha, energy, scale, mode, clock: Seconds):
+def _try_expansion(problem: MRFProblem, labels, alpha, energy, scale, mode, clock: Seconds,
+                   flows: ExpansionFlows):
     """One expansion of ``alpha``: the new (labels, energy) if it lowers the energy."""
     with clock("move"):
         move, idx = problem.active_expansion_move(labels, alpha, mode)
     if idx.size == 0:
         return None
     with clock("maxflow"):
-        x, _ = move.solve(scale)
+        x = flows.min_cut((alpha, mode), move, idx, scale)
     if not x.any():
         return None
     with clock("accept"):
@@ -718,7 +822,7 @@ def _moves(n_labels: int, fallback: bool, swaps: bool):
                 yield ("swap", alpha, beta)
 
 
-def _cycle(problem, labels, energy, scale, fallback, swaps, report, tried):
+def _cycle(problem, labels, energy, scale, fallback, swaps, report, tried, flows):
     """One cycle of moves; returns (labels, energy, accepted). ``tried`` maps a move to the
     count of accepted moves when it was last tried: a move tried on the same labelling is
     skipped (it would give the same result)."""
@@ -732,7 +836,8 @@ def _cycle(problem, labels, energy, scale, fallback, swaps, report, tried):
             continue  # nothing changed since this move was last tried
         tried[move] = report.moves_accepted + accepted
         if kind == "expand":
-            result = _try_expansion(problem, labels, alpha, energy, scale, extra, report.phases)
+            result = _try_expansion(problem, labels, alpha, energy, scale, extra, report.phases,
+                                    flows)
         else:
             result = _try_swap(problem, labels, alpha, extra, energy, scale, report.phases)
         report.moves_tried += 1
@@ -785,10 +890,11 @@ def alpha_expansion(
     with report.phases("energy"):
         energy = report.initial_energy = problem.energy(labels)
     tried: dict = {}
+    flows = ExpansionFlows()
     for _ in range(max_cycles if problem.n_sites else 0):
         before = energy
         labels, energy, accepted = _cycle(
-            problem, labels, energy, scale, fallback, swaps, report, tried
+            problem, labels, energy, scale, fallback, swaps, report, tried, flows
         )
         with report.phases("energy"):
             energy = problem.energy(labels)

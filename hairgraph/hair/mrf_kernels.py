@@ -103,7 +103,7 @@ def expansion_terms(  # pragma: no cover
         inactive site (label b) adds V(l_p, b) to u0 and V(alpha, b) to u1 exactly; an
         active-active edge adds C - A to u1_p and -C to u1_q.
     ap, aq, aw : the arcs p -> q (active indices) with weight B + C - A > 0 (views of
-        buffers of E entries).
+        buffers of E entries); ae : the edge index of each arc.
     const : the sum of the (regular) A of the active-active edges.
     """
     n = labels.shape[0]
@@ -112,6 +112,7 @@ def expansion_terms(  # pragma: no cover
     ap = np.empty(p.shape[0], dtype=np.int64)
     aq = np.empty(p.shape[0], dtype=np.int64)
     aw = np.empty(p.shape[0])
+    ae = np.empty(p.shape[0], dtype=np.int64)
     count = 0
     const = 0.0
     for e in range(p.shape[0]):
@@ -137,9 +138,9 @@ def expansion_terms(  # pragma: no cover
             pu1[sj] -= C
             w = B + C - A
             if w > 0:
-                ap[count], aq[count], aw[count] = si, sj, w
+                ap[count], aq[count], aw[count], ae[count] = si, sj, w, e
                 count += 1
-    return pu0, pu1, ap[:count], aq[:count], aw[:count], const
+    return pu0, pu1, ap[:count], aq[:count], aw[:count], ae[:count], const
 
 
 @njit(cache=True, nogil=True)
