@@ -32,6 +32,8 @@ class Strands:
     metadata : JSON-serialisable dict carried into the layer's ``customLayerData``
         (e.g. a procedural style's parameters and seed).
     guides : optional guide curves (e.g. cluster centres), written to ``/Hair/Guides``.
+    purpose : USD purpose of the curves (None: default, rendered; ``"guide"``: a layer of
+        guide curves, e.g. HelixFit's fitted cluster centres).
     """
 
     points: np.ndarray
@@ -40,6 +42,7 @@ class Strands:
     primvars: dict[str, np.ndarray] = field(default_factory=dict)
     metadata: dict = field(default_factory=dict)
     guides: Strands | None = None
+    purpose: str | None = None
 
     def __post_init__(self) -> None:
         self.points = np.ascontiguousarray(self.points, dtype=np.float32).reshape(-1, 3)
@@ -145,6 +148,7 @@ class Strands:
             primvars={k: np.asarray(v)[index] for k, v in self.primvars.items()},
             metadata=dict(self.metadata),
             guides=self.guides,
+            purpose=self.purpose,
         )
 
     def validate(self) -> list[str]:

@@ -398,7 +398,7 @@ def write_strands(
     ----------
     strands : the hair; ``points`` in mm, frame H (+y up). ``widths=None`` writes the default
         taper (:data:`ROOT_WIDTH` to :data:`TIP_WIDTH` mm). Guides go to ``/Hair/Guides``
-        (purpose ``guide``).
+        (purpose ``guide``); ``strands.purpose`` is authored on ``/Hair/Strands``.
     path : destination; written atomically (temporary name, then rename).
     provenance : stored as ``customLayerData["hairgraph"]`` (node name, type, version, params,
         input keys, cache key, ...), with ``hairgraphVersion`` added if missing and
@@ -413,7 +413,7 @@ def write_strands(
     layer = _new_layer("Hair", _provenance(provenance, strands.metadata))
     hair = Sdf.PrimSpec(layer, "Hair", Sdf.SpecifierDef, "Xform")
     hair.kind = "component"
-    _author_curves(hair, "Strands", strands, path)
+    _author_curves(hair, "Strands", strands, path, purpose=strands.purpose)
     if strands.guides is not None:
         _author_curves(hair, "Guides", strands.guides, path, purpose=UsdGeom.Tokens.guide)
     _export(layer, path)
@@ -668,7 +668,9 @@ def _read_curves(prim: Usd.Prim, where: Path, scale: float, z_up: bool) -> Stran
     points = points if points.flags.writeable else points.copy()
     if widths is not None and not widths.flags.writeable:
         widths = widths.copy()
-    return Strands(points=points, counts=counts, widths=widths, primvars=primvars)
+    purpose = UsdGeom.Tokens.guide if _is_guide(prim) else None
+    return Strands(points=points, counts=counts, widths=widths, primvars=primvars,
+                   purpose=purpose)
 
 
 def read_strands(
@@ -688,7 +690,8 @@ def read_strands(
     ``metersPerUnit`` -- USD's fallback 0.01 when unauthored -- and ``upAxis`` Z), ``counts``,
     per-vertex ``widths`` (or None), ``uniform`` primvars (names without ``hairgraph:``, plus
     ``displayColor``), ``metadata`` from ``customLayerData["hairgraph"]["metadata"]`` of
-    ``path`` and guides from the ``Guides`` sibling prim. Foreign files: ``/Hair/Strands`` or
+    ``path``, ``purpose`` "guide" when the curves are guides, and guides from the ``Guides``
+    sibling prim. Foreign files: ``/Hair/Strands`` or
     else the first non-guide BasisCurves under the default prim (or anywhere); curve ``type``
     and ``basis`` are ignored (control points are returned as polylines).
 

@@ -91,6 +91,21 @@ def test_round_trip_is_exact(tmp_path, ext):
         back.guides,
     )
     assert back.guides.guides is None
+    assert back.purpose is None and back.guides.purpose == "guide"
+
+
+def test_a_layer_of_guide_curves_keeps_its_purpose(tmp_path):
+    hair = make_strands()
+    hair.guides, hair.purpose = None, "guide"
+    path = tmp_path / "guides.usda"
+    write_strands(hair, path)
+    stage = Usd.Stage.Open(str(path))
+    prim = stage.GetPrimAtPath("/Hair/Strands")
+    assert UsdGeom.Imageable(prim).GetPurposeAttr().Get() == UsdGeom.Tokens.guide
+    back = read_strands(path)
+    assert back.purpose == "guide"
+    assert_same_strands(hair, back)
+    assert back.subset([0]).purpose == "guide"
 
 
 @pytest.mark.parametrize("ext", [".usdc", ".usda"])
