@@ -5,8 +5,10 @@ Plain script: ``.venv/bin/python benchmarks/deform2d.py [--strands 10000] [--sam
 disc, 0 outside) it deforms ``strands`` wavy strands of ``samples`` samples, about 150 px
 long, that start along the flow at their root. It prints:
 
-* the total time of :func:`deform_strands` (project, 100 iterations, lift) for each solver
-  and the time per iteration (target of ALGORITHMS §0.4: 3–6 s in all; issue 9: <= 3 s);
+* the total wall time of :func:`deform_strands` (project, 100 iterations, lift) for each
+  solver, the time per iteration and the CPU time of all threads (OpenCV and BLAS use both
+  cores; on a shared machine the wall time grows with the load); targets: ALGORITHMS §0.4
+  3–6 s in all, issue 9 <= 3 s;
 * one iteration split into its parts: the map lookup (``sample_orientation``: cv2.remap and
   the conversion of the double angle to θ), cos/sin, the right-hand side, the solve;
 * the peak memory (tracemalloc: numpy and OpenCV arrays; and the process's max RSS);
@@ -16,6 +18,7 @@ long, that start along the flow at their root. It prints:
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import time
 import tracemalloc
@@ -135,12 +138,13 @@ def main() -> None:
     movable = np.ones(len(points), bool)
     deform_projected(uv[:50], dmap, iterations=2)  # warm-up: load the compiled kernels
     print(f"Deform2D: {args.strands:,} strands x {args.samples} samples, {iters} iterations, "
-          f"{size}x{size} map, alpha1 = alpha2 = 10")
+          f"{size}x{size} map, alpha1 = alpha2 = 10 (load average {os.getloadavg()[0]:.1f})")
     for solver in SOLVERS:
+        c0 = time.process_time()
         t = timed(lambda s=solver: deform_strands(points, camera, dmap, movable,
                                                   iterations=iters, solver=s))
         print(f"  deform_strands, solver {solver:8s}: {t:6.2f} s total, "
-              f"{1e3 * t / iters:6.1f} ms per iteration")
+              f"{1e3 * t / iters:6.1f} ms per iteration (CPU {time.process_time() - c0:.2f} s)")
     print("  one iteration, by part (ms, best of 5):")
     for name, ms in iteration_parts(uv, dmap).items():
         print(f"    {name:26s} {ms:7.1f}")

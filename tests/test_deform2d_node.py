@@ -199,6 +199,17 @@ def test_strands_of_different_lengths_are_a_data_error(run):
     assert exc.value.field == "inputs.hair"
 
 
+def test_no_strands_cook_to_no_strands(run):
+    from hairgraph.strands import Strands
+
+    empty = Strands(points=np.zeros((0, 3)), counts=np.zeros(0))
+    out = compute(run, {"hair": empty, "camera": run.camera, "map": map_of((SIZE, SIZE))})
+    assert out["hair"].num_strands == 0 and out["hair"].primvars["deformed"].shape == (0,)
+    report = json.loads((run.tmp / f"direct-{len(list(run.tmp.glob('direct-*'))) - 1}"
+                         / "report.json").read_text())
+    assert report["deformed"] == 0 and report["error_after_deg"] is None
+
+
 def test_a_direct_cook_matches_the_graph_and_the_anchor_changes_it(run):
     inputs = {"hair": run.before, "camera": run.camera, "map": map_of((SIZE, SIZE))}
     again = compute(run, inputs)["hair"]
