@@ -1,5 +1,7 @@
 """Benchmark: 6-label hairstyle combination (ALGORITHMS §4.5) on a 2 mm grid around the
-standard head: the 8 mm α-expansion, the 2 mm band re-solve, energies, cycles, peak memory.
+standard head: the 8 mm α-expansion, the 2 mm band re-solve, energies, cycles, seconds per
+stage (sites, coarse problem and solve, band selection, problem and solve, energy report,
+outputs) and per move phase (move graphs, max-flow, accept test, energies), peak memory.
 
 Plain script (no asserts), synthetic data only:
 
@@ -66,15 +68,39 @@ def scene():
     return grid, head_inside, directions, occupancies, strands
 
 
+def warm_up() -> str:
+    """Load (or, on a fresh checkout, compile) the MRF kernels on a tiny problem, so the
+    timed run measures the solve, not numba's cache."""
+    grid, _, directions, occupancies, strands = tiny_scene()
+    start = time.perf_counter()
+    combine_fields(directions, occupancies, strands, grid)
+    return f"a 3-label 16^3 combination in {time.perf_counter() - start:.2f} s"
+
+
+def tiny_scene():
+    """A 16^3 voxel cut of :func:`scene`'s kind: three slabs along x (setup of warm_up)."""
+    grid = Grid(origin=np.zeros(3), spacing=2.0, dims=np.array([16, 16, 16]))
+    occ = np.zeros(grid.shape, dtype=bool)
+    occ[2:14, 2:14, 2:14] = True
+    d = np.zeros(grid.shape + (3,), dtype=np.float32)
+    d[..., 1] = -1.0
+    t = np.linspace(0.0, 1.0, 100)[:, None]
+    strands = [np.hstack([4 + 8 * k + 0 * t, 20 * t, 16 + 0 * t]) for k in range(3)]
+    return grid, None, [d, d, -d], [occ] * 3, strands
+
+
 def main() -> None:
     t0 = time.perf_counter()
     grid, head_inside, directions, occupancies, strands = scene()
     setup = time.perf_counter() - t0
     print(f"setup: grid {grid.shape} ({grid.size / 1e6:.2f} M voxels), {setup:.1f} s")
-    t1 = time.perf_counter()
     kw = {"band_coarse_vox": float(sys.argv[1])} if len(sys.argv) > 1 else {}
+    t1, c1 = time.perf_counter(), time.process_time()
+    compiled = warm_up()
+    print(f"loading the compiled kernels: {time.perf_counter() - t1:.2f} s ({compiled})")
+    t1, c1 = time.perf_counter(), time.process_time()
     res = combine_fields(directions, occupancies, strands, grid, head_inside=head_inside, **kw)
-    total = time.perf_counter() - t1
+    total, cpu = time.perf_counter() - t1, time.process_time() - c1
     r = res.report
     sec = r["seconds"]
     print(f"fine sites {r['sites']:,}  edges {r['edges']:,}")
@@ -83,19 +109,18 @@ def main() -> None:
         f"band (2 mm) sites {r['band_sites']:,} ({r['band_sites'] / r['sites']:.0%})"
         f"  edges {r['band_edges']:,}"
     )
-    c, b = r["coarse"], r["band"]
-    print(
-        f"coarse solve: {c.seconds:.2f} s, {c.cycles} cycles, {c.moves_accepted}/"
-        f"{c.moves_tried} moves, energy {c.initial_energy:.0f} -> {c.energy:.0f}"
-    )
-    if b is not None:
+    for name, rep in (("coarse", r["coarse"]), ("band", r["band"])):
+        if rep is None:
+            continue
         print(
-            f"band solve:   {b.seconds:.2f} s, {b.cycles} cycles, {b.moves_accepted}/"
-            f"{b.moves_tried} moves, energy {b.initial_energy:.0f} -> {b.energy:.0f}"
+            f"{name + ' solve:':13s} {rep.seconds:.2f} s, {rep.cycles} cycles, "
+            f"{rep.moves_accepted}/{rep.moves_tried} moves, energy {rep.initial_energy:.0f} -> "
+            f"{rep.energy:.0f}; " + ", ".join(f"{k} {v:.2f}" for k, v in rep.phases.items())
         )
     print(f"fine Eq. 3 energy: upsampled {r['energy_upsampled']:.0f} -> final {r['energy']:.0f}")
     print("stage seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in sec.items()))
-    print(f"total {total:.2f} s (without the energy report {total - sec['energy']:.2f} s)")
+    print(f"total {total:.2f} s wall, {cpu:.2f} s CPU (without the energy report "
+          f"{total - sec['energy']:.2f} s)")
     counts = np.bincount(res.labels[res.labels >= 0], minlength=K)
     print(f"label counts {counts.tolist()}, occ_c voxels {int(res.occupancy.sum()):,}")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

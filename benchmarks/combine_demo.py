@@ -38,13 +38,13 @@ def run(out: Path, cache: Path) -> dict:
     from hairgraph.node import Context
     from hairgraph_nodes import combine as node
 
-    t: dict[str, float] = {}
-    clock = [time.perf_counter()]
+    t: dict[str, tuple[float, float]] = {}
+    clock = [time.perf_counter(), time.process_time()]
 
     def lap(name: str) -> None:
-        now = time.perf_counter()
-        t[name] = now - clock[0]
-        clock[0] = now
+        now = [time.perf_counter(), time.process_time()]
+        t[name] = (now[0] - clock[0], now[1] - clock[1])
+        clock[:] = now
 
     db = Database(out / "database.database")
     retrieval = RETRIEVAL.read(out / "retrieve.retrieval.json", [])
@@ -87,6 +87,8 @@ def main() -> None:
     parser.add_argument("--profile", type=int, default=0, help="print the top N functions")
     args = parser.parse_args()
     prof = cProfile.Profile() if args.profile else None
+    from hairgraph.hair import mrf_kernels  # noqa: F401  (numba's import, as in a cook)
+
     start = time.perf_counter()
     if prof:
         prof.enable()
@@ -98,15 +100,17 @@ def main() -> None:
     print(f"demo Combine: {res['labels']} labels ({res['examples']} examples), grid "
           f"{tuple(int(d) for d in res['grid'].dims)}, sites {r['sites']:,}, band "
           f"{r['band_sites']:,}, coarse {r['coarse_sites']:,}")
-    for name, sec in res["phases"].items():
-        print(f"  {name:32s} {sec:6.2f} s")
+    print(f"  {'phase':32s} {'wall':>7s} {'CPU':>7s}")
+    for name, (sec, cpu) in res["phases"].items():
+        print(f"  {name:32s} {sec:6.2f}s {cpu:6.2f}s")
     print("  solver stages: " + ", ".join(f"{k} {v:.2f}" for k, v in r["seconds"].items()))
     for level in ("coarse", "band"):
         rep = r[level]
         if rep is not None:
             print(f"  {level} solve {rep.seconds:.2f} s, {rep.cycles} cycles, "
                   f"{rep.moves_accepted}/{rep.moves_tried} moves, energy "
-                  f"{rep.initial_energy:.6g} -> {rep.energy:.6g}")
+                  f"{rep.initial_energy:.6g} -> {rep.energy:.6g}; "
+                  + ", ".join(f"{k} {v:.2f}" for k, v in rep.phases.items()))
     print(f"  fine energy {r['energy_upsampled']:.10g} -> {r['energy']:.10g}")
     print(f"total {total:.2f} s, peak RSS "
           f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")

@@ -80,10 +80,15 @@ def _flat_view(volume) -> np.ndarray:
     return volume.reshape((-1,) + volume.shape[3:])
 
 
+def _present(labels: np.ndarray) -> np.ndarray:
+    """The distinct values of a non-negative int array, ascending (np.unique by counting)."""
+    return np.flatnonzero(np.bincount(labels)) if labels.size else labels[:0]
+
+
 def _gather_labelled(volumes, labels: np.ndarray, flat: np.ndarray, out: np.ndarray):
     """out[s] = volumes[labels[s]] at the flat voxel index flat[s], for every s (one gather
     per label)."""
-    for lab in np.unique(labels):
+    for lab in _present(labels):
         m = labels == lab
         out[m] = np.take(_flat_view(volumes[int(lab)]), flat[m], axis=0)
     return out
@@ -144,7 +149,7 @@ def fine_energy(
         both = mask[p] & mask[q]
         p, q = p[both], q[both]
     data = 0.0
-    for lab in np.unique(labels):
+    for lab in _present(labels):
         m = labels == lab
         if mask is not None:
             m &= mask

@@ -619,21 +619,6 @@ def min_cut(
     return x
 
 
-def _solve_flow(tails, heads, caps, s: int, t: int):
-    """OR-Tools max flow of the arcs with positive capacity (plus a zero arc s -> t that keeps
-    both terminals in the graph): (solver, the kept arcs' mask)."""
-    keep = caps > 0
-    flow = max_flow.SimpleMaxFlow()
-    flow.add_arcs_with_capacity(
-        np.concatenate([tails[keep], [s]]), np.concatenate([heads[keep], [t]]),
-        np.concatenate([caps[keep], [0]]),
-    )
-    status = flow.solve(s, t)
-    if status != flow.OPTIMAL:
-        raise RuntimeError(f"min_cut: max-flow failed with status {status}")
-    return flow, keep
-
-
 @dataclass(eq=False)
 class _Flow:
     """A feasible flow of one move graph (int64, capacity units), keyed by MRF site and edge:
@@ -645,14 +630,6 @@ class _Flow:
     sink: np.ndarray
     edges: np.ndarray
     arc: np.ndarray
-
-
-def _lookup(keys: np.ndarray, values: np.ndarray, want: np.ndarray) -> np.ndarray:
-    """values[keys == w] for each w of ``want`` (keys sorted), 0 where absent."""
-    if keys.size == 0:
-        return np.zeros(want.size, dtype=values.dtype)
-    pos = np.minimum(np.searchsorted(keys, want), keys.size - 1)
-    return np.where(keys[pos] == want, values[pos], 0)
 
 
 class ExpansionFlows:
@@ -684,19 +661,18 @@ class ExpansionFlows:
         ct = np.rint((move.u0 - low) * scale).astype(np.int64)
         cw = np.rint(move.w * scale).astype(np.int64)
         fs, ft, fa = self._start(self._flows.get(key), idx, move, cs, ct, cw)
-        nodes = np.arange(m, dtype=np.int64)
-        s, t = m, m + 1
-        tails = np.concatenate([np.full(m, s), nodes, move.p, move.q])
-        heads = np.concatenate([nodes, np.full(m, t), move.q, move.p])
-        caps = np.concatenate([cs - fs, ct - ft, cw - fa, fa])
-        flow, keep = _solve_flow(tails, heads, caps, s, t)
+        tails, heads, caps, slot = kernels.residual_arcs(cs, ct, cw, fs, ft, fa, move.p, move.q)
+        flow = max_flow.SimpleMaxFlow()
+        flow.add_arcs_with_capacity(tails, heads, caps)
+        status = flow.solve(m, m + 1)
+        if status != flow.OPTIMAL:
+            raise RuntimeError(f"min_cut: max-flow failed with status {status}")
         source = np.asarray(flow.get_source_side_min_cut(), dtype=np.int64)
         x = np.ones(m, dtype=bool)
         x[source[source < m]] = False
-        added = np.zeros(caps.size, dtype=np.int64)
-        added[keep] = np.asarray(flow.flows(np.arange(int(keep.sum()))), dtype=np.int64)
-        g = np.split(added, np.cumsum([m, m, move.p.size]))
-        self._flows[key] = _Flow(idx, fs + g[0], ft + g[1], move.edge, fa + g[2] - g[3])
+        added = np.asarray(flow.flows(np.arange(tails.size)), dtype=np.int64)
+        kernels.add_flows(added, slot, fs, ft, fa)
+        self._flows[key] = _Flow(idx, fs, ft, move.edge, fa)
         return x
 
     @staticmethod
@@ -705,9 +681,9 @@ class ExpansionFlows:
         where a node's t-links lack room for its imbalance."""
         if old is None:
             return np.zeros_like(cs), np.zeros_like(ct), np.zeros_like(cw)
-        fs = np.minimum(_lookup(old.sites, old.source, idx), cs)
-        ft = np.minimum(_lookup(old.sites, old.sink, idx), ct)
-        fa = np.minimum(_lookup(old.edges, old.arc, move.edge), cw)
+        fs = np.minimum(kernels.sorted_lookup(old.sites, old.source, idx), cs)
+        ft = np.minimum(kernels.sorted_lookup(old.sites, old.sink, idx), ct)
+        fa = np.minimum(kernels.sorted_lookup(old.edges, old.arc, move.edge), cw)
         m = idx.size
         net = fs - ft + np.bincount(move.q, fa, m).astype(np.int64)
         net -= np.bincount(move.p, fa, m).astype(np.int64)

@@ -159,3 +159,76 @@ def block_sums(volume, blocks, factor):  # pragma: no cover
                         for c in range(3):
                             out[m, c] += volume[i, j, k, c]
     return out
+
+
+@njit(cache=True, nogil=True)
+def sorted_lookup(keys, values, want):  # pragma: no cover
+    """values[keys == w] for each w of ``want``, 0 where absent (keys and want sorted
+    ascending, keys unique): one merge pass."""
+    out = np.zeros(want.shape[0], dtype=values.dtype)
+    j = 0
+    for i in range(want.shape[0]):
+        while j < keys.shape[0] and keys[j] < want[i]:
+            j += 1
+        if j < keys.shape[0] and keys[j] == want[i]:
+            out[i] = values[j]
+    return out
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _put(tails, heads, caps, slot, k, a, b, c, s):  # pragma: no cover
+    """Write arc k (a -> b, capacity c, flow slot s) if c > 0; the next free index."""
+    if c <= 0:
+        return k
+    tails[k], heads[k], caps[k], slot[k] = a, b, c, s
+    return k + 1
+
+
+@njit(cache=True, nogil=True)
+def residual_arcs(cs, ct, cw, fs, ft, fa, p, q):  # pragma: no cover
+    """The residual graph of a move graph under a flow, as OR-Tools arcs with positive
+    capacity: s -> i (cs - fs), i -> t (ct - ft), p -> q (cw - fa) and q -> p (fa), with
+    s = M, t = M + 1 (M nodes), then a zero arc s -> t (both terminals in the graph).
+
+    Returns
+    -------
+    tails, heads, caps : (R,) int64.
+    slot : (R,) int64, the flow an arc's flow adds to: i (source of node i), M + i (sink of
+        node i), 2 M + a (arc a forward), 2 M + A + a (arc a backward, subtracted); -1 for
+        the zero arc.
+    """
+    m, n_arcs = cs.shape[0], p.shape[0]
+    size = 2 * m + 2 * n_arcs + 1
+    tails = np.empty(size, dtype=np.int64)
+    heads = np.empty(size, dtype=np.int64)
+    caps = np.empty(size, dtype=np.int64)
+    slot = np.empty(size, dtype=np.int64)
+    s, t, k = m, m + 1, 0
+    for i in range(m):
+        k = _put(tails, heads, caps, slot, k, s, i, cs[i] - fs[i], i)
+        k = _put(tails, heads, caps, slot, k, i, t, ct[i] - ft[i], m + i)
+    for a in range(n_arcs):
+        k = _put(tails, heads, caps, slot, k, p[a], q[a], cw[a] - fa[a], 2 * m + a)
+        k = _put(tails, heads, caps, slot, k, q[a], p[a], fa[a], 2 * m + n_arcs + a)
+    tails[k], heads[k], caps[k], slot[k] = s, t, 0, -1
+    k += 1
+    return tails[:k], heads[:k], caps[:k], slot[:k]
+
+
+@njit(cache=True, nogil=True)
+def add_flows(flows, slot, fs, ft, fa):  # pragma: no cover
+    """Add the residual arcs' ``flows`` to the move graph's flow (fs, ft, fa) in place, by
+    the ``slot`` of :func:`residual_arcs`."""
+    m, n_arcs = fs.shape[0], fa.shape[0]
+    for j in range(flows.shape[0]):
+        s = slot[j]
+        if s < 0:
+            continue
+        if s < m:
+            fs[s] += flows[j]
+        elif s < 2 * m:
+            ft[s - m] += flows[j]
+        elif s < 2 * m + n_arcs:
+            fa[s - 2 * m] += flows[j]
+        else:
+            fa[s - 2 * m - n_arcs] -= flows[j]
