@@ -95,12 +95,13 @@ def _check_sizes(hair, camera, omap) -> None:
 
 
 def _with_points(hair, points, deformed):
-    """``hair`` with new ``points (S, n, 3)`` and the ``deformed (S,)`` primvar."""
-    from hairgraph.strands import Strands
+    """``hair`` with new ``points (S, n, 3)`` and the ``deformed (S,)`` primvar (every other
+    field kept)."""
+    from dataclasses import replace
 
-    return Strands(points=points.reshape(-1, 3), counts=hair.counts, widths=hair.widths,
+    return replace(hair, points=points.reshape(-1, 3),
                    primvars={**hair.primvars, "deformed": deformed},
-                   metadata=dict(hair.metadata), guides=hair.guides)
+                   metadata=dict(hair.metadata))
 
 
 def _write_report(ctx: Context, before, result, camera, dmap, visible, seconds) -> None:
