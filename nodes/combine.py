@@ -36,6 +36,7 @@ of Eq. 3-5 (ALGORITHMS §4), solved coarse-to-fine; the solver is
 from __future__ import annotations
 
 import json
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -52,6 +53,8 @@ BACKGROUND = 0.02
 #: Bytes per voxel per distinct example (direction float32 x 3, occupancy) plus the outputs.
 BYTES_PER_VOXEL_EXAMPLE = 13
 BYTES_PER_VOXEL_COMMON = 40
+#: Threads reading the examples' fields.
+LOAD_THREADS = 2
 
 
 class Combine(Node):
@@ -184,7 +187,9 @@ def common_fields(db, retrieval, coarse: bool, node: str = ""):
     from hairgraph.limits import check_allocation
 
     examples = sorted({m.example_index for m in retrieval.matches})
-    fields = {i: db.field(i, coarse=coarse) for i in examples}
+    with ThreadPoolExecutor(LOAD_THREADS) as pool:  # decompression and numpy drop the GIL
+        fields = dict(zip(examples, pool.map(lambda i: db.field(i, coarse=coarse), examples),
+                          strict=True))
     grid = _union_box([f.grid for f in fields.values()])
     check_allocation(grid.size * (BYTES_PER_VOXEL_EXAMPLE * len(examples)
                                   + BYTES_PER_VOXEL_COMMON), "Combine", "inputs.retrieval",

@@ -238,26 +238,21 @@ def _band(level: _Level, width: float) -> np.ndarray:
     return level.near(boundary, width)[level.parent]
 
 
-def _fold_fixed(problem_unary, band_fields, sites, in_band, band_index, labels, directions, sm):
-    """Add V_pq(l, b) of every edge from a band site p to a fixed site q (label b) to p's
-    unary cost of each label l."""
-    p, q = sites.edges[:, 0], sites.edges[:, 1]
-    cross = in_band[p] != in_band[q]
-    inner = np.where(in_band[p[cross]], p[cross], q[cross])
-    fixed = np.where(in_band[p[cross]], q[cross], p[cross])
-    if inner.size == 0:
+def _fold_fixed(unary, band_fields, row, fixed, labels, directions, sites, sm) -> None:
+    """Add V_pq(l, b) of every edge from a band site p (its band row ``row``) to a fixed site
+    q (``fixed``, label b) to p's unary cost of each label l."""
+    if row.size == 0:
         return
     bl = labels[fixed]
     f_fixed = _gather_labelled(directions, bl, sites.flat[fixed], np.empty((bl.size, 3)))
-    row = band_index[inner]
     c0, c1, c2 = (sm.pair_factor * float(c) for c in sm.costs)
-    n = problem_unary.shape[0]
-    for lab in range(problem_unary.shape[1]):
+    n = unary.shape[0]
+    for lab in range(unary.shape[1]):
         dot = np.einsum("ij,ij->i", band_fields[lab][row], f_fixed)
         if not sm.signed:
             dot = np.abs(dot)
         cost = np.where(bl == lab, c0, np.where(dot > sm.tau, c1, c2))
-        problem_unary[:, lab] += np.bincount(row, weights=cost, minlength=n)
+        unary[:, lab] += np.bincount(row, weights=cost, minlength=n)
 
 
 FORBIDDEN = 1e15  # unary cost of a label out of a band site's reach (never chosen)
@@ -279,18 +274,14 @@ def _allowed_labels(band: np.ndarray, level: _Level, n_labels: int, width: float
 def _band_problem(sites, band, labels, directions, strands, grid, sm, d_max, es, allowed):
     """The MRF of the band sites ``band`` (indices) with the fixed neighbours folded in.
     ``allowed`` is the (N_band, K) mask of allowed labels, or None (all)."""
-    in_band = np.zeros(sites.n_sites, dtype=bool)
-    in_band[band] = True
     band_index = np.full(sites.n_sites, -1, dtype=np.int64)
     band_index[band] = np.arange(band.size)
+    bp, bq, row, fixed = kernels.split_edges(band_index, sites.edges[:, 0], sites.edges[:, 1])
     fields = _site_fields(directions, sites.flat[band])
     centres = grid.index_to_world(sites.site_ijk[band])
     unary = data_costs(strands, centres, d_max, es(grid.spacing), mask=allowed, fill=FORBIDDEN)
-    _fold_fixed(unary, fields, sites, in_band, band_index, labels, directions, sm)
-    p, q = sites.edges[:, 0], sites.edges[:, 1]
-    inside = in_band[p] & in_band[q]
-    edges = np.stack([band_index[p[inside]], band_index[q[inside]]], axis=1)
-    return MRFProblem(unary, fields, edges, sm, allowed=allowed)
+    _fold_fixed(unary, fields, row, fixed, labels, directions, sites, sm)
+    return MRFProblem(unary, fields, np.stack([bp, bq], axis=1), sm, allowed=allowed)
 
 
 def combine_fields(

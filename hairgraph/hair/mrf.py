@@ -92,7 +92,7 @@ class SiteGraph:
         site_id = np.full(mask.shape, -1, dtype=np.int32)
         site_id.reshape(-1)[flat] = np.arange(flat.size, dtype=np.int32)
         ijk = np.stack(np.unravel_index(flat, mask.shape), axis=1).astype(np.int32)
-        return cls(ijk, site_id, _edges_of(site_id, flat, ijk))
+        return cls(ijk, site_id, kernels.grid_edges(site_id, ijk))
 
 
 def _ball(radius: float) -> np.ndarray:
@@ -189,23 +189,9 @@ def grid_edges(site_id: np.ndarray) -> np.ndarray:
     """(E, 2) int64 6-neighbour site pairs (p, q) = (site_id[g], site_id[g + e_axis]) of a
     site-id volume (-1 = no site); grouped by axis (x, y, z), C order of g within each
     group (p < q when the sites are numbered in C order)."""
-    flat = np.flatnonzero(site_id.reshape(-1) >= 0)
-    ijk = np.stack(np.unravel_index(flat, site_id.shape), axis=1)
-    return _edges_of(site_id, flat, ijk)
-
-
-def _edges_of(site_id: np.ndarray, flat: np.ndarray, ijk: np.ndarray) -> np.ndarray:
-    """:func:`grid_edges` from the sites' flat indices (C order) and voxel indices: for each
-    axis, the sites below the last layer whose upper neighbour (flat + stride) is a site."""
-    ids = site_id.reshape(-1)
-    strides = np.cumprod((1,) + site_id.shape[:0:-1])[::-1]  # (ny nz, nz, 1)
-    parts = []
-    for axis in range(3):
-        lower = flat[ijk[:, axis] < site_id.shape[axis] - 1]
-        upper = ids[lower + strides[axis]]
-        ok = upper >= 0
-        parts.append(np.stack([ids[lower[ok]], upper[ok]], axis=1).astype(np.int64))
-    return np.concatenate(parts, axis=0)
+    site_id = np.ascontiguousarray(site_id, dtype=np.int32)
+    ijk = np.stack(np.nonzero(site_id >= 0), axis=1).astype(np.int32)
+    return kernels.grid_edges(site_id, ijk)
 
 
 def data_costs(

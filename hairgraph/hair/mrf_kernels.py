@@ -232,3 +232,60 @@ def add_flows(flows, slot, fs, ft, fa):  # pragma: no cover
             fa[s - 2 * m] += flows[j]
         else:
             fa[s - 2 * m - n_arcs] -= flows[j]
+
+
+@njit(cache=True, nogil=True)
+def split_edges(index, p, q):  # pragma: no cover
+    """Edges (p, q) of a site graph split by a subset of the sites (``index`` (N,) int64: a
+    site's number in the subset, -1 outside), in edge order.
+
+    Returns
+    -------
+    sp, sq : the edges with both ends in the subset, as subset numbers.
+    inner, outer : the edges with one end in it: the subset number of that end and the site
+        of the other.
+    """
+    n = p.shape[0]
+    sp = np.empty(n, dtype=np.int64)
+    sq = np.empty(n, dtype=np.int64)
+    inner = np.empty(n, dtype=np.int64)
+    outer = np.empty(n, dtype=np.int64)
+    k = c = 0
+    for e in range(n):
+        a, b = index[p[e]], index[q[e]]
+        if a >= 0 and b >= 0:
+            sp[k], sq[k] = a, b
+            k += 1
+        elif a >= 0:
+            inner[c], outer[c] = a, q[e]
+            c += 1
+        elif b >= 0:
+            inner[c], outer[c] = b, p[e]
+            c += 1
+    return sp[:k], sq[:k], inner[:c], outer[:c]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _upper(site_id, i, j, k, axis):  # pragma: no cover
+    """The site id of voxel (i, j, k)'s +axis neighbour, -1 past the volume."""
+    if axis == 0:
+        return site_id[i + 1, j, k] if i + 1 < site_id.shape[0] else -1
+    if axis == 1:
+        return site_id[i, j + 1, k] if j + 1 < site_id.shape[1] else -1
+    return site_id[i, j, k + 1] if k + 1 < site_id.shape[2] else -1
+
+
+@njit(cache=True, nogil=True)
+def grid_edges(site_id, ijk):  # pragma: no cover
+    """(E, 2) int64 6-neighbour pairs (site_id[g], site_id[g + e_axis]) of the sites at the
+    voxels ``ijk`` (N, 3) (listed in C order), grouped by axis x, y, z."""
+    out = np.empty((3 * ijk.shape[0], 2), dtype=np.int64)
+    e = 0
+    for axis in range(3):
+        for s in range(ijk.shape[0]):
+            i, j, k = ijk[s, 0], ijk[s, 1], ijk[s, 2]
+            t = _upper(site_id, i, j, k, axis)
+            if t >= 0:
+                out[e, 0], out[e, 1] = site_id[i, j, k], t
+                e += 1
+    return out[:e]
