@@ -356,14 +356,13 @@ class MRFProblem:
         """E(new) - E(labels), evaluated on the changed sites and their edges only."""
         labels = np.asarray(labels, dtype=np.int64)
         new = np.asarray(new, dtype=np.int64)
-        changed = labels != new
-        idx = np.flatnonzero(changed)
+        idx = np.flatnonzero(labels != new)
         delta = self.unary[idx, new[idx]].sum() - self.unary[idx, labels[idx]].sum()
-        touch = changed[self.p] | changed[self.q]
-        p, q = self.p[touch], self.q[touch]
-        if p.size:
-            delta += self._pair_sum(new, p, q)
-            delta -= self._pair_sum(labels, p, q)
+        after, before = kernels.changed_edge_costs(
+            labels, new, self.p, self.q, self._flat, self.n_sites, self._costs, self._tau,
+            self.smooth.signed)
+        delta += after
+        delta -= before
         return float(delta)
 
     def expansion_move(self, labels: np.ndarray, alpha: int, mode: str = "truncate"):

@@ -289,3 +289,19 @@ def grid_edges(site_id, ijk):  # pragma: no cover
                 out[e, 0], out[e, 1] = site_id[i, j, k], t
                 e += 1
     return out[:e]
+
+
+@njit(cache=True, nogil=True)
+def changed_edge_costs(old, new, p, q, fields, stride, costs, tau, signed):  # pragma: no cover
+    """(sum under ``new``, sum under ``old``) of Eq. 5 over the edges with an end whose label
+    differs between the two labellings (rows as in :func:`edge_cost_sum`)."""
+    after = before = 0.0
+    for e in range(p.shape[0]):
+        a, b = p[e], q[e]
+        if old[a] == new[a] and old[b] == new[b]:
+            continue
+        la, lb = new[a], new[b]
+        after += _cost(la, lb, fields, la * stride + a, lb * stride + b, costs, tau, signed)
+        la, lb = old[a], old[b]
+        before += _cost(la, lb, fields, la * stride + a, lb * stride + b, costs, tau, signed)
+    return after, before
