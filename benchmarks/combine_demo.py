@@ -9,6 +9,7 @@ cache's memo store (the standard head):
     .venv/bin/python benchmarks/combine_demo.py OUT CACHE [--profile N]
 
 ``--profile N`` prints the N most expensive functions of a cProfile run (cumulative time).
+numba and the kernels are loaded first and timed apart (in a cook, earlier nodes load numba).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import argparse
 import cProfile
 import pstats
 import resource
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -87,8 +89,10 @@ def main() -> None:
     parser.add_argument("--profile", type=int, default=0, help="print the top N functions")
     args = parser.parse_args()
     prof = cProfile.Profile() if args.profile else None
-    from hairgraph.hair import mrf_kernels  # noqa: F401  (numba's import, as in a cook)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from combine import warm_up  # benchmarks/combine.py
 
+    print(f"loading the compiled kernels (in a cook earlier nodes load numba): {warm_up()}")
     start = time.perf_counter()
     if prof:
         prof.enable()

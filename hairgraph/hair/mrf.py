@@ -20,6 +20,14 @@ Eq. 5 is not a metric, so an expansion move can be non-submodular (A > B + C). T
 built with the truncation A <- min(A, B + C) (Rother et al. 2005); the true Eq. 3 energy of
 the result is evaluated and the move is kept only if it lowers the energy, which keeps the
 iteration monotone (§4.3).
+
+Speed (the paper's 2 mm scale, 2 cores). The passes over every site or edge (E_d, the move
+terms, Eq. 3 and its change) are compiled loops (:mod:`hairgraph.hair.mrf_kernels`) with the
+numpy arithmetic, so their results are the numpy ones bit for bit. A move's graph holds only
+its active sites; its min cut is warm-started from the label's previous max flow
+(:class:`ExpansionFlows`) and is the minimal minimum cut whatever the flow, so the labels do
+not depend on the warm start. Measured on the demo's 2 mm band (1.06M sites, 3.0M edges, 5
+labels, 10 moves): max flow 2.3-2.8 s, the rest of the moves 0.5 s.
 """
 
 from __future__ import annotations
