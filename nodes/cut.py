@@ -3,7 +3,8 @@
 from hairgraph.errors import DataError
 from hairgraph.node import Context, Input, Node, Output
 from hairgraph.params import Param
-from hairgraph_nodes._head import head_param
+from hairgraph_nodes._head import check_camera_head, check_head_source, head_depth, head_param
+from hairgraph_nodes._strands import fixed_points, with_points
 
 
 class Cut(Node):
@@ -16,10 +17,11 @@ class Cut(Node):
     the `database` input's head mesh when that is connected (the head the hair grew around),
     else the standard head (or the custom one of param `head`). Without a mask only the length
     variation applies. Primvars (exampleId, rootIndex, displayColor, ...) follow the kept
-    strands.
+    strands; every other field of the input (guides, purpose, metadata) is kept. With a
+    database, the camera must be posed on the database's head.
     """
 
-    version = 1
+    version = 2  # 2: the output keeps the input's USD purpose
     inputs = [
         Input("hair", "Strands", "the strands to cut (one sample count for every strand, "
               "e.g. Grow's output)"),
@@ -59,9 +61,7 @@ class Cut(Node):
         if params.get("remove_outside_roots") and inputs.get("mask") is None:
             raise DataError("remove_outside_roots needs the mask input",
                             field="params.remove_outside_roots")
-        if params.get("head") is not None and inputs.get("database") is not None:
-            raise DataError("the head comes from the database input; give either params.head "
-                            "or the database, not both", field="params.head")
+        check_head_source(params, inputs)
 
     def compute(self, ctx: Context) -> dict:
         import time
@@ -69,8 +69,11 @@ class Cut(Node):
         import numpy as np
 
         t0 = time.time()
-        hair = ctx.inputs["hair"]
-        points, report = _fixed_points(hair)
+        hair, db = ctx.inputs["hair"], ctx.inputs.get("database")
+        if db is not None:
+            check_camera_head(ctx.inputs["camera"], db)
+        points = fixed_points(hair)
+        report = {"strands_in": hair.num_strands, "samples": points.shape[1], "masked": False}
         valid = np.ones(len(points), bool)
         mask = ctx.inputs.get("mask")
         if mask is not None and len(points):
@@ -83,23 +86,11 @@ class Cut(Node):
             ctx.progress(0.8, "length variation")
             points = vary_lengths(points, valid, p["seed"], p["length_variation"],
                                   p["variation_floor_mm"], p["variation_neighbours"] or None)
-        out = _kept(hair, points, valid)
+        out = with_points(hair, points, valid)
         report.update(strands_out=out.num_strands, dropped=int((~valid).sum()),
                       length_variation=p["length_variation"], seconds=round(time.time() - t0, 3))
         _write_report(ctx, report, points, valid)
         return {"hair": out}
-
-
-def _fixed_points(hair):
-    """``(points (S, n, 3) float32, report)`` of strands sharing one sample count."""
-    from hairgraph.errors import NodeFailure
-
-    if hair.num_strands and not hair.is_fixed():
-        raise NodeFailure("the strands have different point counts; resample them first "
-                          "(Resample node)", field="inputs.hair")
-    n = int(hair.counts[0]) if hair.num_strands else 2
-    points = hair.points.reshape(hair.num_strands, n, 3).copy()
-    return points, {"strands_in": hair.num_strands, "samples": n, "masked": False}
 
 
 def _cut(ctx: Context, points, mask):
@@ -119,7 +110,7 @@ def _cut(ctx: Context, points, mask):
     occluder = None
     if not p["cut_hidden"] or p["remove_outside_roots"]:
         ctx.progress(0.1, "head depth buffer")
-        occluder = _head_depth(ctx, camera)
+        occluder = head_depth(ctx, camera)
     ctx.progress(0.3, "cutting")
     out, valid, rep = cut_to_mask(points, np.ones(len(points), bool), camera, mask,
                                   tolerance_px=p["tolerance"], occluder_depth=occluder,
@@ -127,34 +118,6 @@ def _cut(ctx: Context, points, mask):
                                   remove_outside_roots=p["remove_outside_roots"],
                                   min_length_mm=p["min_length_mm"])
     return out, valid, {"masked": True, **asdict(rep)}
-
-
-def _head_depth(ctx: Context, camera):
-    """(H, W) float32 depth buffer (mm) of the database's head, or of the standard head."""
-    from hairgraph.hair.camera import head_depth_buffer
-
-    db = ctx.inputs.get("database")
-    if db is not None:
-        head, _, _ = db.standard_geometry(ctx)
-    else:
-        from hairgraph.standard import load_standard, standard_geometry
-
-        head, _, _ = load_standard(standard_geometry(ctx, head=ctx.params["head"]))
-    return head_depth_buffer(camera, head.vertices, head.faces)
-
-
-def _kept(hair, points, valid):
-    """The strands of ``valid``, with their new ``points`` and every primvar following."""
-    import numpy as np
-
-    from hairgraph.strands import Strands
-
-    s, n = points.shape[:2]
-    widths = None if hair.widths is None else hair.widths.reshape(s, n)[valid].reshape(-1)
-    return Strands(points=points[valid].reshape(-1, 3), counts=np.full(int(valid.sum()), n),
-                   widths=widths,
-                   primvars={k: np.asarray(v)[valid] for k, v in hair.primvars.items()},
-                   metadata=dict(hair.metadata), guides=hair.guides)
 
 
 def _write_report(ctx: Context, report: dict, points, valid) -> None:

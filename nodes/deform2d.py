@@ -1,10 +1,10 @@
 """Deform2D: align the visible strands' projections with the photo's orientation map
 (paper Eq. 6; ALGORITHMS §7). The math is in :mod:`hairgraph.hair.deform2d`."""
 
-from hairgraph.errors import DataError
 from hairgraph.node import Context, Input, Node, Output
 from hairgraph.params import Param
-from hairgraph_nodes._head import head_param
+from hairgraph_nodes._head import check_camera_head, check_head_source, head_depth, head_param
+from hairgraph_nodes._strands import fixed_points, with_points
 
 
 class Deform2D(Node):
@@ -15,8 +15,10 @@ class Deform2D(Node):
     the map's confidence); the new pixel positions are lifted back to 3D at each sample's
     camera depth. A strand is visible when its root passes the depth test against the head:
     the `database` input's head mesh when that is connected, else the standard head (or the
-    custom one of param `head`). Other strands keep their points exactly. Every strand gets
-    the uniform primvar ``hairgraph:deformed`` (bool); the other primvars are kept.
+    custom one of param `head`); with a database, the camera must be posed on the database's
+    head. Other strands keep their points exactly. Every strand gets the uniform primvar
+    ``hairgraph:deformed`` (bool); the other primvars and every other field of the input
+    (widths, guides, purpose, metadata) are kept.
     """
 
     version = 1
@@ -52,24 +54,23 @@ class Deform2D(Node):
 
     @classmethod
     def validate(cls, params: dict, inputs: dict) -> None:
-        if params.get("head") is not None and inputs.get("database") is not None:
-            raise DataError("the head comes from the database input; give either params.head "
-                            "or the database, not both", field="params.head")
+        check_head_source(params, inputs)
 
     def compute(self, ctx: Context) -> dict:
         import time
 
         from hairgraph.hair.camera import visible_points
         from hairgraph.hair.deform2d import deform_strands
-        from hairgraph_nodes.cut import _fixed_points, _head_depth
 
         t0 = time.time()
         hair, camera, omap = ctx.inputs["hair"], ctx.inputs["camera"], ctx.inputs["map"]
+        if ctx.inputs.get("database") is not None:
+            check_camera_head(camera, ctx.inputs["database"])
         _check_sizes(hair, camera, omap)
-        points, _ = _fixed_points(hair)
+        points = fixed_points(hair)
         p = ctx.params
         ctx.progress(0.05, "head depth buffer")
-        visible = visible_points(camera, points[:, 0], _head_depth(ctx, camera),
+        visible = visible_points(camera, points[:, 0], head_depth(ctx, camera),
                                  p["visibility_tolerance"])
         ctx.progress(0.1, "deforming")
         dmap = omap.double_angle()
@@ -78,7 +79,7 @@ class Deform2D(Node):
             alpha_orientation=p["alpha_orientation"], alpha_curvature=p["alpha_curvature"],
             anchor=p["anchor"], max_angle_deg=p["max_angle"],
             progress=lambda f, s="": ctx.progress(0.1 + 0.85 * f, s))
-        out = _with_points(hair, result.points, result.deformed)
+        out = with_points(hair, result.points, primvars={"deformed": result.deformed})
         _write_report(ctx, points, result, camera, dmap, visible, time.time() - t0)
         return {"hair": out}
 
@@ -92,16 +93,6 @@ def _check_sizes(hair, camera, omap) -> None:
                           f"{camera.width}x{camera.height} px", field="inputs.map")
     if hair.num_strands and int(hair.counts.min()) < 2:
         raise NodeFailure("strands need at least 2 points", field="inputs.hair")
-
-
-def _with_points(hair, points, deformed):
-    """``hair`` with new ``points (S, n, 3)`` and the ``deformed (S,)`` primvar (every other
-    field kept)."""
-    from dataclasses import replace
-
-    return replace(hair, points=points.reshape(-1, 3),
-                   primvars={**hair.primvars, "deformed": deformed},
-                   metadata=dict(hair.metadata))
 
 
 def _write_report(ctx: Context, before, result, camera, dmap, visible, seconds) -> None:

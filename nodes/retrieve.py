@@ -40,6 +40,7 @@ import numpy as np
 from hairgraph.errors import DataError, NodeFailure
 from hairgraph.node import Context, Input, Node, Output
 from hairgraph.params import Param
+from hairgraph_nodes._head import check_camera_head
 
 #: Arc-length spacing of the stroke in the coarse pass (§3.2: ~10 px against the coarse copy).
 COARSE_SPACING_PX = 10.0
@@ -124,7 +125,7 @@ def _check_inputs(inputs: dict) -> None:
     db, camera, strokes = inputs["database"], inputs["camera"], inputs["strokes"]
     if len(db) == 0:
         raise NodeFailure(f"{db.path}: the database has no examples", field="inputs.database")
-    _check_head(db, camera)
+    check_camera_head(camera, db)
     if len(strokes) == 0:
         raise NodeFailure("there are no strokes: draw at least one, root to tip",
                           field="inputs.strokes")
@@ -137,17 +138,6 @@ def _check_inputs(inputs: dict) -> None:
     if image is not None and (image.width, image.height) != size:
         raise NodeFailure(f"the image is {image.width}x{image.height} but the camera's is "
                           f"{size[0]}x{size[1]}", field="inputs.image")
-
-
-def _check_head(db, camera) -> None:
-    """Frame H is the head's frame: the camera must be posed on the head the database was
-    built on (a camera that records no head is on the standard head)."""
-    built_on = db.head_id()
-    if camera.head != built_on:
-        raise NodeFailure(f"the camera was posed on head '{camera.head}' but the database "
-                          f"was built on head '{built_on}': pose the camera on the database's "
-                          "head (the head param of HeadPose or ManualCamera)",
-                          field="inputs.camera")
 
 
 def parse_pins(items: list[str]) -> dict[int, str]:
