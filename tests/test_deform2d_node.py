@@ -219,6 +219,73 @@ def test_a_direct_cook_matches_the_graph_and_the_anchor_changes_it(run):
     assert np.abs(anchored.points - run.after.points).max() > 1.0
 
 
+def head_only_database(folder: Path, vertices, faces, built_on: str | None) -> Path:
+    """A database folder holding only what Deform2D reads of one: the manifest (built on
+    ``built_on``, a head description, or the standard head) and the head mesh."""
+    from hairgraph.database import FORMAT, MANIFEST
+    from hairgraph.usd_io import write_mesh
+
+    folder.mkdir()
+    write_mesh(folder / "head.usdc", vertices, faces, prim_name="Head")
+    (folder / MANIFEST).write_text(json.dumps({
+        "hairgraph_database": FORMAT, "build": {"head": built_on, "mirror": False},
+        "head": "head.usdc", "examples": []}))
+    return folder
+
+
+@pytest.fixture(scope="module")
+def databases(run):
+    """The standard head's database, and one built on a custom head 10 % larger."""
+    ctx = Context(node="test", inputs={}, params={}, workdir=run.tmp,
+                  memo_store=run.cache.memo_store())
+    head, _, _ = load_standard(standard_geometry(ctx))
+    return SimpleNamespace(
+        standard=head_only_database(run.tmp / "standard.database", head.vertices, head.faces,
+                                    None),
+        studio=head_only_database(run.tmp / "studio.database", head.vertices * 1.1,
+                                  head.faces, "studio/head.json"))
+
+
+def test_the_database_input_gives_the_head_and_every_field_is_kept(run, databases):
+    """With the standard head's database the strands see the same head as without one;
+    guides, the USD purpose and the metadata of the input survive."""
+    from dataclasses import replace
+
+    from hairgraph.database import Database
+
+    hair = replace(run.before, purpose="guide", guides=run.before.subset(np.arange(3)),
+                   metadata={**run.before.metadata, "artist": "test"})
+    inputs = {"hair": hair, "camera": run.camera, "map": map_of((SIZE, SIZE)),
+              "database": Database(databases.standard)}
+    out = compute(run, inputs)["hair"]
+    np.testing.assert_array_equal(out.primvars["deformed"], run.after.primvars["deformed"])
+    np.testing.assert_allclose(out.points, run.after.points, atol=1e-4)
+    assert out.purpose == "guide" and out.guides is hair.guides
+    assert out.metadata == hair.metadata and out.metadata is not hair.metadata
+
+
+def test_a_camera_posed_on_another_head_than_the_databases_is_refused(run, databases):
+    """The camera on the standard head, the database on a custom one: one line naming the
+    node, inputs.camera and both heads."""
+    from hairgraph.database import Database
+
+    graph_file = run.tmp / "other_head.yaml"
+    graph_file.write_text(dedent(GRAPH).lstrip() + (
+        f"  db: {{type: OpenDatabase, params: {{path: {databases.studio}}}}}\n"
+        "  deform_db: {type: Deform2D, inputs: {hair: hair, map: map, camera: camera, "
+        "database: db}}\n"))
+    registry = build_registry(extra_folders=[run.tmp / "nodes"], entry_points=False)
+    graph = load_graph(graph_file, registry=registry)
+    with pytest.raises(DataError) as exc:
+        Cooker(graph, cache_dir=run.tmp / "cache").run(run.tmp / "out_other",
+                                                       target="deform_db")
+    message, digest = str(exc.value), Database(databases.studio).head_id().digest
+    assert "\n" not in message and exc.value.field == "inputs.camera"
+    assert message.startswith("node 'deform_db': inputs.camera: the camera was posed on head "
+                              "'standard' but the database was built on head "
+                              f"'studio/head.json ({digest})'"), message
+
+
 def test_validate_rejects_a_head_and_a_database(run):
     with pytest.raises(DataError) as exc:
         deform_type(run).validate({"head": "h.json"}, {"database": "Database"})

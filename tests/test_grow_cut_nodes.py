@@ -357,3 +357,45 @@ def test_every_written_layer_validates(run):
     assert len(layers) >= 4
     for layer in layers:
         assert validate_layer(layer) == [], layer
+
+
+def test_cut_keeps_every_field_of_the_strands(run):
+    """Guides, the USD purpose and the metadata of the input survive the cut."""
+    from dataclasses import replace
+
+    _, cut_type = node_types(run)
+    src, cam = read(run, "grow_labelled"), camera(run)
+    hair = replace(src, purpose="guide", guides=src.subset(np.arange(3)),
+                   metadata={**src.metadata, "artist": "test"})
+    mask = np.zeros((SIZE, SIZE), bool)
+    mask[: int(np.floor(_v_edge(cam))) + 1] = True
+    out, rep = compute(run, cut_type, {"hair": hair, "camera": cam, "mask": mask,
+                                       "database": run.db})
+    cut = out["hair"]
+    assert rep["cut"] > 0 and rep["strands_out"] == cut.num_strands
+    assert cut.purpose == "guide" and cut.guides is hair.guides
+    assert cut.metadata == hair.metadata and cut.metadata is not hair.metadata
+
+
+def test_cut_refuses_a_camera_posed_on_another_head_than_the_databases(run):
+    """A ManualCamera on a custom head, the database on the standard head: one line naming
+    the node, inputs.camera and both heads, before anything is cut."""
+    from test_retrieve_node import studio_head
+
+    studio = studio_head(run.tmp / "studio", run.db)
+    graph_file = run.tmp / "other_head.yaml"
+    graph_file.write_text(dedent(GRAPH).lstrip() + (
+        f"  studio_cam: {{type: ManualCamera, params: {{width: {SIZE}, height: {SIZE}, "
+        f"head: {studio}}}}}\n"
+        "  cut_studio: {type: Cut, inputs: {hair: grow, camera: studio_cam, database: "
+        "database}}\n"))
+    registry = build_registry(extra_folders=[run.tmp / "nodes"], entry_points=False)
+    graph = load_graph(graph_file, registry=registry)
+    with pytest.raises(DataError) as exc:
+        Cooker(graph, cache_dir=run.tmp / "cache").run(run.tmp / "out_other",
+                                                       target="cut_studio")
+    message = str(exc.value)
+    assert "\n" not in message and exc.value.field == "inputs.camera"
+    assert message.startswith("node 'cut_studio': inputs.camera: the camera was posed on head "
+                              "'studio/head.json (sha256:"), message
+    assert "but the database was built on head 'standard'" in message
