@@ -660,10 +660,9 @@ class ExpansionFlows:
         status = flow.solve(m, m + 1)
         if status != flow.OPTIMAL:
             raise RuntimeError(f"min_cut: max-flow failed with status {status}")
-        source = np.asarray(flow.get_source_side_min_cut(), dtype=np.int64)
-        x = np.ones(m, dtype=bool)
-        x[source[source < m]] = False
         added = np.asarray(flow.flows(np.arange(tails.size)), dtype=np.int64)
+        # OR-Tools' get_source_side_min_cut, without its list of Python ints
+        x = ~kernels.source_side(tails, heads, caps, added, m + 2, m)[:m]
         kernels.add_flows(added, slot, fs, ft, fa)
         self._flows[key] = _Flow(idx, fs, ft, move.edge, fa)
         return x

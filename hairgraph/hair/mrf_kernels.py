@@ -305,3 +305,49 @@ def changed_edge_costs(old, new, p, q, fields, stride, costs, tau, signed):  # p
         la, lb = old[a], old[b]
         before += _cost(la, lb, fields, la * stride + a, lb * stride + b, costs, tau, signed)
     return after, before
+
+
+@njit(cache=True, nogil=True)
+def _residual_adjacency(tails, heads, caps, flows, n_nodes):  # pragma: no cover
+    """CSR (start (n_nodes + 1,), to) of the residual graph: tail -> head where an arc has
+    capacity left, head -> tail where it carries flow."""
+    start = np.zeros(n_nodes + 1, dtype=np.int64)
+    for j in range(tails.shape[0]):
+        if caps[j] > flows[j]:
+            start[tails[j] + 1] += 1
+        if flows[j] > 0:
+            start[heads[j] + 1] += 1
+    for v in range(n_nodes):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    to = np.empty(start[n_nodes], dtype=np.int64)
+    for j in range(tails.shape[0]):
+        if caps[j] > flows[j]:
+            to[fill[tails[j]]] = heads[j]
+            fill[tails[j]] += 1
+        if flows[j] > 0:
+            to[fill[heads[j]]] = tails[j]
+            fill[heads[j]] += 1
+    return start, to
+
+
+@njit(cache=True, nogil=True)
+def source_side(tails, heads, caps, flows, n_nodes, s):  # pragma: no cover
+    """(n_nodes,) bool: the nodes reachable from ``s`` in the residual graph of the arcs'
+    ``flows`` (a maximum flow: the source side of the minimal minimum cut)."""
+    start, to = _residual_adjacency(tails, heads, caps, flows, n_nodes)
+    seen = np.zeros(n_nodes, dtype=np.bool_)
+    queue = np.empty(n_nodes, dtype=np.int64)
+    seen[s] = True
+    queue[0] = s
+    head, tail = 0, 1
+    while head < tail:
+        v = queue[head]
+        head += 1
+        for k in range(start[v], start[v + 1]):
+            w = to[k]
+            if not seen[w]:
+                seen[w] = True
+                queue[tail] = w
+                tail += 1
+    return seen
