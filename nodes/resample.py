@@ -12,7 +12,7 @@ OUTPUT_BYTES_PER_POINT = 32
 class Resample(Node):
     """Resample every strand to `samples` points spaced uniformly in arc length."""
 
-    version = 1
+    version = 2
     inputs = [Input("hair", "Strands", "the strands to resample")]
     outputs = [Output("hair", "Strands", "the same strands with `samples` points each")]
     params = [
@@ -22,9 +22,10 @@ class Resample(Node):
     ]
 
     def compute(self, ctx: Context) -> dict:
+        from dataclasses import replace
+
         from hairgraph.errors import NodeFailure
         from hairgraph.hair.resample import resample_bytes, resample_with_values
-        from hairgraph.strands import Strands
 
         hair = ctx.inputs["hair"]
         n = ctx.params["samples"]
@@ -36,7 +37,7 @@ class Resample(Node):
         check_allocation(resample_bytes(s, len(hair.points), n) + s * n * OUTPUT_BYTES_PER_POINT,
                          "Resample", "params.samples", detail=f"{s:,} strands × {n:,} samples")
         points, widths = resample_with_values(hair.points, hair.counts, n, hair.widths)
-        return {"hair": Strands(
-            points=points.reshape(-1, 3), counts=[n] * hair.num_strands,
+        return {"hair": replace(
+            hair, points=points.reshape(-1, 3), counts=[n] * hair.num_strands,
             widths=None if widths is None else widths.reshape(-1),
-            primvars=dict(hair.primvars), metadata=dict(hair.metadata), guides=hair.guides)}
+            primvars=dict(hair.primvars), metadata=dict(hair.metadata))}
