@@ -144,24 +144,20 @@ def fine_energy(
     each site's own label (one distance per site), E_s from the volumes directly.
     With ``mask`` (N,) bool: only the masked sites and the edges between two of them."""
     labels = np.asarray(labels, dtype=np.int64)
-    p, q = sites.edges[:, 0], sites.edges[:, 1]
-    if mask is not None:
-        both = mask[p] & mask[q]
-        p, q = p[both], q[both]
+    counted = np.ones(labels.size, dtype=bool) if mask is None else np.asarray(mask, bool)
+    idx = np.flatnonzero(counted)
+    own = labels[idx]
     data = 0.0
-    for lab in _present(labels):
-        m = labels == lab
-        if mask is not None:
-            m &= mask
-        centres = grid.index_to_world(sites.site_ijk[m])
+    for lab in _present(own):
+        centres = grid.index_to_world(sites.site_ijk[idx[own == lab]])
         d = strand_distance(strand_samples[int(lab)], centres, d_max)
         data += float(d.sum()) * e_scale
-    f = np.empty((labels.size, 3))  # the own-label vectors of the counted sites
-    counted = slice(None) if mask is None else mask
-    f[counted] = _gather_labelled(directions, labels[counted], sites.flat[counted],
-                                  np.empty((f[counted].shape[0], 3)))
+    f = np.zeros((labels.size, 3))  # the own-label vectors of the counted sites
+    f[idx] = _gather_labelled(directions, own, sites.flat[idx], np.empty((idx.size, 3)))
     costs, tau = _eq5(smooth, f.dtype)
-    return data + kernels.edge_cost_sum(labels, p, q, f, 0, costs, tau, smooth.signed)
+    p, q = sites.edges[:, 0], sites.edges[:, 1]
+    return data + kernels.edge_cost_sum(labels, p, q, f, 0, costs, tau, smooth.signed,
+                                        counted)
 
 
 def _site_fields(directions, flat: np.ndarray) -> np.ndarray:

@@ -235,6 +235,8 @@ def data_costs(
     return out
 
 
+_ALL = np.zeros(0, dtype=bool)  # the kernels' "no mask"
+
 #: Strands of at most this many samples are searched by brute force (compiled: 1M sites x
 #: 100 samples in 0.12 s on one thread, 5-9x faster than cKDTree with 2 workers; the same
 #: float64 result).
@@ -358,7 +360,7 @@ class MRFProblem:
     def _pair_sum(self, labels: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
         """Sum of E_s (times pair_factor) over the edges (p, q) under ``labels`` (N,) int64."""
         return kernels.edge_cost_sum(labels, p, q, self._flat, self.n_sites, self._costs,
-                                     self._tau, self.smooth.signed)
+                                     self._tau, self.smooth.signed, _ALL)
 
     def energy_change(self, labels: np.ndarray, new: np.ndarray) -> float:
         """E(new) - E(labels), evaluated on the changed sites and their edges only."""

@@ -61,13 +61,17 @@ def _cost(la, lb, fields, ra, rb, costs, tau, signed):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def edge_cost_sum(labels, p, q, fields, stride, costs, tau, signed):  # pragma: no cover
+def edge_cost_sum(labels, p, q, fields, stride, costs, tau, signed, mask):  # pragma: no cover
     """Sum over the edges (p, q) of Eq. 5 with labels ``labels[p]``, ``labels[q]``; site s
     under its label reads field row ``labels[s] * stride + s`` (stride N for flat label
-    fields, 0 for per-site vectors (N, 3))."""
+    fields, 0 for per-site vectors (N, 3)). With ``mask`` (N,) bool (empty: all), only the
+    edges between two masked sites."""
     total = 0.0
+    masked = mask.shape[0] > 0
     for e in range(p.shape[0]):
         a, b = p[e], q[e]
+        if masked and not (mask[a] and mask[b]):
+            continue
         la, lb = labels[a], labels[b]
         total += _cost(la, lb, fields, la * stride + a, lb * stride + b, costs, tau, signed)
     return total
