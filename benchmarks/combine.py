@@ -112,10 +112,11 @@ def main() -> None:
     for name, rep in (("coarse", r["coarse"]), ("band", r["band"])):
         if rep is None:
             continue
+        phases = getattr(rep, "phases", {})  # (absent before the phase timers)
         print(
             f"{name + ' solve:':13s} {rep.seconds:.2f} s, {rep.cycles} cycles, "
             f"{rep.moves_accepted}/{rep.moves_tried} moves, energy {rep.initial_energy:.0f} -> "
-            f"{rep.energy:.0f}; " + ", ".join(f"{k} {v:.2f}" for k, v in rep.phases.items())
+            f"{rep.energy:.0f}; " + ", ".join(f"{k} {v:.2f}" for k, v in phases.items())
         )
     print(f"fine Eq. 3 energy: upsampled {r['energy_upsampled']:.0f} -> final {r['energy']:.0f}")
     print("stage seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in sec.items()))

@@ -108,13 +108,13 @@ def main() -> None:
     for name, (sec, cpu) in res["phases"].items():
         print(f"  {name:32s} {sec:6.2f}s {cpu:6.2f}s")
     print("  solver stages: " + ", ".join(f"{k} {v:.2f}" for k, v in r["seconds"].items()))
-    for level in ("coarse", "band"):
+    for level in ("coarse", "band"):  # (reports before the phase timers have no phases)
         rep = r[level]
         if rep is not None:
             print(f"  {level} solve {rep.seconds:.2f} s, {rep.cycles} cycles, "
                   f"{rep.moves_accepted}/{rep.moves_tried} moves, energy "
                   f"{rep.initial_energy:.6g} -> {rep.energy:.6g}; "
-                  + ", ".join(f"{k} {v:.2f}" for k, v in rep.phases.items()))
+                  + ", ".join(f"{k} {v:.2f}" for k, v in getattr(rep, "phases", {}).items()))
     print(f"  fine energy {r['energy_upsampled']:.10g} -> {r['energy']:.10g}")
     print(f"total {total:.2f} s, peak RSS "
           f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")

@@ -106,8 +106,8 @@ def expansion_terms(  # pragma: no cover
     pu0, pu1 : (M,) float64, the pairwise parts of the active sites' unaries: an edge to an
         inactive site (label b) adds V(l_p, b) to u0 and V(alpha, b) to u1 exactly; an
         active-active edge adds C - A to u1_p and -C to u1_q.
-    ap, aq, aw : the arcs p -> q (active indices) with weight B + C - A > 0 (views of
-        buffers of E entries); ae : the edge index of each arc.
+    ap, aq, aw : the arcs p -> q (active indices) with weight B + C - A > 0, in edge order;
+        ae : the edge index of each arc.
     const : the sum of the (regular) A of the active-active edges.
     """
     n = labels.shape[0]
@@ -144,7 +144,9 @@ def expansion_terms(  # pragma: no cover
             if w > 0:
                 ap[count], aq[count], aw[count], ae[count] = si, sj, w, e
                 count += 1
-    return pu0, pu1, ap[:count], aq[:count], aw[:count], ae[:count], const
+    # copies, so the buffers of E entries are freed (a stored flow keeps the edge indices)
+    arcs = ap[:count].copy(), aq[:count].copy(), aw[:count].copy(), ae[:count].copy()
+    return pu0, pu1, arcs[0], arcs[1], arcs[2], arcs[3], const
 
 
 @njit(cache=True, nogil=True)
@@ -249,13 +251,17 @@ def split_edges(index, p, q):  # pragma: no cover
     inner, outer : the edges with one end in it: the subset number of that end and the site
         of the other.
     """
-    n = p.shape[0]
-    sp = np.empty(n, dtype=np.int64)
-    sq = np.empty(n, dtype=np.int64)
-    inner = np.empty(n, dtype=np.int64)
-    outer = np.empty(n, dtype=np.int64)
+    n_both = n_one = 0
+    for e in range(p.shape[0]):  # sizes first: no buffers of E entries
+        a, b = index[p[e]] >= 0, index[q[e]] >= 0
+        n_both += a and b
+        n_one += a != b
+    sp = np.empty(n_both, dtype=np.int64)
+    sq = np.empty(n_both, dtype=np.int64)
+    inner = np.empty(n_one, dtype=np.int64)
+    outer = np.empty(n_one, dtype=np.int64)
     k = c = 0
-    for e in range(n):
+    for e in range(p.shape[0]):
         a, b = index[p[e]], index[q[e]]
         if a >= 0 and b >= 0:
             sp[k], sq[k] = a, b
@@ -266,7 +272,7 @@ def split_edges(index, p, q):  # pragma: no cover
         elif b >= 0:
             inner[c], outer[c] = b, p[e]
             c += 1
-    return sp[:k], sq[:k], inner[:c], outer[:c]
+    return sp, sq, inner, outer
 
 
 @njit(cache=True, nogil=True, inline="always")
