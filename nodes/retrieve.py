@@ -46,7 +46,7 @@ from hairgraph_nodes._head import check_camera_head
 COARSE_SPACING_PX = 10.0
 #: Layout of the projection memo pieces (one ``.npy`` per array of
 #: ``ProjectedDatabase.to_arrays``, read memory-mapped).
-PROJECTION_FORMAT = 2
+PROJECTION_FORMAT = 3
 #: Background of the overlay without a photo (sRGB level).
 CANVAS_GRAY = 235
 

@@ -406,7 +406,7 @@ def test_round_tripped_projection_retrieves_the_same(db, tmp_path, how):
     proj = db.project(camera)
     proj.subsample_bound(5)
     arrays = proj.to_arrays()
-    assert {"uv", "lo", "hi", "roots", "valid", "root_index", "sample_index", "grid_key",
+    assert {"uv", "lo", "hi", "roots", "valid", "root_index", "sample_index", "grid_start",
             "grid_x", "grid_y", "grid_strand", "grid_meta", "h_s"} <= set(arrays)
     if how == "npz":
         np.savez(tmp_path / "p.npz", **arrays)

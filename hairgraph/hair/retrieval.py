@@ -32,12 +32,13 @@ Dropping strands in the coarse copy has no bound (neighbouring roots carry near-
 strands, §3.4 step 5); dropping samples does: :func:`subsample_bound` gives the exact h_S with
 ``D(U, S') - m h_S <= D(U, S)`` (§3.4 step 4), see :meth:`ProjectedDatabase.subsample_bound`.
 
-Sample bound (default for the coarse pass): per photo the coarse samples are also sorted by
-(row, x) (:class:`_Grid`, 2 px rows); per stroke, ``LB(S) = sum_i min(d_i(S), R)`` over all m
-stroke points with R = 1.2 thr / m, d_i found among the samples within R of u_i (exact there);
-a strand with no sample within R of any point has D >= m R > thr. A pilot (every 4th point,
-R / 2.4) first evaluates the strands nearest the stroke to lower thr. The refinement uses it
-too (each projected full-resolution example gets its own grid); over 4M (point, sample) pairs
+Sample bound (default for the coarse pass): per photo the coarse samples are also bucketed
+into 2 px grid cells (:class:`_Grid`, a counting sort); per stroke, ``LB(S) = sum_i
+min(d_i(S), R)`` over all m stroke points with R = 1.2 thr / m, d_i found among the samples
+within R of u_i (exact there); a strand with no sample within R of any point has
+D >= m R > thr. A pilot (every 4th point, R / 2.4) first evaluates the strands nearest the
+stroke to lower thr. The refinement uses it too (each projected full-resolution example gets
+its own grid); over 4M (point, sample) pairs
 and for ``pin``, the box bound above is used.
 
 Stored projections: :meth:`ProjectedDatabase.to_arrays` gives every array the search needs
@@ -47,13 +48,13 @@ stay memory-mapped), so a later session pays no per-photo work; ``full_store`` d
 for the projected full-resolution examples.
 
 Measured (benchmarks/retrieve.py, 128 x 2,500 x 26 coarse, a shared 2-core machine, noisy):
-3.7 s per photo (1.1 s before the sample grid), coarse pass 100-120 ms median per stroke
-(170 ms with the box bound alone: 47k-151k strands reached the exact evaluation, now 5k-23k),
-plus about 40 ms for refining 4 examples of 10,000 x 100 once their projections are memoised.
-Peak RSS 715 MiB (450 MiB before). Reloading the stored projection (225 MiB): 12 ms from
-memory-mapped ``.npy`` files, 0.8 s from an ``.npz``. On the 12-example demo database (768 px
-photo, 5 strokes of 61-138 points, D/m 4-18 px) the sample bound in the refinement took the
-Retrieve node's strokes from 5.5 s to about 2 s (same picks).
+1.6 s per photo; per stroke 35 ms median for the coarse pass (130 ms with the box bound
+alone) and 48 ms median with the refinement of 4 examples of 10,000 x 100 once their
+projections are memoised (a first refinement of an example adds about 0.3 s: projection and
+grid). The exact distances and the sample bound are compiled loops
+(:mod:`hairgraph.hair.retrieval_kernels`; the bound runs on two threads); before them the
+coarse pass took 111 ms, 60 % of it in ``np.minimum.at``. Reloading the stored projection
+(166 MiB): 6 ms from memory-mapped ``.npy`` files, 0.4 s from an ``.npz``.
 
 Arithmetic is float32 on samples, sums in float64; box bounds are shrunk by a relative 1e-5 so
 float rounding can never make a bound exceed the distance it bounds.
@@ -70,7 +71,12 @@ from functools import cached_property
 import numpy as np
 
 from hairgraph.errors import DataError
-from hairgraph.hair.retrieval_kernels import sample_bound_sums, strand_distances
+from hairgraph.hair.retrieval_kernels import (
+    bucket_samples,
+    sample_bound_sums,
+    strand_boxes,
+    strand_distances,
+)
 
 #: §3.3 direction-aware variant: weight of the tangent term (times rho px).
 LAMBDA_O = 0.5
@@ -88,11 +94,9 @@ _LB_FIRST = 3
 _LB_SHRINK = 1.0 - 1e-5
 #: Samples per temporary block in :func:`subsample_bound`.
 _BLOCK_ELEMENTS = 1 << 21
-#: Sample bound: row height (px) of the sample grid, at most this many rows.
-_GRID_ROW = 2.0
-_GRID_MAX_ROWS = 1 << 15
-#: Largest fx of the sample grid key (below 1, so row + fx stays within its row).
-_FX_MAX = 1.0 - 2.0 ** -20
+#: Sample bound: cell size (px) of the sample grid, grown so it has at most this many cells.
+_GRID_CELL = 2.0
+_GRID_MAX_CELLS = 1 << 22
 #: Sample bound radius R = _GRID_SLACK * thr / m (> thr / m: strands with no sample within R
 #: of any stroke point have D >= m R > thr).
 _GRID_SLACK = 1.2
@@ -350,21 +354,22 @@ def subsample_bound(
 
 @dataclass(eq=False)
 class _Grid:
-    """The projected samples of a strand set sorted by (row, x) for the sample bound (§3.4,
-    KD-tree alternative as a row grid): ``key = row(y) + fx(x)`` with rows of height ``cy``
-    px and fx in [0, 1), so the samples of one row whose x lies in an interval are one
-    contiguous run found by two ``searchsorted``. Both maps are clipped (monotone), so samples
-    outside the covered area still sit in the edge rows / ends and are never missed."""
+    """The projected samples of a strand set bucketed into square cells of ``cell`` px for the
+    sample bound (§3.4; a KD-tree alternative): samples sorted by cell index ``row * cols +
+    col`` (a counting sort), so the samples of the cells ``c0..c1`` of one row are one
+    contiguous run ``start[row * cols + c0] : start[row * cols + c1 + 1]``. Cell coordinates
+    are clipped (monotone), so samples outside the covered area sit in the edge cells and are
+    never missed."""
 
-    key: np.ndarray  # (K,) float64, sorted
+    start: np.ndarray  # (rows * cols + 1,) int64, each cell's first sample
     x: np.ndarray  # (K,) float32 px
     y: np.ndarray  # (K,) float32 px
     strand: np.ndarray  # (K,) int32 flat strand index
-    y0: float
-    cy: float
-    rows: int
     x0: float
-    xw: float
+    y0: float
+    cell: float
+    cols: int
+    rows: int
 
     @classmethod
     def build(cls, uv: np.ndarray, ok: np.ndarray) -> _Grid:
@@ -373,57 +378,54 @@ class _Grid:
         sub = pts[:: max(1, len(pts) // 65536)].astype(np.float64)
         lo = np.quantile(sub, 0.001, axis=0) if len(sub) else np.zeros(2)
         hi = np.quantile(sub, 0.999, axis=0) if len(sub) else np.ones(2)
-        cy = max(_GRID_ROW, float(hi[1] - lo[1]) / _GRID_MAX_ROWS)
-        rows = int(np.clip(np.ceil((hi[1] - lo[1]) / cy), 1, _GRID_MAX_ROWS))
-        grid = cls(np.empty(0), pts[:, 0], pts[:, 1], np.empty(0, np.int32), float(lo[1]), cy,
-                   rows, float(lo[0]), max(float(hi[0] - lo[0]), 1.0))
-        key = grid.row(pts[:, 1]) + grid.fx(pts[:, 0])
-        order = np.argsort(key)
-        grid.key, grid.x, grid.y = key[order], pts[order, 0], pts[order, 1]
-        strand = np.repeat(idx.astype(np.int32), uv.shape[1])
-        grid.strand = strand[order]
+        extent = np.maximum(hi - lo, _GRID_CELL)
+        cell = max(_GRID_CELL, float(np.sqrt(extent[0] * extent[1] / _GRID_MAX_CELLS)))
+        cols, rows = (int(np.clip(np.ceil(e / cell), 1, _GRID_MAX_CELLS)) for e in extent)
+        grid = cls(np.empty(0, np.int64), np.empty(0, np.float32), np.empty(0, np.float32),
+                   np.empty(0, np.int32), float(lo[0]), float(lo[1]), cell, cols, rows)
+        grid.start, grid.x, grid.y, grid.strand = bucket_samples(
+            np.ascontiguousarray(uv), idx.astype(np.int64), grid.x0, grid.y0, cell, cols, rows)
         return grid
 
     def to_arrays(self) -> dict[str, np.ndarray]:
-        """The grid as arrays (``grid_key``, ``grid_x``, ``grid_y``, ``grid_strand``,
-        ``grid_meta`` = y0, cy, rows, x0, xw)."""
-        meta = np.array([self.y0, self.cy, self.rows, self.x0, self.xw], dtype=np.float64)
-        return {"grid_key": self.key, "grid_x": self.x, "grid_y": self.y,
+        """The grid as arrays (``grid_start``, ``grid_x``, ``grid_y``, ``grid_strand``,
+        ``grid_meta`` = x0, y0, cell, cols, rows)."""
+        meta = np.array([self.x0, self.y0, self.cell, self.cols, self.rows], dtype=np.float64)
+        return {"grid_start": self.start, "grid_x": self.x, "grid_y": self.y,
                 "grid_strand": self.strand, "grid_meta": meta}
 
     @classmethod
     def from_arrays(cls, a) -> _Grid | None:
         """The grid of :meth:`to_arrays` (views of the arrays), or None if ``a`` has none."""
-        if "grid_key" not in a:
+        if "grid_start" not in a:
             return None
-        y0, cy, rows, x0, xw = (float(v) for v in np.asarray(a["grid_meta"]))
-        return cls(a["grid_key"], a["grid_x"], a["grid_y"], a["grid_strand"], y0, cy,
-                   int(rows), x0, xw)
+        x0, y0, cell, cols, rows = (float(v) for v in np.asarray(a["grid_meta"]))
+        return cls(a["grid_start"], a["grid_x"], a["grid_y"], a["grid_strand"], x0, y0, cell,
+                   int(cols), int(rows))
 
-    def row(self, y) -> np.ndarray:
-        r = np.floor((np.asarray(y, dtype=np.float64) - self.y0) / self.cy)
-        return np.clip(r, 0, self.rows - 1)
-
-    def fx(self, x) -> np.ndarray:
-        f = (np.asarray(x, dtype=np.float64) - self.x0) / self.xw
-        return np.clip(f, 0.0, _FX_MAX)
+    def _index(self, v, origin: float, count: int) -> np.ndarray:
+        c = np.floor((np.asarray(v, dtype=np.float64) - origin) / self.cell)
+        return np.clip(c, 0, count - 1).astype(np.int64)
 
     def runs(self, u: np.ndarray, r: float):
         """Runs of samples covering the discs of radius ``r`` around the points u (k, 2):
         start (J,) and length (J,) per run, the point of each run (J,), sorted by point. Each
-        row's run spans the disc's chord over the row's band (edge rows reach to infinity)."""
-        r0, r1 = self.row(u[:, 1] - r), self.row(u[:, 1] + r)
-        nr = (r1 - r0).astype(np.int64) + 1
+        row's run spans the cells under the disc's chord over the row's band (edge cells reach
+        to infinity)."""
+        r0, r1 = self._index(u[:, 1] - r, self.y0, self.rows), self._index(u[:, 1] + r,
+                                                                             self.y0, self.rows)
+        nr = r1 - r0 + 1
         pt = np.repeat(np.arange(len(u)), nr)
         rows = np.repeat(r0, nr) + (np.arange(len(pt)) - np.repeat(np.cumsum(nr) - nr, nr))
-        band_lo = np.where(rows > 0, self.y0 + rows * self.cy, -np.inf)
-        band_hi = np.where(rows < self.rows - 1, self.y0 + (rows + 1) * self.cy, np.inf)
+        band_lo = np.where(rows > 0, self.y0 + rows * self.cell, -np.inf)
+        band_hi = np.where(rows < self.rows - 1, self.y0 + (rows + 1) * self.cell, np.inf)
         uy = u[pt, 1]
         gap = np.maximum(np.maximum(band_lo - uy, uy - band_hi), 0.0)
         half = np.sqrt(np.maximum(r * r - gap * gap, 0.0))
-        a = np.searchsorted(self.key, rows + self.fx(u[pt, 0] - half), side="left")
-        b = np.searchsorted(self.key, rows + self.fx(u[pt, 0] + half), side="right")
-        return a, b - a, pt
+        c0 = self._index(u[pt, 0] - half, self.x0, self.cols)
+        c1 = self._index(u[pt, 0] + half, self.x0, self.cols)
+        a = self.start[rows * self.cols + c0]
+        return a, self.start[rows * self.cols + c1 + 1] - a, pt
 
 
 @dataclass(eq=False)
@@ -439,9 +441,10 @@ class _Set:
 
     @classmethod
     def build(cls, uv: np.ndarray, valid: np.ndarray, block: int) -> _Set:
-        ok = np.asarray(valid, dtype=bool) & np.all(np.isfinite(uv), axis=(1, 2))
-        uv = np.where(ok[:, None, None], uv, np.float32(0.0)).astype(np.float32, copy=False)
-        lo, hi = uv.min(axis=1), uv.max(axis=1)
+        """The set of projected strands uv (N, n, 2) px; the samples of unusable strands (not
+        valid, or not finite) are zeroed, in place when uv is a writable C float32 array."""
+        uv = np.require(uv, np.float32, ["C", "W"])
+        ok, lo, hi = strand_boxes(uv, np.ascontiguousarray(valid, dtype=bool))
         cols = tuple(np.ascontiguousarray(c) for c in (lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
         return cls(uv, ok, block, cols, np.ascontiguousarray(uv[:, 0, :]))
 
@@ -518,7 +521,7 @@ class ProjectedDatabase:
         file each; :meth:`from_arrays` is the inverse).
 
         Keys: ``uv``, ``lo``, ``hi``, ``roots``, ``valid``, ``root_index``, ``sample_index``
-        (the attributes); ``grid_key``, ``grid_x``, ``grid_y``, ``grid_strand``, ``grid_meta``
+        (the attributes); ``grid_start``, ``grid_x``, ``grid_y``, ``grid_strand``, ``grid_meta``
         (the sample grid of the sample bound); ``h_s`` (E, S') float64, the h_S of
         :meth:`subsample_bound` where computed (NaN rows elsewhere), only if any was. The
         arrays are the object's own (not copies); the camera and callbacks are not included.

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["sample_bound_sums", "strand_distances"]
+__all__ = ["bucket_samples", "sample_bound_sums", "strand_boxes", "strand_distances"]
 
 
 @njit(cache=True, nogil=True)
@@ -127,3 +127,83 @@ def strand_distances(u, uv, sel, order, n_first, base, thr, tu, tg, w):  # pragm
                 total += terms[i]
             out[c] = total
     return out
+
+
+@njit(cache=True, nogil=True)
+def strand_boxes(uv, valid):  # pragma: no cover
+    """Usable strands and their bounding boxes, in one pass over the samples.
+
+    Parameters
+    ----------
+    uv : (N, n, 2) float32 px, projected strands; the samples of unusable strands are set to 0
+        in place.  valid : (N,) bool.
+
+    Returns
+    -------
+    ok : (N,) bool, valid with every sample finite.  lo, hi : (N, 2) float32 box corners
+        (0 for unusable strands).
+    """
+    count, n = uv.shape[0], uv.shape[1]
+    ok = np.zeros(count, dtype=np.bool_)
+    lo = np.zeros((count, 2), dtype=np.float32)
+    hi = np.zeros((count, 2), dtype=np.float32)
+    for s in range(count):
+        good = valid[s]
+        x0, y0 = np.float32(np.inf), np.float32(np.inf)
+        x1, y1 = np.float32(-np.inf), np.float32(-np.inf)
+        for j in range(n):
+            x, y = uv[s, j, 0], uv[s, j, 1]
+            if not (np.isfinite(x) and np.isfinite(y)):
+                good = False
+                break
+            x0, x1 = min(x0, x), max(x1, x)
+            y0, y1 = min(y0, y), max(y1, y)
+        if good:
+            ok[s] = True
+            lo[s, 0], lo[s, 1], hi[s, 0], hi[s, 1] = x0, y0, x1, y1
+        else:
+            uv[s] = 0.0
+    return ok, lo, hi
+
+
+@njit(cache=True, nogil=True)
+def _cell_of(x, y, x0, y0, cell, cols, rows):  # pragma: no cover
+    """Cell index ``row * cols + col`` of a point, coordinates clipped to the grid."""
+    c = min(max(np.floor((np.float64(x) - x0) / cell), 0.0), cols - 1.0)
+    r = min(max(np.floor((np.float64(y) - y0) / cell), 0.0), rows - 1.0)
+    return int(r) * cols + int(c)
+
+
+@njit(cache=True, nogil=True)
+def bucket_samples(uv, strands, x0, y0, cell, cols, rows):  # pragma: no cover
+    """The samples of ``uv[strands]`` sorted by grid cell (a stable counting sort).
+
+    Parameters
+    ----------
+    uv : (N, n, 2) float32 px.  strands : (S,) int64, the strands to bucket.
+    x0, y0 : px, the grid's corner.  cell : px.  cols, rows : the grid's size in cells.
+
+    Returns
+    -------
+    start : (rows * cols + 1,) int64, each cell's first sample.  x, y : (S n,) float32 px.
+    strand : (S n,) int32, each sample's strand.
+    """
+    n = uv.shape[1]
+    start = np.zeros(rows * cols + 1, dtype=np.int64)
+    for s in strands:
+        for j in range(n):
+            start[_cell_of(uv[s, j, 0], uv[s, j, 1], x0, y0, cell, cols, rows) + 1] += 1
+    for c in range(rows * cols):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    total = len(strands) * n
+    x = np.empty(total, dtype=np.float32)
+    y = np.empty(total, dtype=np.float32)
+    strand = np.empty(total, dtype=np.int32)
+    for s in strands:
+        for j in range(n):
+            c = _cell_of(uv[s, j, 0], uv[s, j, 1], x0, y0, cell, cols, rows)
+            k = fill[c]
+            fill[c] += 1
+            x[k], y[k], strand[k] = uv[s, j, 0], uv[s, j, 1], s
+    return start, x, y, strand
