@@ -24,6 +24,10 @@ import time
 from pathlib import Path
 
 
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def run(out: Path, cache: Path) -> dict:
     """Cook Combine's compute on the demo inputs phase by phase; seconds per phase."""
     import numpy as np
@@ -40,12 +44,12 @@ def run(out: Path, cache: Path) -> dict:
     from hairgraph.node import Context
     from hairgraph_nodes import combine as node
 
-    t: dict[str, tuple[float, float]] = {}
+    t: dict[str, tuple[float, float, float]] = {}
     clock = [time.perf_counter(), time.process_time()]
 
     def lap(name: str) -> None:
         now = [time.perf_counter(), time.process_time()]
-        t[name] = (now[0] - clock[0], now[1] - clock[1])
+        t[name] = (now[0] - clock[0], now[1] - clock[1], peak_rss_mb())
         clock[:] = now
 
     db = Database(out / "database.database")
@@ -104,9 +108,9 @@ def main() -> None:
     print(f"demo Combine: {res['labels']} labels ({res['examples']} examples), grid "
           f"{tuple(int(d) for d in res['grid'].dims)}, sites {r['sites']:,}, band "
           f"{r['band_sites']:,}, coarse {r['coarse_sites']:,}")
-    print(f"  {'phase':32s} {'wall':>7s} {'CPU':>7s}")
-    for name, (sec, cpu) in res["phases"].items():
-        print(f"  {name:32s} {sec:6.2f}s {cpu:6.2f}s")
+    print(f"  {'phase':32s} {'wall':>7s} {'CPU':>7s} {'peak RSS so far':>16s}")
+    for name, (sec, cpu, rss) in res["phases"].items():
+        print(f"  {name:32s} {sec:6.2f}s {cpu:6.2f}s {rss:13.0f} MB")
     print("  solver stages: " + ", ".join(f"{k} {v:.2f}" for k, v in r["seconds"].items()))
     for level in ("coarse", "band"):  # (reports before the phase timers have no phases)
         rep = r[level]
@@ -116,8 +120,7 @@ def main() -> None:
                   f"{rep.initial_energy:.6g} -> {rep.energy:.6g}; "
                   + ", ".join(f"{k} {v:.2f}" for k, v in getattr(rep, "phases", {}).items()))
     print(f"  fine energy {r['energy_upsampled']:.10g} -> {r['energy']:.10g}")
-    print(f"total {total:.2f} s, peak RSS "
-          f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
+    print(f"total {total:.2f} s, peak RSS {peak_rss_mb():.0f} MB")
     if prof:
         pstats.Stats(prof).sort_stats("cumulative").print_stats(args.profile)
 
