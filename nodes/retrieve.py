@@ -46,7 +46,7 @@ from hairgraph_nodes._head import check_camera_head
 COARSE_SPACING_PX = 10.0
 #: Layout of the projection memo pieces (one ``.npy`` per array of
 #: ``ProjectedDatabase.to_arrays``, read memory-mapped).
-PROJECTION_FORMAT = 3
+PROJECTION_FORMAT = 4
 #: Background of the overlay without a photo (sRGB level).
 CANVAS_GRAY = 235
 
@@ -110,8 +110,7 @@ class Retrieve(Node):
             _check_near(k, ranked[0], len(stroke), db.names, ctx.params["max_mean_distance"])
             results.append(ranked)
         retrieval = _retrieval(results, strokes, db, pins)
-        matched, strands_uv = _matched(
-            results, lambda e, s: strand_points(ctx, parts, full, e, s), camera)
+        matched, strands_uv = _matched(results, lambda e, s: full(e)[0][s], camera)
         ctx.progress(0.95, "overlay")
         _write_overlay(ctx, strokes, strands_uv, retrieval)
         return {"retrieval": retrieval, "matched": matched}
@@ -222,8 +221,8 @@ def _full_parts(parts: dict, e: int) -> dict:
 def load_projection(ctx: Context, parts: dict, db, camera, full_strands):
     """The photo's :class:`ProjectedDatabase`, from the memo piece ``parts`` (built once per
     database and camera), with ``full_strands`` for the refinement; the projected
-    full-resolution examples are memo pieces too (one per example, built when first refined,
-    with the example's points for :func:`_matched`)."""
+    full-resolution examples are memo pieces too (one per example, built when first refined;
+    :func:`_matched` reads the few chosen strands from the database)."""
     from hairgraph.hair import retrieval
 
     arrays = load_arrays(ctx.memo(parts, lambda f: _build_projection(f, db, camera)))
@@ -232,24 +231,11 @@ def load_projection(ctx: Context, parts: dict, db, camera, full_strands):
                           f"sample falls inside its {camera.image_size[0]}x"
                           f"{camera.image_size[1]} image", field="inputs.camera")
 
-    def build_full(folder: Path, e: int, make) -> None:
-        save_arrays(folder, {**make(), "points": full_strands(e)[0]})
-
     def full_store(e: int, make) -> dict:
-        folder = ctx.memo(_full_parts(parts, e), lambda f: build_full(f, e, make))
-        return {k: v for k, v in load_arrays(folder).items() if k != "points"}
+        return load_arrays(ctx.memo(_full_parts(parts, e), lambda f: save_arrays(f, make())))
 
     return retrieval.ProjectedDatabase.from_arrays(arrays, camera, full_strands=full_strands,
                                                    full_store=full_store)
-
-
-def strand_points(ctx: Context, parts: dict, full_strands, e: int, s: int) -> np.ndarray:
-    """Example ``e``'s full-resolution strand ``s`` (n, 3) mm: from the example's memo piece
-    if it was refined, else read from the database."""
-    if ctx.memo_store.is_complete(ctx.memo_parts(_full_parts(parts, e))):
-        folder = ctx.memo_folder(_full_parts(parts, e))
-        return np.array(np.load(folder / "points.npy", mmap_mode="r")[s])
-    return full_strands(e)[0][s]
 
 
 # -------------------------------------------------------------------------------- retrieval

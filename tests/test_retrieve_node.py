@@ -242,13 +242,14 @@ def test_projection_is_memoised_across_strokes(world, tmp_path, monkeypatch):
     assert second[0] == first[0] and [(m["example_index"], m["strand"]) for m in second] == \
         world["picks"]
     # ... but loaded the projection, its sample grid and the projected full-resolution
-    # examples (and the matched strands) from the memo pieces
-    assert calls == {"coarse": 1, "project": 1, "grid": 5, "strands": 4}
+    # examples from the memo pieces; only the matched strands' examples are read again
+    chosen = len({e for e, _ in world["picks"]})
+    assert calls == {"coarse": 1, "project": 1, "grid": 5, "strands": 4 + chosen}
     code, err, out = run(tmp_path / "c", graph(world, "two.json", camera={
         "type": "ManualCamera", "params": {"width": SIZE, "height": SIZE, "yaw": 10.0}}), cache)
     assert code == 0, err
     assert calls["coarse"] == 2 and calls["project"] == 2  # a new camera: projected again
-    assert calls["grid"] == 10 and calls["strands"] == 8
+    assert calls["grid"] == 10 and calls["strands"] == 8 + chosen
 
 
 def test_direction_variant_and_coarse_only(world, tmp_path):
