@@ -146,8 +146,13 @@ def test_two_examples_use_both_and_energy_decreases(env):
         energies = [rep["initial_energy"], *rep["cycle_energies"]]
         assert all(b <= a + 1e-6 for a, b in zip(energies, energies[1:], strict=False))
         assert rep["moves_accepted"] <= rep["moves_tried"]
+        assert set(rep["phase_seconds"]) <= {"energy", "move", "maxflow", "accept"}
+        assert sum(rep["phase_seconds"].values()) <= rep["seconds"] + 1e-6
     assert report["energy"] <= report["energy_upsampled"] + 1e-6
     assert report["sites"] == int((labels.volume >= 0).sum()) and report["seconds"]["total"] > 0
+    stages = {k: v for k, v in report["seconds"].items() if k != "total"}
+    assert {"sites", "coarse_solve", "outputs"} <= set(stages)
+    assert sum(stages.values()) <= report["seconds"]["total"] + 1e-6
     _, _, sdf = load_standard(standard_geometry(env["ctx"], ROOTS, 0))
     d, _ = sdf.sample(labels.grid.index_to_world(np.argwhere(labels.volume >= 0)))
     assert (d >= 0).all()  # no site inside the head
