@@ -636,11 +636,11 @@ class ExpansionFlows:
     to the sink (the deficit comes from the source), raising both t-links of the node by the
     same amount where they lack room, which adds a constant to every cut. OR-Tools then
     solves the residual graph, which only carries the flow the changes made possible. The
-    cut is the one of a fresh solve: the source side OR-Tools reports is the set reachable
-    from s in the final residual graph, the same for every maximum flow (the minimal
-    minimum cut), and the residual graph of (warm flow + residual max flow) is that of a
-    maximum flow of the move graph. On the demo's 2 mm band the second cycle's max flows
-    take about half the time of fresh solves.
+    cut is the one of a fresh solve: its source side, the nodes reachable from s in the final
+    residual graph (found from the arcs' flows, as OR-Tools' get_source_side_min_cut does),
+    is the same for every maximum flow (the minimal minimum cut), and the residual graph of
+    (warm flow + residual max flow) is that of a maximum flow of the move graph. On the
+    demo's 2 mm band the second cycle's max flows take about 60 % of fresh solves' time.
     """
 
     def __init__(self) -> None:
@@ -678,9 +678,7 @@ class ExpansionFlows:
         fs = np.minimum(kernels.sorted_lookup(old.sites, old.source, idx), cs)
         ft = np.minimum(kernels.sorted_lookup(old.sites, old.sink, idx), ct)
         fa = np.minimum(kernels.sorted_lookup(old.edges, old.arc, move.edge), cw)
-        m = idx.size
-        net = fs - ft + np.bincount(move.q, fa, m).astype(np.int64)
-        net -= np.bincount(move.p, fa, m).astype(np.int64)
+        net = kernels.net_inflow(fs, ft, move.p, move.q, fa)
         excess, deficit = np.maximum(net, 0), np.maximum(-net, 0)
         raise_by = np.maximum(excess - (ct - ft), 0) + np.maximum(deficit - (cs - fs), 0)
         cs += raise_by

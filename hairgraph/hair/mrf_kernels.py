@@ -361,3 +361,14 @@ def source_side(tails, heads, caps, flows, n_nodes, s):  # pragma: no cover
                 queue[tail] = w
                 tail += 1
     return seen
+
+
+@njit(cache=True, nogil=True)
+def net_inflow(fs, ft, p, q, fa):  # pragma: no cover
+    """(M,) int64 inflow minus outflow of each node of a move graph under the flow (fs on
+    s -> i, ft on i -> t, fa on the arcs p -> q), in exact integers."""
+    net = fs - ft
+    for a in range(p.shape[0]):
+        net[q[a]] += fa[a]
+        net[p[a]] -= fa[a]
+    return net
