@@ -2,6 +2,7 @@
 
 from hairgraph.node import Context, Node, Output
 from hairgraph.params import Param
+from hairgraph_nodes._catalogue import catalogue_files
 from hairgraph_nodes._head import head_param
 
 
@@ -28,9 +29,7 @@ class GenerateExamples(Node):
     @classmethod
     def data_files(cls, params: dict) -> list:
         """The style catalogue's source: editing a style re-cooks."""
-        from hairgraph.examples import catalogue_source_files
-
-        return catalogue_source_files()
+        return catalogue_files()
 
     def compute(self, ctx: Context) -> dict:
         from hairgraph.examples import generate_examples

@@ -6,6 +6,7 @@ from hairgraph.database import MANIFEST
 from hairgraph.errors import NodeFailure
 from hairgraph.node import Context, Node, Output
 from hairgraph.params import Param
+from hairgraph_nodes._catalogue import catalogue_files
 from hairgraph_nodes.build_database import build_params, database_params
 
 BUILTIN = "builtin:procedural"
@@ -25,9 +26,7 @@ class OpenDatabase(Node):
     @classmethod
     def data_files(cls, params: dict) -> list:
         """The style catalogue's source: editing a style re-cooks."""
-        from hairgraph.examples import catalogue_source_files
-
-        return catalogue_source_files() if params["path"] == BUILTIN else []
+        return catalogue_files() if params["path"] == BUILTIN else []
 
     @classmethod
     def validate(cls, params: dict, inputs: dict) -> None:

@@ -10,10 +10,17 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..atomic import atomic_write_text
-from ..hair.camera import Camera
 from . import ArtifactType, ReviewPart
+from ._lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from ..hair.camera import Camera
+
+#: Camera is imported on first use (registering the type must not import its module).
+__getattr__ = lazy_exports(__name__, {"Camera": "hairgraph.hair.camera"})
 
 __all__ = ["ARTIFACT", "Camera"]
 

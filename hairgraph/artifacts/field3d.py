@@ -9,12 +9,19 @@ occupied box.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..atomic import atomic_path
-from ..hair.field import OrientationField
 from . import ArtifactType
+from ._lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from ..hair.field import OrientationField
+
+#: OrientationField is imported on first use (registering the type must not import its module).
+__getattr__ = lazy_exports(__name__, {"OrientationField": "hairgraph.hair.field"})
 
 __all__ = ["ARTIFACT", "OrientationField"]
 
@@ -25,6 +32,8 @@ def _write(value: OrientationField, path: Path, provenance: dict) -> None:
 
 
 def _read(path: Path, overrides: list[Path]) -> OrientationField:
+    from ..hair.field import OrientationField
+
     with np.load(path) as data:
         return OrientationField.from_arrays(data)
 

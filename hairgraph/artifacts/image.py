@@ -9,9 +9,16 @@ so an image read back from the cache still names the user's file.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from ..image_io import Image
 from . import ArtifactType
+from ._lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from ..image_io import Image
+
+#: Image is imported on first use (registering the type must not import its module).
+__getattr__ = lazy_exports(__name__, {"Image": "hairgraph.image_io"})
 
 __all__ = ["ARTIFACT", "Image", "storage_pixel_type"]
 

@@ -7,9 +7,16 @@ The value is :class:`hairgraph.hair.orientation2d.OrientationMap`.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from ..hair.orientation2d import OrientationMap
 from . import ArtifactType
+from ._lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from ..hair.orientation2d import OrientationMap
+
+#: OrientationMap is imported on first use (registering the type must not import its module).
+__getattr__ = lazy_exports(__name__, {"OrientationMap": "hairgraph.hair.orientation2d"})
 
 __all__ = ["ARTIFACT", "OrientationMap"]
 
@@ -22,6 +29,7 @@ def _write(value: OrientationMap, path: Path, provenance: dict) -> None:
 
 
 def _read(path: Path, overrides: list[Path]) -> OrientationMap:
+    from ..hair.orientation2d import OrientationMap
     from ..image_io import read_exr_channels
 
     ch = read_exr_channels(path)

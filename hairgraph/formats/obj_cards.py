@@ -26,7 +26,6 @@ from hairgraph.formats import (
     make_strands,
     read_bytes,
 )
-from hairgraph.hair.cards import cards_to_strands
 from hairgraph.strands import Strands
 
 _SEP = "\x01"  # a non-whitespace token marking the end of each row in a joined token list
@@ -48,6 +47,8 @@ def read_obj_cards(
     Strands (card strands first, then polylines); root = the end with larger y.
     Metadata adds ``groups`` (names), ``num_faces``, ``uvs_used`` and ``mm_per_unit``.
     """
+    from hairgraph.hair.cards import cards_to_strands  # scipy: only when a file is read
+
     name = Path(path).name
     mesh = parse_obj(read_bytes(path).decode("utf-8", errors="replace"), name)
     vertices = mesh["vertices"]
