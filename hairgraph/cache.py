@@ -6,6 +6,9 @@ outputs it reads (which include the digests of upstream override layers). An **e
 folder ``entries/<kk>/<key>/`` holding the node's output files and ``entry.json``. Entries are
 cooked into ``tmp/`` and renamed into place, so an entry exists only complete; a lock file per
 key lets concurrent cooks on one cache wait for each other instead of cooking twice.
+``digests/`` remembers the content digests of the files keys are made of (photos, a database
+folder named by path, ...), so a later run does not hash unchanged files again (see
+:func:`digest_file` for when a file counts as unchanged, :class:`DigestStore` for the layout).
 """
 
 from __future__ import annotations
@@ -42,20 +45,132 @@ def sha256(data: bytes) -> str:
 
 _DIGESTS: dict[tuple, str] = {}
 
+#: The digest store of the cook in progress (see :func:`using_digest_store`), or None.
+_STORE: DigestStore | None = None
+
+#: A file changed less than this long ago is hashed but not stored for later processes: a
+#: second write within the file system's timestamp tick could leave its stat unchanged.
+RACY_WINDOW_NS = 2_000_000_000
+
 
 def digest_file(path: str | os.PathLike) -> str:
-    """SHA-256 of a file's content (memoised per process on path, size, mtime and inode)."""
+    """SHA-256 of a file's content, memoised on what ``stat`` says of it.
+
+    The memo key is the file's resolved path, size, ``st_mtime_ns``, inode and
+    ``st_ctime_ns``. A digest is remembered for the rest of the process and, while a cook
+    has a :class:`DigestStore` in use (:func:`using_digest_store`; the cook engine uses
+    ``<cache>/digests``), stored for later processes too, so an unchanged 1 GB database is
+    hashed once, not on every run.
+
+    Staleness rule (make's and git's): a file whose size, mtime, inode and ctime are all
+    unchanged is taken to be unchanged and is not read again. Editing a file changes its
+    mtime (and ctime), so it is hashed again; a rewrite that restores the size and the mtime
+    (``touch -d``, ``cp -p``, ``rsync -t``) still changes the ctime, which no program can set
+    back, as git checks with ``core.trustctime``. What is missed: content changed without the
+    inode's times changing (a raw write to the block device, a file system with no ctime, or
+    a clock set back), exactly what make and git miss too. A file whose mtime or ctime is
+    less than :data:`RACY_WINDOW_NS` older than the hash is not stored (git's "racily clean"
+    entries: a second write in the same timestamp tick would not show), and a file that
+    changes while it is read is neither memoised nor stored.
+    """
     path = Path(path)
     st = path.stat()
-    memo = (str(path.resolve()), st.st_size, st.st_mtime_ns, st.st_ino)
+    memo = _memo_key(str(path.resolve()), st)
     hit = _DIGESTS.get(memo)
+    if hit is not None:
+        return hit
+    store = _STORE
+    hit = store.get(memo) if store is not None else None
     if hit is None:
-        h = hashlib.sha256()
-        with open(path, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                h.update(block)
-        hit = _DIGESTS[memo] = h.hexdigest()
+        hit, stable = _hash_file(path, st)
+        if not stable:
+            return hit
+        if store is not None and time.time_ns() - max(st.st_mtime_ns, st.st_ctime_ns) \
+                > RACY_WINDOW_NS:
+            store.put(memo, hit)
+    _DIGESTS[memo] = hit
     return hit
+
+
+def _memo_key(resolved: str, st: os.stat_result) -> tuple:
+    return (resolved, st.st_size, st.st_mtime_ns, st.st_ino, st.st_ctime_ns)
+
+
+def _hash_file(path: Path, st: os.stat_result) -> tuple[str, bool]:
+    """The SHA-256 of ``path`` and whether the file is the one ``st`` describes, unchanged
+    from before the first byte was read until after the last."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        before = os.fstat(f.fileno())
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+        after = os.fstat(f.fileno())
+    stable = _memo_key("", before) == _memo_key("", after) == _memo_key("", st)
+    return h.hexdigest(), stable
+
+
+class DigestStore:
+    """File digests kept for later processes: ``<folder>/<kk>/<sha256 of the path>.json``.
+
+    One small JSON entry per file path, holding the memo key of :func:`digest_file` (path,
+    size, mtime_ns, inode, ctime_ns) and the SHA-256. An entry is written to a temporary name
+    and renamed into place, so concurrent cooks (on one machine or sharing the cache over a
+    network file system, where SQLite's locking is not to be trusted) never see half an
+    entry; the last writer wins, and each entry is complete and self-describing. An entry
+    is used only when its key equals the file's current one in every field; anything else
+    (another version of the file, a truncated or corrupt entry left by a crash, a hand
+    edit) is ignored, and the file is hashed again and its entry replaced. Entries are not
+    fsynced: a crash can at worst leave an empty entry, which reads as a miss. A file
+    changed since its entry was written has a new key, so it is simply hashed again.
+    ``writable=False`` reads entries but never writes (cache mode ``read``).
+    """
+
+    VERSION = 1
+
+    def __init__(self, folder: str | os.PathLike, writable: bool = True) -> None:
+        self.folder = Path(folder)
+        self.writable = writable
+
+    def entry(self, resolved: str) -> Path:
+        name = sha256(resolved.encode("utf-8", "surrogateescape"))
+        return self.folder / name[:2] / f"{name}.json"
+
+    def get(self, memo: tuple) -> str | None:
+        """The stored digest for ``memo`` (a :func:`digest_file` key), or None."""
+        try:
+            doc = json.loads(self.entry(memo[0]).read_bytes())
+        except (OSError, ValueError):
+            return None
+        if not isinstance(doc, dict) or doc.get("version") != self.VERSION \
+                or doc.get("key") != list(memo):
+            return None
+        digest = doc.get("sha256")
+        if not isinstance(digest, str) or len(digest) != 64 \
+                or digest.strip("0123456789abcdef"):
+            return None
+        return digest
+
+    def put(self, memo: tuple, digest: str) -> None:
+        """Store ``digest`` for ``memo``; a store that cannot be written is only slower."""
+        if not self.writable:
+            return
+        from .atomic import atomic_path
+
+        data = json.dumps({"version": self.VERSION, "key": list(memo), "sha256": digest})
+        final = self.entry(memo[0])
+        with contextlib.suppress(OSError), atomic_path(final) as tmp:
+            tmp.write_text(data)
+
+
+@contextlib.contextmanager
+def using_digest_store(store: DigestStore | None) -> Iterator[None]:
+    """Let :func:`digest_file` read and fill ``store`` inside the block (None: no store)."""
+    global _STORE
+    previous, _STORE = _STORE, store
+    try:
+        yield
+    finally:
+        _STORE = previous
 
 
 def digest_tree(paths: list[Path], root: Path | None = None) -> str:
@@ -144,6 +259,10 @@ class Cache:
 
     def __init__(self, root: str | os.PathLike) -> None:
         self.root = Path(root)
+
+    def digest_store(self, writable: bool = True) -> DigestStore:
+        """The store of file digests, ``<root>/digests`` (see :class:`DigestStore`)."""
+        return DigestStore(self.root / "digests", writable=writable)
 
     def memo_store(self) -> MemoStore:
         """The store of memoised pieces of long cooks, ``<root>/memo``."""

@@ -35,6 +35,7 @@ from .cache import (
     node_key,
     output_key,
     sha256,
+    using_digest_store,
 )
 from .errors import DataError
 from .graph import _SCHEME, Graph, NodeSpec
@@ -82,13 +83,17 @@ class Cooker:
         self._located: dict[str, Path] = {}  # node -> folder holding its output files
         self._loaded: dict[str, Any] = {}  # output key -> loaded value
         self._scratch: Path | None = None
+        # File digests persist in the cache (not a result: every mode but off may use it).
+        self._digests = (None if mode == "off"
+                         else self.cache.digest_store(writable=mode != "read"))
 
     # Keys ---------------------------------------------------------------------------------
     def key(self, name: str) -> str:
         """The cook key of node ``name`` (digesting the files it reads, once per run)."""
         if name not in self._keys:
             spec = self.graph.nodes[name]
-            self._keys[name] = cook_key(spec.type, spec.params, self.input_keys(spec))
+            with using_digest_store(self._digests):
+                self._keys[name] = cook_key(spec.type, spec.params, self.input_keys(spec))
         return self._keys[name]
 
     def input_keys(self, spec: NodeSpec) -> dict[str, str]:
@@ -108,7 +113,8 @@ class Cooker:
                     deps = layer_dependencies(override)
                 except DataError as exc:
                     raise exc.with_context(node=name, field="override") from None
-                self._override_digests[name] = digest_tree(deps)
+                with using_digest_store(self._digests):
+                    self._override_digests[name] = digest_tree(deps)
         return self._override_digests[name]
 
     def is_cached(self, name: str) -> bool:
