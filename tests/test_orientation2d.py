@@ -13,9 +13,12 @@ from hairgraph.hair.orientation2d import (
     double_angle,
     filter_angles,
     gabor_kernel,
+    interpolate_double_angle,
     orientation_map,
     orientation_to_rgb,
+    sample_directions,
     sample_orientation,
+    sample_segment_directions,
 )
 
 BIN_DEG = 180.0 / 32
@@ -305,3 +308,107 @@ def test_orientation_to_rgb_hue_and_value():
     np.testing.assert_array_equal(rgb[0, 1], [0, 255, 0])  # θ = 60°: green
     np.testing.assert_array_equal(rgb[0, 2], [0, 0, 255])  # θ = 120°: blue
     np.testing.assert_array_equal(rgb[0, 3], [0, 0, 0])  # zero confidence: black
+
+
+# ----------------------------------------------------------------------------------------------
+# The compiled sampler: cv2.remap's interpolation, directions without angles
+# ----------------------------------------------------------------------------------------------
+
+
+def _awkward_points(h: int, w: int, n: int, seed: int) -> np.ndarray:
+    """(n, 2) float32 points over and around an h×w image: 1/64-px ties (cv2 rounds 32·u half
+    to even), pixel centres, points 0–3 px outside, NaN, ±inf and huge coordinates."""
+    rng = np.random.default_rng(seed)
+    uv = np.stack([rng.uniform(-3, w + 2, n), rng.uniform(-3, h + 2, n)], axis=-1)
+    uv[: n // 8] = np.round(uv[: n // 8] * 64) / 64
+    uv[n // 8 : n // 4] = np.round(uv[n // 8 : n // 4])
+    uv[-6:] = [[np.nan, 1.0], [1.0, np.nan], [np.inf, 1.0], [1.0, -np.inf], [1e9, 2.0],
+               [-1e9, -1e9]]
+    return uv.astype(np.float32)
+
+
+def _map_with_holes(h: int, w: int, seed: int) -> np.ndarray:
+    """Random double-angle map with a fifth of its pixels at zero confidence."""
+    theta, conf = _random_map(h, w, seed)
+    conf[np.random.default_rng(seed + 1).random((h, w)) < 0.2] = 0.0
+    return double_angle(theta, conf)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_interpolate_double_angle_is_cv2_remap_bit_for_bit(seed):
+    dmap = _map_with_holes(37, 53, seed)
+    uv = _awkward_points(37, 53, 400 * 50, seed)
+    grid_u, grid_v = (np.ascontiguousarray(uv[:, k].reshape(400, 50)) for k in (0, 1))
+    ref = cv2.remap(dmap, grid_u, grid_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                    borderValue=0).reshape(-1, 2)
+    np.testing.assert_array_equal(interpolate_double_angle(dmap, uv), ref)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_sample_directions_agree_with_sample_orientation(seed):
+    dmap = _map_with_holes(37, 53, seed)
+    uv = _awkward_points(37, 53, 20_000, seed)
+    theta, conf = sample_orientation(dmap, uv)
+    m, c = sample_directions(dmap, uv)
+    assert m.shape == (20_000, 2) and m.dtype == np.float32 and c.dtype == np.float32
+    np.testing.assert_allclose(c, conf, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(np.hypot(m[:, 0], m[:, 1]), 1.0, atol=1e-6)
+    assert (m[:, 1] >= 0).all()  # θ ∈ [0, π)
+    line = angle_error(np.arctan2(m[:, 1].astype(np.float64), m[:, 0]), theta.astype(np.float64))
+    assert line.max() < 1e-5
+    zero = conf == 0  # outside, on zero-confidence pixels, NaN: θ = atan2(±0, ±0)/2
+    assert zero.sum() > 1000
+    upright = theta[zero] == np.float32(np.pi / 2)  # D = (−0, ±0)
+    assert upright.any() and (upright | (theta[zero] == 0)).all()
+    np.testing.assert_array_equal(m[zero], np.where(upright[:, None], [0.0, 1.0], [1.0, 0.0]))
+
+
+@pytest.mark.parametrize("degrees", [0.0, 1e-4, 30.0, 45.0, 89.99, 90.0, 90.01, 135.0, 179.9999])
+def test_sample_directions_on_a_constant_map(degrees):
+    t = np.radians(degrees)
+    dmap = double_angle(np.full((6, 7), t), np.full((6, 7), 0.8))
+    uv = np.array([[3.0, 2.0], [0.3, 4.7], [5.99, 0.01], [-0.5, 2.0], [6.5, 5.5], [-1.0, 2.0]])
+    m, c = sample_directions(dmap, uv)
+    truth = np.array([np.cos(t), np.sin(t)])
+    np.testing.assert_allclose(m[:5], [truth] * 5, atol=2e-7)  # same line, and sin θ >= 0
+    np.testing.assert_allclose(c, [0.8, 0.8, 0.8, 0.4, 0.2, 0.0], atol=1e-6)  # fades outside
+    np.testing.assert_array_equal(m[5], [1.0, 0.0])
+
+
+def test_sample_directions_of_interpolated_angles_by_hand():
+    # D of 0°, 90° and 45° (exact: double_angle's float32 sin 2θ is not): 0° and 90° cancel
+    # halfway (0° before, 90° after); 90° and 45° give 67.5°.
+    dmap = np.array([[[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]]], np.float32)
+    m, c = sample_directions(dmap, [[0.25, 0.0], [0.5, 0.0], [0.75, 0.0], [1.5, 0.0]])
+    np.testing.assert_allclose(c, [0.5, 0.0, 0.5, np.sqrt(0.5)], atol=1e-6)
+    half = np.radians([0.0, 0.0, 90.0, 67.5])
+    np.testing.assert_allclose(m, np.stack([np.cos(half), np.sin(half)], -1), atol=1e-7)
+
+
+def test_sample_directions_of_an_analytic_angle_field():
+    # At pixel centres the sample is the map itself: a swirl's tangent lines, c = 1.
+    v, u = np.mgrid[0:48, 0:64].astype(np.float64)
+    theta = np.mod(np.arctan2(v - 20.3, u - 30.7) + np.pi / 2, np.pi)
+    dmap = double_angle(theta, np.ones_like(theta))
+    m, c = sample_directions(dmap, np.stack([u.ravel(), v.ravel()], -1))
+    np.testing.assert_allclose(c, 1.0, atol=1e-6)
+    truth = np.stack([np.cos(theta.ravel()), np.sin(theta.ravel())], -1)
+    np.testing.assert_allclose(m, truth, atol=1e-6)
+
+
+def test_sample_segment_directions_is_sample_directions_at_the_midpoints():
+    dmap = _map_with_holes(37, 53, 4)
+    rng = np.random.default_rng(4)
+    points = np.cumsum(rng.normal(0, 1.5, (12, 30, 2)), axis=0) + [26.0, 18.0]  # (n, S, 2)
+    start, k = 7, 19
+    m, conf = np.empty((2, 11, k), np.float32), np.empty((11, k), np.float32)
+    sample_segment_directions(dmap, points, m, conf, start)
+    span = points[:, start : start + k]
+    mid = (span[:-1] + 0.5 * (span[1:] - span[:-1])).astype(np.float32)
+    ref_m, ref_c = sample_directions(dmap, mid.reshape(-1, 2))
+    np.testing.assert_array_equal(conf.ravel(), ref_c)
+    np.testing.assert_array_equal(np.moveaxis(m, 0, -1).reshape(-1, 2), ref_m)
+    with pytest.raises(ValueError, match=r"12 \+ K <= 30"):
+        sample_segment_directions(dmap, points, m, conf, 12)
+    with pytest.raises(ValueError, match="dmap"):
+        sample_segment_directions(dmap.astype(np.float64), points, m, conf)

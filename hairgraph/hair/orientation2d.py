@@ -19,13 +19,14 @@ are at integer coordinates.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 import scipy.fft as sfft
+from numba import njit
 
-_REMAP_MAX = 32767  # cv2.remap needs every map dimension below SHRT_MAX
 _WORKERS = 2
 _SPECTRUM_CACHE_BYTES = 400 * 2**20  # keep the K filter spectra across passes below this size
 
@@ -329,8 +330,45 @@ def diffuse_low_confidence(
     return out_theta, out_conf
 
 
+def _check_sampling(name: str, dmap: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(dmap, uv) as the samplers need them: C-contiguous float32 (H, W, 2) and (N, 2)."""
+    dmap = np.ascontiguousarray(dmap, dtype=np.float32)
+    if dmap.ndim != 3 or dmap.shape[2] != 2:
+        raise ValueError(f"{name}: dmap must be (H, W, 2), got {dmap.shape}")
+    uv = np.ascontiguousarray(uv, dtype=np.float32)
+    if uv.ndim != 2 or uv.shape[1] != 2:
+        raise ValueError(f"{name}: uv must be (N, 2), got {uv.shape}")
+    return dmap, uv
+
+
+def interpolate_double_angle(dmap: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """D bilinearly interpolated at pixel positions, exactly as cv2.remap gives it (§6.5).
+
+    ``cv2.remap(dmap, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+    borderValue=0)`` of a 2-channel float32 map rounds each coordinate to 1/32 px (half to
+    even) and weighs the four neighbours with float32 tabulated weights, neighbours outside
+    the image counting as 0 (so samples blend toward 0 within 1 px of the border and are 0
+    beyond; NaN positions give 0). This compiled gather does the same point by point (no
+    query grid, no limit on the number of points) and is the one interpolation behind
+    :func:`sample_orientation`, :func:`sample_directions` and
+    :func:`sample_segment_directions`.
+
+    Parameters
+    ----------
+    dmap : (H, W, 2) float, D = conf·(cos 2θ, sin 2θ); uv : (N, 2) float, px.
+
+    Returns
+    -------
+    (N, 2) float32.
+    """
+    dmap, uv = _check_sampling("interpolate_double_angle", dmap, uv)
+    out = np.empty(uv.shape, np.float32)
+    _interpolate(dmap, uv, out)
+    return out
+
+
 def sample_orientation(dmap: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Bilinearly sample a double-angle map at pixel positions (§6.5).
+    """Bilinearly sample a double-angle map at pixel positions (§6.5), as an angle.
 
     Parameters
     ----------
@@ -339,34 +377,193 @@ def sample_orientation(dmap: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np
 
     Returns
     -------
-    theta : (N,) float32 in [0, π); conf : (N,) float32 = ‖D‖ at the sample. Samples outside
-    the image blend toward 0 (conf → 0). cv2.remap quantises sub-pixel offsets to 1/32 px.
+    theta : (N,) float32 in [0, π), atan2(D_v, D_u)/2 as :func:`from_double_angle` gives it
+    (also where D = 0: 0, or π/2 for D = (−0, ±0)); conf : (N,) float32 = ‖D‖ at the sample.
+    D is :func:`interpolate_double_angle`'s (cv2.remap's bilinear lookup: sub-pixel offsets
+    quantised to 1/32 px, samples outside the image blend toward 0, conf → 0).
+    :func:`sample_directions` gives the unit direction instead of θ.
     """
-    dmap = np.ascontiguousarray(dmap, dtype=np.float32)
-    if dmap.ndim != 3 or dmap.shape[2] != 2:
-        raise ValueError(f"sample_orientation: dmap must be (H, W, 2), got {dmap.shape}")
-    uv = np.asarray(uv, dtype=np.float32)
-    if uv.ndim != 2 or uv.shape[1] != 2:
-        raise ValueError(f"sample_orientation: uv must be (N, 2), got {uv.shape}")
-    n = uv.shape[0]
-    if n == 0:
-        return np.zeros(0, np.float32), np.zeros(0, np.float32)
-    cols = min(n, _REMAP_MAX - 1)
-    rows = -(-n // cols)
-    if rows >= _REMAP_MAX:
-        raise ValueError(f"sample_orientation: too many points ({n})")
-    grid = np.full((rows * cols, 2), -10.0, dtype=np.float32)
-    grid[:n] = uv
-    grid = grid.reshape(rows, cols, 2)
-    sampled = cv2.remap(
-        dmap,
-        np.ascontiguousarray(grid[..., 0]),
-        np.ascontiguousarray(grid[..., 1]),
-        cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_CONSTANT,
-        borderValue=0,
-    )
-    return from_double_angle(sampled.reshape(-1, 2)[:n])
+    dmap, uv = _check_sampling("sample_orientation", dmap, uv)
+    theta = np.empty(uv.shape[0], np.float32)
+    conf = np.empty(uv.shape[0], np.float32)
+    _sample_angles(dmap, uv, theta, conf)
+    return theta, conf
+
+
+def sample_directions(dmap: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bilinearly sample a double-angle map at pixel positions (§6.5), as unit directions.
+
+    The lookup of :func:`sample_orientation` (one interpolation, two outputs) without any
+    angle: D interpolated at uv gives c = ‖D‖ and the half angle m̂ = (cos θ, sin θ) as
+    (D_v, c − D_u) = 2c sin θ (cos θ, sin θ) over its norm (computed in float64 from float32
+    D: < 1e-7 rad off; θ ∈ [0, π), so sin θ >= 0).
+
+    Parameters
+    ----------
+    dmap : (H, W, 2) float, D = conf·(cos 2θ, sin 2θ) (see :func:`double_angle`).
+    uv : (N, 2) float, pixel coordinates (u right, v down, centres at integers).
+
+    Returns
+    -------
+    m : (N, 2) float32 unit vectors (cos θ, sin θ) of :func:`sample_orientation`'s θ (also
+    where D = 0: θ = atan2(±0, ±0)/2); conf : (N,) float32 = ‖D‖, :func:`sample_orientation`'s.
+    """
+    dmap, uv = _check_sampling("sample_directions", dmap, uv)
+    m = np.empty(uv.shape, np.float32)
+    conf = np.empty(uv.shape[0], np.float32)
+    _sample_directions(dmap, uv, m, conf)
+    return m, conf
+
+
+def sample_segment_directions(
+    dmap: np.ndarray, points: np.ndarray, m: np.ndarray, conf: np.ndarray, start: int = 0
+) -> None:
+    """:func:`sample_directions` at the segment midpoints of many polylines, into buffers.
+
+    The map lookup of Deform2D's iterations (§7.3): the midpoints are not stored, the
+    buffers are the caller's (reused, and small enough for a range of polylines to stay in
+    cache for the caller's next pass), and the kernel releases the GIL (threads may sample
+    disjoint ranges at once).
+
+    Parameters
+    ----------
+    dmap : (H, W, 2) float32, C-contiguous, D = conf·(cos 2θ, sin 2θ).
+    points : (n, S, 2) float, C-contiguous, px: sample i of polyline j is ``points[i, j]``
+        (n >= 2).
+    m : (2, n − 1, K) float32, C-contiguous, out: for polyline ``start + k``, (m[0, i, k],
+        m[1, i, k]) is :func:`sample_directions`'s m̂ at the midpoint of its segment i,
+        float32(points[i] + (points[i + 1] − points[i]) / 2).
+    conf : (n − 1, K) float32, C-contiguous, out: ‖D‖ there.
+    start : the first of the K polylines sampled (start + K <= S).
+    """
+    n, s = points.shape[:2]
+    k = conf.shape[-1]
+    if (dmap.dtype != np.float32 or dmap.ndim != 3 or dmap.shape[2] != 2
+            or not dmap.flags.c_contiguous):
+        raise ValueError("sample_segment_directions: dmap must be C-contiguous float32 "
+                         f"(H, W, 2), got {dmap.dtype} {dmap.shape}")
+    if points.ndim != 3 or points.shape[2] != 2 or n < 2 or not points.flags.c_contiguous:
+        raise ValueError("sample_segment_directions: points must be C-contiguous "
+                         f"(n >= 2, S, 2), got {points.shape}")
+    if m.shape != (2, n - 1, k) or conf.shape != (n - 1, k) or not 0 <= start <= s - k:
+        raise ValueError(f"sample_segment_directions: m and conf must be (2, {n - 1}, K) and "
+                         f"({n - 1}, K) with {start} + K <= {s}, got {m.shape} and "
+                         f"{conf.shape}")
+    _segment_directions(dmap, points, m, conf, start)
+
+
+_TAB = np.float32(32.0)  # cv2's INTER_TAB_SIZE: sub-pixel positions per pixel
+_INV_TAB = np.float32(1.0 / 32.0)
+_FAR = np.float32(2.0**30)  # |32 u| beyond this is far outside any image (and fits int64)
+_ROW = 256  # points per pass of the compiled samplers: gather a row, then convert it
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _lookup(dmap, u, v):  # pragma: no cover - compiled
+    """(D_u, D_v) float32 of ``dmap`` (H, W, 2) float32 at float32 (u, v), as cv2.remap."""
+    fu, fv = np.rint(u * _TAB), np.rint(v * _TAB)
+    if not (abs(fu) < _FAR and abs(fv) < _FAR):  # also NaN
+        return np.float32(0.0), np.float32(0.0)
+    iu, iv = np.int64(fu), np.int64(fv)
+    x, y = iu >> 5, iv >> 5
+    h, w = dmap.shape[0], dmap.shape[1]
+    if x >= w or y >= h or x < -1 or y < -1:
+        return np.float32(0.0), np.float32(0.0)
+    ax, ay = np.float32(iu & 31) * _INV_TAB, np.float32(iv & 31) * _INV_TAB
+    bx, by = np.float32(1.0) - ax, np.float32(1.0) - ay
+    w00, w01, w10, w11 = by * bx, by * ax, ay * bx, ay * ax
+    if 0 <= x < w - 1 and 0 <= y < h - 1:
+        du = ((dmap[y, x, 0] * w00 + dmap[y, x + 1, 0] * w01) + dmap[y + 1, x, 0] * w10
+              ) + dmap[y + 1, x + 1, 0] * w11
+        dv = ((dmap[y, x, 1] * w00 + dmap[y, x + 1, 1] * w01) + dmap[y + 1, x, 1] * w10
+              ) + dmap[y + 1, x + 1, 1] * w11
+        return du, dv
+    return _lookup_border(dmap, x, y, (w00, w01, w10, w11))
+
+
+@njit(cache=True, nogil=True)
+def _lookup_border(dmap, x, y, weights):  # pragma: no cover - compiled
+    """:func:`_lookup` for a 2×2 neighbourhood that leaves the image (outside counts 0)."""
+    h, w = dmap.shape[0], dmap.shape[1]
+    du, dv = np.float32(0.0), np.float32(0.0)
+    for k in range(4):
+        yy, xx = y + k // 2, x + k % 2
+        if 0 <= xx < w and 0 <= yy < h:
+            du += dmap[yy, xx, 0] * weights[k]
+            dv += dmap[yy, xx, 1] * weights[k]
+    return du, dv
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _half_angle(du, dv):  # pragma: no cover - compiled
+    """(cos θ, sin θ, c) of D = c (cos 2θ, sin 2θ) with θ ∈ [0, π), without an angle.
+
+    (D_v, c − D_u) = 2c sin θ (cos θ, sin θ) with sin θ >= 0, so m̂ is that vector over its
+    norm. In float64 from float32 D the cancellation in c − D_u costs < 1e-7 rad. Where the
+    vector vanishes (θ = 0 exactly, or D = 0) m̂ is that of atan2's θ: (0, 1) for
+    D = (−0, ±0) (atan2(±0, −0) = ±π), else (1, 0). Two square roots, one division, selects
+    and no branch."""
+    u, v = np.float64(du), np.float64(dv)
+    c = np.sqrt(u * u + v * v)
+    w = c - u
+    n2 = v * v + w * w
+    r = 1.0 / np.sqrt(max(n2, 1e-300))
+    flat = 0.0 if math.copysign(1.0, u) < 0.0 else 1.0
+    cs = v * r if n2 > 0.0 else flat
+    sn = w * r if n2 > 0.0 else 1.0 - flat
+    return cs, sn, c
+
+
+@njit(cache=True, nogil=True)
+def _interpolate(dmap, uv, out):  # pragma: no cover - compiled
+    for k in range(uv.shape[0]):
+        out[k, 0], out[k, 1] = _lookup(dmap, uv[k, 0], uv[k, 1])
+
+
+@njit(cache=True, nogil=True)
+def _sample_angles(dmap, uv, theta, conf):  # pragma: no cover - compiled
+    """θ = atan2(D_v, D_u)/2 in [0, π) and ‖D‖ (float32, as :func:`from_double_angle`); a
+    row of gathers (D_v kept in ``theta``), then the row's angles."""
+    pi = np.float32(np.pi)
+    for k0 in range(0, uv.shape[0], _ROW):
+        k1 = min(uv.shape[0], k0 + _ROW)
+        for k in range(k0, k1):
+            conf[k], theta[k] = _lookup(dmap, uv[k, 0], uv[k, 1])
+        for k in range(k0, k1):
+            du, dv = conf[k], theta[k]
+            t = np.float32(0.5) * np.arctan2(dv, du)
+            if t < 0.0:
+                t += pi
+            theta[k] = t if t < pi else np.float32(0.0)
+            conf[k] = np.sqrt(np.float64(du) * du + np.float64(dv) * dv)
+
+
+@njit(cache=True, nogil=True)
+def _sample_directions(dmap, uv, m, conf):  # pragma: no cover - compiled
+    """A row of gathers into ``m``, then the row's half angles in place (the gathers wait
+    on memory, the square roots on the divider: apart, each loop keeps more in flight)."""
+    for k0 in range(0, uv.shape[0], _ROW):
+        k1 = min(uv.shape[0], k0 + _ROW)
+        for k in range(k0, k1):
+            m[k, 0], m[k, 1] = _lookup(dmap, uv[k, 0], uv[k, 1])
+        for k in range(k0, k1):
+            m[k, 0], m[k, 1], conf[k] = _half_angle(m[k, 0], m[k, 1])
+
+
+@njit(cache=True, nogil=True)
+def _segment_directions(dmap, p, m, conf, j0):  # pragma: no cover - compiled
+    """:func:`sample_segment_directions`, one segment index at a time: the row's gathers
+    into a buffer, then its half angles (a loop the compiler vectorises)."""
+    k = conf.shape[1]
+    du, dv = np.empty(k, np.float32), np.empty(k, np.float32)
+    for i in range(p.shape[0] - 1):
+        for j in range(k):
+            a, b = p[i, j0 + j], p[i + 1, j0 + j]
+            du[j], dv[j] = _lookup(dmap, np.float32(a[0] + 0.5 * (b[0] - a[0])),
+                                   np.float32(a[1] + 0.5 * (b[1] - a[1])))
+        cs, sn, c = m[0, i], m[1, i], conf[i]
+        for j in range(k):
+            cs[j], sn[j], c[j] = _half_angle(du[j], dv[j])
 
 
 def orientation_to_rgb(theta: np.ndarray, conf: np.ndarray) -> np.ndarray:
