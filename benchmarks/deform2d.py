@@ -1,16 +1,20 @@
 """Time Deform2D (paper Eq. 6, ALGORITHMS §7) at the paper's size on synthetic data.
 
 Plain script: ``.venv/bin/python benchmarks/deform2d.py [--strands 10000] [--samples 100]
-[--iterations 100] [--size 1024]``. On a swirl map of ``size``² px (confidence 1 inside a
-disc, 0 outside) it deforms ``strands`` wavy strands of ``samples`` samples, about 150 px
-long, that start along the flow at their root. It prints:
+[--iterations 100] [--size 1024] [--solvers cholesky ...]``. On a swirl map of ``size``² px
+(confidence 1 inside a disc, 0 outside) it deforms ``strands`` wavy strands of ``samples``
+samples, about 150 px long, that start along the flow at their root. It prints:
 
 * the total wall time of :func:`deform_strands` (project, 100 iterations, lift) for each
-  solver, the time per iteration and the CPU time of all threads (OpenCV and BLAS use both
-  cores; on a shared machine the wall time grows with the load); targets: ALGORITHMS §0.4
-  3–6 s in all, issue 9 <= 3 s;
-* one iteration split into its parts: the map lookup (``sample_orientation``: cv2.remap and
-  the conversion of the double angle to θ), cos/sin, the right-hand side, the solve;
+  solver on the default threads (2) and for the default solver on 1 thread, the time per
+  iteration, the CPU time of all threads and the load average (on a shared machine the wall
+  time grows with the load; the CPU time much less); targets: ALGORITHMS §0.4 3–6 s in all,
+  issue 9 <= 3 s;
+* one iteration split into its parts (:class:`deform2d._Flow`'s two compiled passes per chunk
+  of strands: the map lookup at the segment midpoints, ``sample_segment_directions``; then δ,
+  the right-hand side and the banded solve), whole iterations on 1 and 2 threads, and for
+  reference the old lookup's cv2.remap and ``sample_orientation`` (θ by arctan2); wall and
+  CPU ms;
 * the peak memory (tracemalloc: numpy and OpenCV arrays; and the process's max RSS);
 * the mean orientation error (deg) before and after, on the swirl and on a constant map.
 """
@@ -22,23 +26,28 @@ import os
 import resource
 import time
 import tracemalloc
+from concurrent.futures import ThreadPoolExecutor
 
 import cv2
 import numpy as np
 
 from hairgraph.hair.camera import WeakPerspectiveCamera, camera_rotation
 from hairgraph.hair.deform2d import (
-    _BLOCK,
+    _CHUNK,
+    _THREADS,
     SOLVERS,
-    FixedRootSystem,
-    _assemble_rhs,
-    _segments,
+    _Flow,
+    _targets_and_solve,
     deform_projected,
     deform_strands,
-    map_directions,
     mean_orientation_error,
 )
-from hairgraph.hair.orientation2d import double_angle, sample_orientation
+from hairgraph.hair.orientation2d import (
+    double_angle,
+    interpolate_double_angle,
+    sample_orientation,
+    sample_segment_directions,
+)
 
 
 def swirl_map(size: int) -> np.ndarray:
@@ -73,44 +82,63 @@ def camera_for(size: int) -> WeakPerspectiveCamera:
                                  size, size)
 
 
-def timed(fn, repeat: int = 1) -> float:
-    """Best wall time of ``repeat`` calls, seconds."""
-    best = np.inf
+def timed(fn, repeat: int = 1) -> tuple[float, float]:
+    """Best wall time and best CPU time (all threads) of ``repeat`` calls, seconds."""
+    wall = cpu = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        wall = min(wall, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    return wall, cpu
 
 
-def iteration_parts(uv: np.ndarray, dmap: np.ndarray, repeat: int = 5) -> dict[str, float]:
-    """Wall time (ms, best of ``repeat``) of each part of one iteration on strands ``uv``."""
-    p = uv.transpose(1, 0, 2).copy()
-    n, s = p.shape[:2]
-    mid = (0.5 * (p[:-1] + p[1:])).astype(np.float32)
-    query = mid.reshape(-1, 2)
-    grid = np.full((-(-query.shape[0] // 32766) * 32766, 2), -10.0, np.float32)
-    grid[: query.shape[0]] = query
-    grid = grid.reshape(-1, 32766, 2)
-    gu, gv = np.ascontiguousarray(grid[..., 0]), np.ascontiguousarray(grid[..., 1])
-    theta, conf = sample_orientation(dmap, query)
-    m, conf = map_directions(dmap, mid)
-    delta, rhs = np.empty(s), np.empty((n - 1, s, 2))
-    _segments(p, mid, delta, _BLOCK)
-    system = FixedRootSystem(n, 10.0, 10.0, "cholesky")
-    cos2 = float(np.cos(np.radians(75.0)) ** 2)
-    parts = {
-        "midpoints and delta": lambda: _segments(p, mid, delta, _BLOCK),
-        "sample_orientation": lambda: sample_orientation(dmap, query),
-        "  of which cv2.remap": lambda: cv2.remap(dmap, gu, gv, cv2.INTER_LINEAR,
-                                                  borderMode=cv2.BORDER_CONSTANT,
-                                                  borderValue=0),
-        "cos, sin": lambda: (np.cos(theta), np.sin(theta)),
-        "right-hand side": lambda: _assemble_rhs(p, p, m, conf, delta, 10.0, cos2, rhs, _BLOCK),
-        "solve (cholesky)": lambda: system.solve(rhs.reshape(n - 1, 2 * s), out=rhs.reshape(
-            n - 1, 2 * s)),
-    }
-    return {name: 1e3 * timed(fn, repeat) for name, fn in parts.items()}
+def iteration_parts(uv: np.ndarray, dmap: np.ndarray,
+                    repeat: int = 5) -> dict[str, tuple[float, float]]:
+    """Wall and CPU time (ms, best of ``repeat``) of each part of one iteration on ``uv``.
+
+    The parts run over all strands a chunk at a time, as :class:`_Flow` does, on one thread;
+    then whole iterations on one thread and on the default threads. The old lookup (cv2.remap
+    of the midpoints, then θ by arctan2) is timed for reference.
+    """
+    flow = _Flow(uv, dmap, 10.0, 10.0, "iteration", 75.0, "cholesky", _THREADS)
+    p, n, s = flow.p, flow.p.shape[0], flow.p.shape[1]
+    system = flow.system
+    mid = (p[:-1] + 0.5 * (p[1:] - p[:-1])).astype(np.float32).reshape(-1, 2)
+    rows = -(-mid.shape[0] // 32766)
+    grid = np.full((rows * 32766, 2), -10.0, np.float32)
+    grid[: mid.shape[0]] = mid
+    gu = np.ascontiguousarray(grid[:, 0].reshape(rows, 32766))
+    gv = np.ascontiguousarray(grid[:, 1].reshape(rows, 32766))
+    share = flow.shares[0]
+    chunks = [(j, min(s, j + _CHUNK) - j) for j in range(0, s, _CHUNK)]
+
+    def lookup():
+        for j0, k in chunks:
+            m, conf = share.views(k, n)[:2]
+            sample_segment_directions(flow.dmap, p, m, conf, j0)
+
+    def targets_and_solve():
+        for j0, k in chunks:
+            m, conf, delta, rhs, targets = share.views(k, n)
+            _targets_and_solve(p, p, m, conf, delta, 10.0, flow.cos2_max, system.coupling,
+                               system._factor, system._inv_diag, rhs, targets, j0, True)
+
+    lookup()
+    with ThreadPoolExecutor(len(flow.shares)) as pool:
+        parts = {
+            "map lookup (midpoints, gather, half angle)": lookup,
+            "  of which the gather alone": lambda: interpolate_double_angle(flow.dmap, mid),
+            "delta, right-hand side, solve": targets_and_solve,
+            "one iteration, 1 thread": lambda: flow.step(None),
+            f"one iteration, {len(flow.shares)} threads": lambda: flow.step(pool),
+            "reference: cv2.remap of the midpoints": lambda: cv2.remap(
+                flow.dmap, gu, gv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                borderValue=0),
+            "reference: theta by arctan2 (sample_orientation)":
+                lambda: sample_orientation(flow.dmap, mid),
+        }
+        return {name: tuple(1e3 * t for t in timed(fn, repeat)) for name, fn in parts.items()}
 
 
 def peak_memory(fn) -> float:
@@ -128,6 +156,7 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=100)
     ap.add_argument("--iterations", type=int, default=100)
     ap.add_argument("--size", type=int, default=1024)
+    ap.add_argument("--solvers", nargs="+", choices=SOLVERS, default=list(SOLVERS))
     args = ap.parse_args()
     size, iters = args.size, args.iterations
     dmap = swirl_map(size)
@@ -139,15 +168,17 @@ def main() -> None:
     deform_projected(uv[:50], dmap, iterations=2)  # warm-up: load the compiled kernels
     print(f"Deform2D: {args.strands:,} strands x {args.samples} samples, {iters} iterations, "
           f"{size}x{size} map, alpha1 = alpha2 = 10 (load average {os.getloadavg()[0]:.1f})")
-    for solver in SOLVERS:
-        c0 = time.process_time()
-        t = timed(lambda s=solver: deform_strands(points, camera, dmap, movable,
-                                                  iterations=iters, solver=s))
-        print(f"  deform_strands, solver {solver:8s}: {t:6.2f} s total, "
-              f"{1e3 * t / iters:6.1f} ms per iteration (CPU {time.process_time() - c0:.2f} s)")
-    print("  one iteration, by part (ms, best of 5):")
-    for name, ms in iteration_parts(uv, dmap).items():
-        print(f"    {name:26s} {ms:7.1f}")
+    runs = [(solver, _THREADS) for solver in args.solvers]
+    runs += [("cholesky", 1)] if "cholesky" in args.solvers and _THREADS > 1 else []
+    for solver, threads in runs:
+        wall, cpu = timed(lambda s=solver, t=threads: deform_strands(
+            points, camera, dmap, movable, iterations=iters, solver=s, threads=t))
+        print(f"  deform_strands, solver {solver:8s}, {threads} thread(s): {wall:6.2f} s total, "
+              f"{1e3 * wall / iters:6.1f} ms per iteration (CPU {cpu:.2f} s; load now "
+              f"{os.getloadavg()[0]:.1f})")
+    print("  one iteration, by part (ms, best of 5; wall, CPU of all threads):")
+    for name, (wall, cpu) in iteration_parts(uv, dmap).items():
+        print(f"    {name:50s} {wall:7.1f} {cpu:7.1f}")
     mb = peak_memory(lambda: deform_strands(points, camera, dmap, movable, iterations=3))
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"  peak traced memory of deform_strands: {mb:.0f} MB (inputs excluded); "

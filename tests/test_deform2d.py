@@ -13,6 +13,7 @@ from hairgraph.hair.deform2d import (
     deform_strands,
     map_directions,
     mean_orientation_error,
+    spatial_order,
     system_matrix,
 )
 from hairgraph.hair.orientation2d import double_angle, sample_orientation
@@ -145,6 +146,38 @@ def test_the_batched_solve_equals_per_strand_solves(solver):
     for s in range(len(strands)):
         np.testing.assert_allclose(batched[s], reference_flow(strands[s], dmap, 20, 10.0, 4.0,
                                                               "iteration"), atol=1e-4)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_threads_chunks_and_strand_order_do_not_change_the_result(solver):
+    # 700 strands: several chunks of strands per thread, the last ones partial.
+    rng = np.random.default_rng(8)
+    strands = np.stack([straight(rng.uniform(40, 210, 2), rng.uniform(0, 2 * np.pi), 16, 2.0)
+                        + rng.normal(0, 0.3, (16, 2)) for _ in range(700)])
+    one = deform_projected(strands, swirl_map(), iterations=5, solver=solver, threads=1)
+    two = deform_projected(strands, swirl_map(), iterations=5, solver=solver, threads=2)
+    perm = rng.permutation(len(strands))
+    shuffled = deform_projected(strands[perm], swirl_map(), iterations=5, solver=solver)
+    assert np.abs(one - strands).max() > 0.1  # they moved
+    if solver == "cholesky":  # compiled per column: bit for bit
+        np.testing.assert_array_equal(two, one)
+        np.testing.assert_array_equal(shuffled, one[perm])
+    else:  # BLAS / LAPACK may round differently by column position
+        np.testing.assert_allclose(two, one, atol=1e-9)
+        np.testing.assert_allclose(shuffled, one[perm], atol=1e-9)
+    with pytest.raises(ValueError, match="threads"):
+        deform_projected(strands, swirl_map(), threads=0)
+
+
+def test_spatial_order_is_a_permutation_that_keeps_neighbours_near():
+    rng = np.random.default_rng(2)
+    roots = rng.uniform(0, 512, (4000, 2))
+    roots[:3] = [[np.nan, 5.0], [-40.0, 1e9], [600.0, -3.0]]  # off the image: clipped
+    order = spatial_order(roots)
+    np.testing.assert_array_equal(np.sort(order), np.arange(4000))
+    hops = np.linalg.norm(np.diff(np.nan_to_num(roots[order]), axis=0), axis=1)
+    random_hops = np.linalg.norm(np.diff(roots[3:], axis=0), axis=1)
+    assert np.median(hops) < 0.2 * np.median(random_hops)
 
 
 # --------------------------------------------------------------------------------------------

@@ -15,23 +15,33 @@ p̄ is the position at the start of the iteration (``anchor="iteration"``, the d
 
 ∇E = 0 is ``A P = p̄ + α₁ Dᵀ M`` (§7.2): A = I + α₁DᵀD + α₂LᵀL is pentadiagonal, the same for
 u and v and for every strand of n samples, so it is factored once (root eliminated) and every
-iteration solves the right-hand sides of all strands (both coordinates) in one batched call:
-a banded Cholesky substitution vectorised over strands (``solver="cholesky"``, default), a
-dense pre-inverse and one GEMM (``"inverse"``), or LAPACK's banded solve (``"lapack"``).
-Positions are kept as (n, S, 2) so that the midpoints are one (n−1)·S × 2 query for the map
-and the right-hand sides one (n−1) × 2S matrix.
+iteration solves the right-hand sides of all strands (both coordinates) with it: a banded
+Cholesky substitution vectorised over strands (``solver="cholesky"``, default), a dense
+pre-inverse and one GEMM (``"inverse"``), or LAPACK's banded solve (``"lapack"``).
+Positions are kept as (n, S, 2), the strands sorted along a Z-order curve of their roots
+(:func:`spatial_order`), and an iteration goes through them a chunk of ``_CHUNK`` strands
+at a time in two compiled passes: the map lookup at the segment midpoints
+(orientation2d.sample_segment_directions: cv2.remap's interpolation, m̂ by half angles, no
+arctan2), then δ, the right-hand side a row at a time with its forward substitution and the
+backward substitution straight into the positions. The chunk's buffers (about 0.35 MB) are
+allocated once and stay in cache; with the sorted strands the map pixels a chunk reads do
+too. Strands are independent, so two threads take half of them each (``threads``).
 
 The new (u, v) are lifted back to 3D at each sample's camera depth from before the stage
 (§7.5), so depths are unchanged and 3D segment lengths may change; the root keeps its exact
 3D position. Strands that may not move keep their points bit for bit.
 
 Cost per iteration at the paper's size (10,000 strands × 100 samples, 1024² map, 2 shared
-cores, best of 10; ``benchmarks/deform2d.py``): the map lookup ``sample_orientation`` ≈ 95 ms
-(cv2.remap ≈ 21 ms of it, the rest its arctan2/mod conversion of the double angle to θ),
-cos/sin 8 ms, midpoints and δ 3 ms, right-hand side 11 ms, solve 6 ms with the banded
-substitution (GEMM with the pre-inverse 35–50 ms; LAPACK's ``cho_solve_banded`` 13–60 ms).
-The midpoints, δ and the right-hand side are compiled loops (one pass over the samples): the
-same arithmetic in numpy took 65–78 ms, about 25 passes over 4–8 MB temporaries.
+cores; ``benchmarks/deform2d.py``, CPU ms, best of 5, one thread): the map lookup ≈ 20 (its
+gather ≈ 14: 1M bilinear lookups, half of that waiting on memory), δ, right-hand side and
+solve ≈ 14; one iteration ≈ 34 ms of CPU, ≈ 18 ms wall on two threads when the machine is
+quiet. 100 iterations in :func:`deform_strands` take ≈ 4 s of CPU (≈ 0.3 s of it the
+projection and lift); before (cv2.remap on a query grid, θ by arctan2 on strided float32,
+then cos/sin and (n−1, S) temporaries per step) 100 iterations took 12.5 s of CPU, 23 s wall
+at load 3.8, the lookup alone ≈ 93 ms per iteration. Sorting the strands halved the lookup
+(≈ 40 ms in the benchmark's random order, where nearly every lookup misses the cache);
+per-chunk passes and vectorisable row loops took δ, right-hand side and solve from ≈ 23 to
+≈ 14 ms.
 
 Convergence: the proximal term Σ‖p_i − p̄_i‖² makes a rigid turn of a whole strand slow (its
 rate per iteration is about α₁ / (α₁ + n²/3) for n samples), while local turns align within a
@@ -41,7 +51,9 @@ only partly turn a strand that starts across it (tests/test_deform2d.py shows bo
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,12 +61,18 @@ import scipy.linalg as sla
 from numba import njit
 
 from hairgraph.hair.camera import Camera
-from hairgraph.hair.orientation2d import sample_orientation
+from hairgraph.hair.orientation2d import (
+    sample_directions,
+    sample_orientation,
+    sample_segment_directions,
+)
 
 ANCHORS = ("iteration", "initial")
 SOLVERS = ("cholesky", "inverse", "lapack")
 
-_BLOCK = 256  # columns (strands) per block of the compiled loops: a block stays in cache
+_BLOCK = 256  # columns per block of the compiled substitution: a block stays in cache
+_CHUNK = 128  # strands per chunk of an iteration: its rows of p, m, rhs stay in cache
+_THREADS = min(2, os.cpu_count() or 1)  # the machine's 2 cores (ALGORITHMS §0.4)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -199,99 +217,238 @@ def map_directions(dmap: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np
     Returns
     -------
     m : (..., 2) float32 unit vectors (sign arbitrary: θ ∈ [0, π)); conf : (...,) float32,
-    0 outside the image (sample_orientation, §6.5).
+    0 outside the image (orientation2d.sample_directions, §6.5).
     """
     points = np.asarray(points)
-    theta, conf = sample_orientation(dmap, points.reshape(-1, 2))
-    m = np.empty((theta.size, 2), np.float32)
-    np.cos(theta, out=m[:, 0])
-    np.sin(theta, out=m[:, 1])
+    m, conf = sample_directions(dmap, points.reshape(-1, 2))
     return m.reshape(points.shape), conf.reshape(points.shape[:-1])
 
 
-@njit(cache=True, nogil=True)
-def _segments(p, mid, delta, block):  # pragma: no cover - compiled
-    """Midpoints mid (n−1, S, 2) float32 and mean segment lengths δ (S,) of p (n, S, 2),
-    a block of strands at a time."""
-    n, s = p.shape[0], p.shape[1]
-    for b in range((s + block - 1) // block):
-        j0, j1 = b * block, min(s, b * block + block)
-        delta[j0:j1] = 0.0
-        for i in range(n - 1):
-            for j in range(j0, j1):
-                du, dv = p[i + 1, j, 0] - p[i, j, 0], p[i + 1, j, 1] - p[i, j, 1]
-                mid[i, j, 0] = p[i, j, 0] + 0.5 * du
-                mid[i, j, 1] = p[i, j, 1] + 0.5 * dv
-                delta[j] += np.sqrt(du * du + dv * dv)
-        delta[j0:j1] /= n - 1
+# The kernels below index rows taken as views (2K values of a chunk: (u, v) per strand) with
+# range() counters: numba then knows the indices are non-negative and LLVM vectorises the
+# loops (indexing p[i, j0 + j] directly kept them scalar, about twice as slow).
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _rows(p, i, j0, k):  # pragma: no cover - compiled
+    """Row i of the strands j0 : j0 + K of p (n, S, 2) C-contiguous: (2K,) (u, v) pairs."""
+    return p.reshape(p.shape[0], 2 * p.shape[1])[i, 2 * j0 : 2 * (j0 + k)]
 
 
 @njit(cache=True, nogil=True)
-def _rhs_block(p, anchor, m, conf, delta, alpha, cos2_max, rhs, j0, j1):  # pragma: no cover
-    """Strands j0:j1 of :func:`_assemble_rhs`."""
-    n = p.shape[0]
+def _mean_lengths(p, delta, j0):  # pragma: no cover - compiled
+    """delta (K,) ← the mean segment length δ of strands j0 : j0 + K of p (n, S, 2)."""
+    n, k = p.shape[0], delta.shape[0]
+    delta[:] = 0.0
     for i in range(n - 1):
-        for j in range(j0, j1):
-            ou, ov = p[i + 1, j, 0] - p[i, j, 0], p[i + 1, j, 1] - p[i, j, 1]
-            mu, mv = m[i, j, 0], m[i, j, 1]
-            dot = mu * ou + mv * ov
-            c = min(conf[i, j], 1.0)
-            if dot * dot < cos2_max * (ou * ou + ov * ov):
-                c = 0.0  # the map is near-perpendicular to the segment: unreliable
-            w = alpha * c * delta[j] * (1.0 if dot >= 0.0 else -1.0)
-            keep = alpha * (1.0 - c)
-            tu, tv = w * mu + keep * ou, w * mv + keep * ov  # α₁ M_i
-            rhs[i, j, 0] = anchor[i + 1, j, 0] + tu
-            rhs[i, j, 1] = anchor[i + 1, j, 1] + tv
-            if i > 0:
-                rhs[i - 1, j, 0] -= tu
-                rhs[i - 1, j, 1] -= tv
+        a, b = _rows(p, i, j0, k), _rows(p, i + 1, j0, k)
+        for j in range(k):
+            du, dv = b[2 * j] - a[2 * j], b[2 * j + 1] - a[2 * j + 1]
+            delta[j] += np.sqrt(du * du + dv * dv)
+    delta /= n - 1
 
 
 @njit(cache=True, nogil=True)
-def _assemble_rhs(p, anchor, m, conf, delta, alpha, cos2_max, rhs, block):  # pragma: no cover
-    """rhs = p̄[1:] + α₁ (DᵀM)[1:] for every strand, M from §7.3 (module docstring).
+def _targets(p, m, conf, delta, alpha, cos2_max, i, j0, t):  # pragma: no cover - compiled
+    """t (2K,) ← α₁ M_i as (u, v) pairs, segment i's target (§7.3, module docstring) for
+    strands j0 : j0 + K: m (2, n−1, K) float32 the map's m̂ at the midpoints, conf (n−1, K)
+    float32, delta (K,) δ, cos2_max the cos² of the largest angle at which the map is used."""
+    k = delta.shape[0]
+    a, b = _rows(p, i, j0, k), _rows(p, i + 1, j0, k)
+    mu, mv, cc = m[0, i], m[1, i], conf[i]
+    for j in range(k):
+        ou, ov = b[2 * j] - a[2 * j], b[2 * j + 1] - a[2 * j + 1]
+        dot = mu[j] * ou + mv[j] * ov
+        c = min(cc[j], 1.0)
+        if dot * dot < cos2_max * (ou * ou + ov * ov):
+            c = 0.0  # the map is near-perpendicular to the segment: unreliable
+        w = alpha * c * delta[j] * (1.0 if dot >= 0.0 else -1.0)
+        keep = alpha * (1.0 - c)
+        t[2 * j], t[2 * j + 1] = w * mu[j] + keep * ou, w * mv[j] + keep * ov
 
-    p, anchor : (n, S, 2) float64 current positions and p̄; m : (n−1, S, 2) float32 map
-    orientations at the midpoints; conf : (n−1, S) float32; delta : (S,) δ per strand;
-    cos2_max : cos² of the largest angle at which the map is used; rhs : (n−1, S, 2) out.
-    (DᵀM)_i = M_{i−1} − M_i for i = 1..n−2 and M_{n−2} for i = n−1; a block of strands at
-    a time.
+
+@njit(cache=True, nogil=True)
+def _finish_row(p, coupling, factor, inv_d, x, r, j0, solve):  # pragma: no cover - compiled
+    """Row r of the right-hand side x (n−1, 2K) of strands j0 : j0 + K is complete: it loses
+    A[r+1, 0] · p_0 (the fixed root's column of A) and, if ``solve``, takes its step of the
+    forward substitution L y = x (rows < r are done)."""
+    a, width, row = coupling[r], x.shape[1], x[r]
+    if a != 0.0:
+        root = _rows(p, 0, j0, width // 2)
+        for c in range(width):
+            row[c] -= a * root[c]
+    if not solve:
+        return
+    d = inv_d[r]
+    if r == 0:
+        for c in range(width):
+            row[c] *= d
+    elif r == 1:
+        l1, y1 = factor[1, 0], x[0]
+        for c in range(width):
+            row[c] = (row[c] - l1 * y1[c]) * d
+    else:
+        l1, l2, y1, y2 = factor[1, r - 1], factor[2, r - 2], x[r - 1], x[r - 2]
+        for c in range(width):
+            row[c] = (row[c] - l1 * y1[c] - l2 * y2[c]) * d
+
+
+@njit(cache=True, nogil=True)
+def _backward_into(factor, inv_d, y, p, j0):  # pragma: no cover - compiled
+    """p[1:, j0 : j0 + K] ← z solving Lᵀ z = y (y (n−1, 2K), the forward substitution's)."""
+    m, width = y.shape[0], y.shape[1]
+    k = width // 2
+    z, yi, d = _rows(p, m, j0, k), y[m - 1], inv_d[m - 1]
+    for c in range(width):
+        z[c] = yi[c] * d
+    if m > 1:
+        z, z1, yi = _rows(p, m - 1, j0, k), z, y[m - 2]
+        l1, d = factor[1, m - 2], inv_d[m - 2]
+        for c in range(width):
+            z[c] = (yi[c] - l1 * z1[c]) * d
+    for i in range(m - 3, -1, -1):
+        z, z1, z2, yi = _rows(p, i + 1, j0, k), _rows(p, i + 2, j0, k), _rows(p, i + 3, j0, k), y[i]
+        l1, l2, d = factor[1, i], factor[2, i], inv_d[i]
+        for c in range(width):
+            z[c] = (yi[c] - l1 * z1[c] - l2 * z2[c]) * d
+
+
+@njit(cache=True, nogil=True)
+def _targets_and_solve(p, anchor, m, conf, delta, alpha, cos2_max, coupling, factor, inv_d,
+                       rhs, t, j0, solve):  # pragma: no cover - compiled
+    """One iteration of the K strands j0 : j0 + K after the map lookup (m, conf): δ, the
+    right-hand side rhs (n−1, K, 2) = p̄[1:] + α₁ (DᵀM)[1:] − A[1:, 0] p_0 built a row at a
+    time from the targets of two consecutive segments (t (2, 2K) work buffer), each row
+    forward-substituted as soon as it is complete and, if ``solve``, the backward
+    substitution written into ``p[1:, j0 : j0 + K]`` (banded Cholesky, §7.2). Without
+    ``solve`` rhs is left as the right-hand side. (DᵀM)_i = M_{i−1} − M_i for i = 1..n−2
+    and M_{n−2} for i = n−1; m, conf, delta, rhs, t are the chunk's own buffers."""
+    n, k = p.shape[0], delta.shape[0]
+    x = rhs.reshape(n - 1, 2 * k)
+    _mean_lengths(p, delta, j0)
+    prev, cur = t[0], t[1]
+    _targets(p, m, conf, delta, alpha, cos2_max, 0, j0, prev)
+    for i in range(1, n - 1):
+        _targets(p, m, conf, delta, alpha, cos2_max, i, j0, cur)
+        row, bar = x[i - 1], _rows(anchor, i, j0, k)
+        for c in range(2 * k):
+            row[c] = bar[c] + prev[c] - cur[c]
+        _finish_row(p, coupling, factor, inv_d, x, i - 1, j0, solve)
+        prev, cur = cur, prev
+    row, bar = x[n - 2], _rows(anchor, n - 1, j0, k)
+    for c in range(2 * k):
+        row[c] = bar[c] + prev[c]
+    _finish_row(p, coupling, factor, inv_d, x, n - 2, j0, solve)
+    if solve:
+        _backward_into(factor, inv_d, x, p, j0)
+
+
+def _spread_bits(x: np.ndarray) -> np.ndarray:
+    """The 16 low bits of x (uint64) moved to the even bit positions."""
+    x = x & 0xFFFF
+    for shift, mask in ((8, 0x00FF00FF), (4, 0x0F0F0F0F), (2, 0x33333333), (1, 0x55555555)):
+        x = (x | (x << np.uint64(shift))) & np.uint64(mask)
+    return x
+
+
+def spatial_order(points: np.ndarray, cell: float = 4.0) -> np.ndarray:
+    """(S,) int64 permutation of points (S, 2) (px) along a Z-order (Morton) curve of
+    ``cell``-px cells: consecutive indices are near each other in the image.
+
+    Deform2D visits the strands in this order of their roots, so that a chunk of strands
+    covers a compact part of the map and its pixels stay in cache between the strands that
+    cross them (at 10,000 strands × 100 samples on a 1024² map this halves the lookup's
+    time; strands are independent, so the result does not change).
     """
-    s = p.shape[1]
-    for b in range((s + block - 1) // block):
-        _rhs_block(p, anchor, m, conf, delta, alpha, cos2_max, rhs, b * block,
-                   min(s, b * block + block))
+    q = np.clip(np.nan_to_num(np.asarray(points, np.float64) / cell), 0, 65535)
+    q = q.astype(np.uint64)
+    return np.argsort(_spread_bits(q[:, 0]) | (_spread_bits(q[:, 1]) << np.uint64(1)),
+                      kind="stable")
+
+
+class _Share:
+    """Work buffers of one thread: a chunk's map samples, δ, right-hand side and targets."""
+
+    def __init__(self, start: int, stop: int, n: int) -> None:
+        self.start, self.stop = start, stop
+        width = min(_CHUNK, stop - start)
+        self.m = np.empty(2 * (n - 1) * width, np.float32)
+        self.conf = np.empty((n - 1) * width, np.float32)
+        self.delta = np.empty(width)
+        self.rhs = np.empty((n - 1) * width * 2)
+        self.targets = np.empty(2 * width * 2)
+
+    def views(self, k: int, n: int) -> tuple[np.ndarray, ...]:
+        """The buffers shaped for a chunk of k strands (C-contiguous prefixes)."""
+        return (self.m[: 2 * (n - 1) * k].reshape(2, n - 1, k),
+                self.conf[: (n - 1) * k].reshape(n - 1, k), self.delta[:k],
+                self.rhs[: (n - 1) * k * 2].reshape(n - 1, k, 2),
+                self.targets[: 4 * k].reshape(2, 2 * k))
 
 
 class _Flow:
-    """The state of :func:`deform_projected`: positions (n, S, 2), p̄, the factored system and
-    work buffers; :meth:`step` is one iteration."""
+    """The state of :func:`deform_projected`: positions (n, S, 2) in :func:`spatial_order` of
+    the roots, p̄, the factored system and work buffers (allocated once); :meth:`step` is
+    one iteration.
 
-    def __init__(self, uv, alpha_orientation, alpha_curvature, anchor, max_angle_deg, solver):
-        self.p = np.asarray(uv, dtype=np.float64).transpose(1, 0, 2).copy()  # (n, S, 2)
+    An iteration goes through the strands ``_CHUNK`` at a time, each chunk in two compiled
+    passes while its rows are in cache: the map at the segment midpoints
+    (orientation2d.sample_segment_directions), then δ, the right-hand side and the banded
+    Cholesky solve (the other solvers collect the right-hand sides and solve once after the
+    chunks). Strands are independent, so ``threads`` threads take contiguous shares of them
+    (the kernels release the GIL); results do not depend on ``threads``.
+    """
+
+    def __init__(self, uv, dmap, alpha_orientation, alpha_curvature, anchor, max_angle_deg,
+                 solver, threads):
+        uv = np.asarray(uv, dtype=np.float64)
+        if uv.ndim != 3 or uv.shape[2] != 2:
+            raise ValueError(f"deform_projected: uv must be (S, n, 2), got {uv.shape}")
+        if uv.shape[1] < 2:
+            raise ValueError(f"deform_projected: strands need at least 2 samples, got "
+                             f"{uv.shape[1]}")
+        self.order = spatial_order(uv[:, 0])
+        self.p = uv[self.order].transpose(1, 0, 2).copy()  # (n, S, 2)
         n, s = self.p.shape[:2]
-        if n < 2:
-            raise ValueError(f"deform_projected: strands need at least 2 samples, got {n}")
+        self.dmap = np.ascontiguousarray(dmap, dtype=np.float32)
+        if self.dmap.ndim != 3 or self.dmap.shape[2] != 2:
+            raise ValueError(f"deform_projected: dmap must be (H, W, 2), got {self.dmap.shape}")
         self.system = FixedRootSystem(n, alpha_orientation, alpha_curvature, solver)
         self.alpha = float(alpha_orientation)
         self.cos2_max = float(np.cos(np.radians(max_angle_deg)) ** 2)
         self.anchor = self.p.copy() if anchor == "initial" else self.p
-        self.coupled = np.flatnonzero(self.system.coupling)
-        self.shift = self.system.coupling[self.coupled, None, None] * self.p[0][None]
-        self.mid = np.empty((n - 1, s, 2), np.float32)
-        self.delta = np.empty(s)
-        self.rhs = np.empty((n - 1, s, 2))
+        self.rhs = None if solver == "cholesky" else np.empty((n - 1, s, 2))
+        edges = np.linspace(0, s, max(1, min(threads, -(-s // _CHUNK))) + 1).astype(int)
+        self.shares = [_Share(a, b, n) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
-    def step(self, dmap: np.ndarray) -> None:
-        p, n = self.p, self.p.shape[0]
-        _segments(p, self.mid, self.delta, _BLOCK)
-        m, conf = map_directions(dmap, self.mid)
-        _assemble_rhs(p, self.anchor, m, conf, self.delta, self.alpha, self.cos2_max, self.rhs,
-                      _BLOCK)
-        self.rhs[self.coupled] -= self.shift  # the fixed root's column of A
-        k = 2 * p.shape[1]
-        self.system.solve(self.rhs.reshape(n - 1, k), out=p[1:].reshape(n - 1, k))
+    def _chunks(self, share: _Share) -> None:
+        """One iteration of the strands of ``share``, a chunk at a time."""
+        p, system, n = self.p, self.system, self.p.shape[0]
+        for j0 in range(share.start, share.stop, _CHUNK):
+            k = min(share.stop, j0 + _CHUNK) - j0
+            m, conf, delta, rhs, targets = share.views(k, n)
+            sample_segment_directions(self.dmap, p, m, conf, j0)
+            _targets_and_solve(p, self.anchor, m, conf, delta, self.alpha, self.cos2_max,
+                               system.coupling, system._factor, system._inv_diag, rhs,
+                               targets, j0, self.rhs is None)
+            if self.rhs is not None:
+                self.rhs[:, j0 : j0 + k] = rhs
+
+    def step(self, pool: ThreadPoolExecutor | None) -> None:
+        if pool is None or len(self.shares) == 1:
+            for share in self.shares:
+                self._chunks(share)
+        else:
+            list(pool.map(self._chunks, self.shares))
+        if self.rhs is not None:
+            n, k = self.p.shape[0], 2 * self.p.shape[1]
+            self.system.solve(self.rhs.reshape(n - 1, k), out=self.p[1:].reshape(n - 1, k))
+
+    def result(self) -> np.ndarray:
+        """(S, n, 2) float64 positions in the input's strand order."""
+        out = np.empty((self.p.shape[1],) + (self.p.shape[0], 2))
+        out[self.order] = self.p.transpose(1, 0, 2)
+        return out
 
 
 def deform_projected(
@@ -304,6 +461,7 @@ def deform_projected(
     anchor: str = "iteration",
     max_angle_deg: float = 75.0,
     solver: str = "cholesky",
+    threads: int = _THREADS,
     progress: Callable[[float, str], None] | None = None,
 ) -> np.ndarray:
     """Move projected strands toward the map: ``iterations`` minimisations of Eq. 6 (§7).
@@ -319,6 +477,8 @@ def deform_projected(
     max_angle_deg : the map is ignored (c_i = 0) where it is further than this from the
         current segment (§7.3: 75°).
     solver : see :class:`FixedRootSystem`.
+    threads : threads sharing the strands of each iteration (default: 2 cores); the result
+        does not depend on it.
     progress : optional ``progress(fraction, status)``.
 
     Returns
@@ -327,12 +487,16 @@ def deform_projected(
     """
     if anchor not in ANCHORS:
         raise ValueError(f"deform_projected: anchor must be one of {ANCHORS}, got {anchor!r}")
-    flow = _Flow(uv, alpha_orientation, alpha_curvature, anchor, max_angle_deg, solver)
-    for k in range(iterations):
-        flow.step(dmap)
-        if progress is not None and (k + 1) % 10 == 0:
-            progress((k + 1) / iterations, f"iteration {k + 1}/{iterations}")
-    return flow.p.transpose(1, 0, 2).copy()
+    if threads < 1:
+        raise ValueError(f"deform_projected: threads must be >= 1, got {threads}")
+    flow = _Flow(uv, dmap, alpha_orientation, alpha_curvature, anchor, max_angle_deg, solver,
+                 threads)
+    with ThreadPoolExecutor(len(flow.shares)) as pool:
+        for k in range(iterations):
+            flow.step(pool)
+            if progress is not None and (k + 1) % 10 == 0:
+                progress((k + 1) / iterations, f"iteration {k + 1}/{iterations}")
+    return flow.result()
 
 
 # ----------------------------------------------------------------------------------------------
