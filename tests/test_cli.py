@@ -82,7 +82,7 @@ def test_summary_shows_cache_state(tmp_path, capsys):
 def test_nodes_documents_ports_and_params(capsys):
     code, out, _ = run(["nodes"], capsys)
     assert code == 0
-    assert "Resample (version 1)" in out and "ReadStrands (version 1)" in out
+    assert "Resample (version 2)" in out and "ReadStrands (version 1)" in out
     assert "param  samples: int, range [2, 10000], unit points, default 100" in out
     code, out, _ = run(["nodes", "Resample", "--schema"], capsys)
     schema = json.loads(out)

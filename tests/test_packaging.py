@@ -31,7 +31,7 @@ def test_wheel_install_finds_builtin_nodes(tmp_path):
     out = subprocess.run([str(fresh / "bin" / "python"), "-m", "hairgraph.cli", "nodes"],
                          capture_output=True, text=True, cwd=tmp_path)
     assert out.returncode == 0, out.stderr
-    assert "ReadStrands (version 1)" in out.stdout and "Resample (version 1)" in out.stdout
+    assert "ReadStrands (version 1)" in out.stdout and "Resample (version 2)" in out.stdout
     assert f"from: {site}" in out.stdout  # the installed copy, not the source checkout
     assert str(REPO / "nodes") not in out.stdout
     check = subprocess.run([str(fresh / "bin" / "python"), "-m", "hairgraph.cli", "check",
