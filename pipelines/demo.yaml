@@ -6,8 +6,10 @@
 #     a synthetic head has no face for the detector), and the user's strokes loaded from SVG.
 #   - the large-scale structure: per stroke the best example and strand of the database
 #     (Retrieve), their 3D fields combined by the multi-label MRF (Combine), the combined
-#     hairstyle grown from the standard roots (Grow) and cut to the photo's hair mask (Cut).
-# The fine-scale stages (Deform2D, HelixFit, Skin) land next.
+#     hairstyle grown from the standard roots (Grow) and cut to the photo's hair mask (Cut);
+#   - the strand shapes: the visible strands deformed toward the photo's orientation map
+#     (Deform2D), 300 clusters whose centre strands get their depth from piecewise helices
+#     (HelixFit: the guides), and every cluster skinned to its guide (Skin).
 hairgraph: 1
 name: demo
 params:
@@ -60,6 +62,15 @@ nodes:
   cut:
     type: Cut
     inputs: {hair: grow, camera: pose.camera, mask: photo.mask, database: database}
+  deform:
+    type: Deform2D
+    inputs: {hair: cut, map: orient.map, camera: pose.camera, database: database}
+  fit:
+    type: HelixFit
+    inputs: {hair: deform, camera: pose.camera}
+  skin:
+    type: Skin
+    inputs: {hair: fit.hair, guides: fit.guides}
 outputs:
   hair: hair.hair
   photo: photo.image
@@ -67,3 +78,4 @@ outputs:
   camera: pose.camera
   strokes: strokes.strokes
   combined: cut.hair
+  final: skin.hair

@@ -8,8 +8,9 @@
 # face for the detectors, so its pose is given by hand: pose=manual). The database is the
 # built-in procedural one, built through the cache on first use (about 20 min on 2 cores;
 # pipelines/build_database.yaml builds it too, and `-p database=FOLDER` names another).
-# Large-scale structure: Retrieve -> Combine -> Grow -> Cut. The fine-scale stages (Deform2D,
-# HelixFit, Skin) land next.
+# Large-scale structure: Retrieve -> Combine -> Grow -> Cut; strand shapes: Deform2D (the
+# orientation map) -> HelixFit (300 guides with helix depth; override fit.guides in a DCC to
+# restyle a cluster) -> Skin (the final hair, skin.hair).
 hairgraph: 1
 name: single_view
 params:
@@ -53,7 +54,17 @@ nodes:
   cut:
     type: Cut
     inputs: {hair: grow, camera: pose.camera, mask: mask.mask, database: database}
+  deform:
+    type: Deform2D
+    inputs: {hair: cut, map: orient.map, camera: pose.camera, database: database}
+  fit:
+    type: HelixFit
+    inputs: {hair: deform, camera: pose.camera}
+  skin:
+    type: Skin
+    inputs: {hair: fit.hair, guides: fit.guides}
 outputs:
-  hair: cut.hair
+  hair: skin.hair
+  combined: cut.hair
   map: orient.map
   camera: pose.camera
