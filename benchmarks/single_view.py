@@ -1,11 +1,12 @@
-"""The demo's large-scale structure end to end: seconds per node, and how well the combined
-hairstyle H_c covers the photo's hair before and after Cut.
+"""The demo end to end: seconds per node, and how well each strand stage matches the photo.
 
 Runs ``hairgraph run pipelines/demo.yaml`` (a cold cook unless the cache has it; ``--cache``
-names a folder to keep between runs), then renders the Grow and Cut outputs through the demo
-photo's camera with the same renderer that made the photo (head occlusion included) and
-prints the silhouette IoU of each against the photo's exact hair mask (issue target: >= 0.80
-after Cut).
+names a folder to keep between runs), then renders the held-out style (the ground truth) and
+the Grow, Cut, Deform2D and Skin outputs through the demo photo's camera with the same
+renderer that made the photo (head occlusion included) and prints for each stage the
+silhouette IoU against the photo's exact hair mask (structure target: >= 0.80 after Cut) and
+the mean angle (degrees, undirected) between its rendered strand orientations and the ground
+truth's, where both have hair (the fine stages should lower it).
 
     python benchmarks/single_view.py [--out DIR] [--cache DIR]
 """
@@ -23,20 +24,31 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 
-def silhouette_iou(out: Path, layer: str) -> tuple[float, int]:
-    """IoU of ``layer``'s rendered hair mask with the demo photo's exact mask, and its area."""
+def render(out: Path, layer: str):
+    """``layer`` rendered through the demo photo's camera, with the demo database's head."""
     from hairgraph.artifacts.camera import ARTIFACT as CAMERA
     from hairgraph.database import Database
     from hairgraph.hair.render_photo import render_hair_photo
-    from hairgraph.image_io import read_mask
     from hairgraph.usd_io import read_strands
 
     camera = CAMERA.read(out / "camera.camera.usda", [])
-    truth = read_mask(out / "photo.mask.png")
     head = Database(out / "database.database").head_mesh()
     x, valid = read_strands(out / layer).to_fixed()
-    mask = render_hair_photo(camera, x, valid, head["points"], head["faces"], seed=3).mask
-    return float((mask & truth).sum() / (mask | truth).sum()), int(mask.sum())
+    return render_hair_photo(camera, x, valid, head["points"], head["faces"], seed=3)
+
+
+def compare(out: Path, layer: str, truth) -> tuple[float, float]:
+    """Silhouette IoU with the photo's exact mask, and the mean orientation error (deg)."""
+    import numpy as np
+
+    from hairgraph.image_io import read_mask
+
+    shot = render(out, layer)
+    mask = read_mask(out / "photo.mask.png")
+    iou = float((shot.mask & mask).sum() / (shot.mask | mask).sum())
+    both = shot.mask & truth.mask
+    d = np.abs(shot.theta[both] - truth.theta[both]) % np.pi
+    return iou, float(np.degrees(np.minimum(d, np.pi - d)).mean())
 
 
 def main() -> int:
@@ -57,9 +69,11 @@ def main() -> int:
     for name, node in report["nodes"].items():
         print(f"  {name:10s} {node['status']:7s} {node['seconds']:8.2f} s "
               f"{node['peak_memory_mb']:8.0f} MB")
-    for stage, layer in (("Grow", "grow.hair.usdc"), ("Cut", "cut.hair.usdc")):
-        iou, area = silhouette_iou(out, layer)
-        print(f"silhouette IoU after {stage}: {iou:.3f} ({area} px)")
+    truth = render(out, "hair.hair.usdc")
+    for stage, layer in (("Grow", "grow.hair.usdc"), ("Cut", "cut.hair.usdc"),
+                         ("Deform2D", "deform.hair.usdc"), ("Skin", "skin.hair.usdc")):
+        iou, angle = compare(out, layer, truth)
+        print(f"after {stage:8s}: silhouette IoU {iou:.3f}, orientation error {angle:.1f} deg")
     return 0
 
 
