@@ -23,7 +23,7 @@ Positions are kept as (n, S, 2), the strands sorted along a Z-order curve of the
 at a time in two compiled passes: the map lookup at the segment midpoints
 (orientation2d.sample_segment_directions: cv2.remap's interpolation, m̂ by half angles, no
 arctan2), then δ, the right-hand side a row at a time with its forward substitution and the
-backward substitution straight into the positions. The chunk's buffers (about 0.35 MB) are
+backward substitution straight into the positions. The chunk's buffers (about 0.7 MB) are
 allocated once and stay in cache; with the sorted strands the map pixels a chunk reads do
 too. Strands are independent, so two threads take half of them each (``threads``).
 
@@ -71,7 +71,7 @@ ANCHORS = ("iteration", "initial")
 SOLVERS = ("cholesky", "inverse", "lapack")
 
 _BLOCK = 256  # columns per block of the compiled substitution: a block stays in cache
-_CHUNK = 128  # strands per chunk of an iteration: its rows of p, m, rhs stay in cache
+_CHUNK = 256  # strands per chunk of an iteration (64: 25 % slower; 256 to 2048 alike)
 _THREADS = min(2, os.cpu_count() or 1)  # the machine's 2 cores (ALGORITHMS §0.4)
 
 
