@@ -81,16 +81,18 @@ def run(name, cam, strands, style) -> None:
     uv, z_true = cam.project(strands)
     z_prior = gaussian_filter1d(z_true, LOW_PASS, axis=1, mode="nearest")  # curls removed
     prior = cam.unproject(uv, z_prior)
-    tracemalloc.start()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     fit = fit_helices(prior, cam, uv=uv)
-    dt = time.perf_counter() - t0
+    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+    tracemalloc.start()
+    fit_helices(prior, cam, uv=uv)  # again, traced (tracing slows it down)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     reproj = np.sqrt(np.mean(reprojection_error(fit.points, cam, uv) ** 2, axis=1))
     counts = np.diff(fit.pieces.offsets)
-    print(f"{name}: {len(strands)} strands in {dt:.2f} s ({1e3 * dt / len(strands):.1f} ms per "
-          f"strand), traced peak {peak / 2**20:.0f} MiB; pieces per strand mean "
+    print(f"{name}: {len(strands)} strands in {dt:.2f} s wall, {cpu:.2f} s CPU (both threads; "
+          f"{1e3 * dt / len(strands):.1f} ms wall per strand), traced peak "
+          f"{peak / 2**20:.0f} MiB; pieces per strand mean "
           f"{counts.mean():.1f} (max {counts.max()}), prior-depth pieces "
           f"{fit.pieces.fallback.mean():.0%}")
     print(f"  2D fit RMS px: median {np.median(fit.rms_px):.2f}, 90% "

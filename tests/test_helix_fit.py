@@ -181,7 +181,7 @@ def test_dictionary_shapes_are_normalised_and_cover_both_handednesses():
     np.testing.assert_allclose(shapes[:, -1, 0], 1.0, atol=1e-5)  # the chord on +x, 1 long
     np.testing.assert_allclose(shapes[:, -1, 1], 0.0, atol=1e-5)
     assert set(np.unique(d.handedness)) == {-1, 1}
-    assert 25_000 < len(d.shapes) <= 33_264
+    assert 12_000 < len(d.shapes) <= 2 * 11 * 7 * 6 * 18
     assert d.classes[0] == 0 and d.classes[-1] == len(d.shapes)
     tilt = np.degrees(np.abs(d.tilt))
     assert tilt[: d.classes[1]].max() < 35 and tilt[d.classes[2] :].min() >= 65

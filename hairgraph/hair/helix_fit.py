@@ -12,7 +12,7 @@ the additions marked [default]:
    extremum while halves of 15 px remain [default]; then neighbours merge greedily (lowest
    error first) while one helix still fits both within 1 px RMS (up to 6 turns; a union
    whose halves already bound its error above 1 px is not tried).
-2. **Per-piece fit** (§8.4b). A dictionary of 29,000 unit helices (pitch angle, turns,
+2. **Per-piece fit** (§8.4b). A dictionary of 14,500 unit helices (pitch angle, turns,
    start phase, axis tilt, *both handednesses*) viewed orthographically and similarity-
    normalised gives three initial guesses per piece (the best match for an axis toward the
    camera, oblique, and across it: a short arc can be any of them); Levenberg-Marquardt
@@ -140,9 +140,9 @@ class HelixFitParams:
     g1_weight: float = 30.0
     c0_weight: float = 10.0
     samples: int = 32
-    probe_iterations: int = 5
-    piece_iterations: int = 25
-    joint_iterations: int = 10
+    probe_iterations: int = 4
+    piece_iterations: int = 18
+    joint_iterations: int = 8
 
 
 # ----------------------------------------------------------------------------------------------
@@ -332,6 +332,7 @@ def _rms(r2d: np.ndarray) -> np.ndarray:
 #: can be a circle seen along its axis or a coil seen from the side; one start each).
 _TILT_CLASSES = np.radians([0.0, 35.0, 65.0, 91.0])
 _DICTIONARY_AXES = 20  # principal axes of the dictionary shapes used for matching
+_PHASES = 6  # start phases of the dictionary (§8.4b has 12; the LM refines the phase)
 
 
 @dataclass(frozen=True)
@@ -344,7 +345,8 @@ class HelixDictionary:
         uniform in 2D arc length.
     mean : (2M,) float32 and basis : (2M, 20) float32, the shapes' principal axes; matching
         uses the coordinates in them (they keep all but ~0.03 % of the shapes' variance).
-    coords : (E, 20) float32, the shapes in that basis.  sq_norm : (E,) float32, ``|coords|^2``.
+    coords : (E, 21) float32, the shapes in that basis as ``(-2 c, |c|^2)``, so that one
+        product with a query's ``(q, 1)`` is its squared distance up to ``|q|^2``.
     pitch_angle, turns, phase, tilt : (E,) float64; rad, turns, rad, rad (tilt beta of the
         axis from the view direction about +x: 0 = axis toward the camera).
     handedness : (E,) int8, +1 right, -1 left.
@@ -358,7 +360,6 @@ class HelixDictionary:
     mean: np.ndarray
     basis: np.ndarray
     coords: np.ndarray
-    sq_norm: np.ndarray
     pitch_angle: np.ndarray
     turns: np.ndarray
     phase: np.ndarray
@@ -368,16 +369,21 @@ class HelixDictionary:
     chord_angle: np.ndarray
     classes: np.ndarray
 
-    def match(self, queries: np.ndarray, chunk: int = 256) -> np.ndarray:
+    def match(self, queries: np.ndarray, chunk: int = 256) -> tuple[np.ndarray, np.ndarray]:
         """Nearest entries (B, C) to normalised queries ``(B, 2M)`` by sum of squared
-        distances, one per tilt class (|tilt| < 35, 35-65, >= 65 deg)."""
+        distances, one per tilt class (|tilt| < 35, 35-65, >= 65 deg), and their distances
+        up to a constant per query (B, C)."""
         q = (np.asarray(queries, dtype=np.float32) - self.mean) @ self.basis
+        q = np.concatenate([q, np.ones((len(q), 1), dtype=np.float32)], axis=1)
         out = np.empty((len(q), len(self.classes) - 1), dtype=np.int64)
+        dist = np.empty(out.shape, dtype=np.float32)
         for a in range(0, len(q), chunk):
-            d = self.sq_norm[None, :] - 2.0 * (q[a : a + chunk] @ self.coords.T)
+            d = q[a : a + chunk] @ self.coords.T
             for c, (lo, hi) in enumerate(zip(self.classes[:-1], self.classes[1:], strict=True)):
                 out[a : a + chunk, c] = lo + np.argmin(d[:, lo:hi], axis=1)
-        return out
+                dist[a : a + chunk, c] = np.take_along_axis(d, out[a : a + chunk, c : c + 1],
+                                                            axis=1)[:, 0]
+        return out, dist
 
 
 def _canonical_frames(alpha, phase, hand) -> np.ndarray:
@@ -402,9 +408,9 @@ def _unit_helix_params(alpha, turns, hand) -> np.ndarray:
 
 def build_dictionary(samples: int = 32) -> HelixDictionary:
     """The §8.4b dictionary: pitch angle 5..85 deg (11), turns {0.25 .. 3} (7), start phase
-    (12), axis tilt -85..85 deg (18), both handednesses: 33,264 helices, minus those whose
-    projection nearly closes (chord < 0.2 of its 2D length). Built once per process
-    (cached), in about 0.3 s.
+    (6; §8.4b has 12, but the LM refines the phase and matching costs half), axis tilt
+    -85..85 deg (18), both handednesses: 16,632 helices, minus those whose projection nearly
+    closes (chord < 0.2 of its 2D length). Built once per process (cached), in about 0.5 s.
     """
     return _dictionary(int(samples))
 
@@ -414,7 +420,7 @@ def _dictionary(samples: int) -> HelixDictionary:
     grids = np.meshgrid(
         np.radians(np.arange(5.0, 86.0, 8.0)),
         np.array([0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0]),
-        np.arange(12) * (2 * np.pi / 12),
+        np.arange(_PHASES) * (2 * np.pi / _PHASES),
         np.radians(np.arange(-85.0, 86.0, 10.0)),
         np.array([1.0, -1.0]),
         indexing="ij",
@@ -436,22 +442,25 @@ def _dictionary(samples: int) -> HelixDictionary:
     sh = shp.reshape(n, -1)[k]
     mean = sh.mean(axis=0)
     basis = np.linalg.svd(sh - mean, full_matrices=False)[2][:_DICTIONARY_AXES].T
-    coords = ((sh - mean) @ basis).astype(np.float32)
+    c = (sh - mean) @ basis
+    coords = np.concatenate([-2.0 * c, np.sum(c * c, axis=1, keepdims=True)], axis=1)
     return HelixDictionary(
         shapes=sh.astype(np.float32), mean=mean.astype(np.float32),
-        basis=basis.astype(np.float32), coords=coords,
-        sq_norm=np.einsum("ej,ej->e", coords, coords), pitch_angle=alpha[k], turns=turns[k],
+        basis=basis.astype(np.float32), coords=coords.astype(np.float32),
+        pitch_angle=alpha[k], turns=turns[k],
         phase=phase[k], tilt=tilt[k], handedness=hand[k].astype(np.int8), chord=chord[k],
         chord_angle=angle[k],
         classes=np.searchsorted(cls[k], np.arange(_TILT_CLASSES.size - 1 + 1)).astype(np.int64),
     )
 
 
-def _dictionary_starts(data: _PieceData, dictionary: HelixDictionary):
+def _dictionary_starts(data: _PieceData, dictionary: HelixDictionary, best_only: bool = False):
     """Dictionary initialisations of pieces: a list of (base frames (B, 3, 3), parameters
-    (B, 9)), one per tilt class."""
+    (B, 9)), one per tilt class (or only the nearest entry of all)."""
     shp, chord, angle = _normalise_shapes(data.q)
-    best = dictionary.match(shp.reshape(len(shp), -1))
+    best, dist = dictionary.match(shp.reshape(len(shp), -1))
+    if best_only:
+        best = np.take_along_axis(best, np.argmin(dist, axis=1)[:, None], axis=1)
     starts = []
     for e in best.T:
         r = chord / dictionary.chord[e]  # radius, mm
@@ -589,6 +598,14 @@ def _continued(target: _PieceData, src: _PieceData, x: np.ndarray, offset, lengt
     return frame, y
 
 
+def _respan(target: _PieceData, src: _PieceData, x: np.ndarray, shift) -> tuple:
+    """Starts for ``target`` pieces from the helices of ``src`` pieces ``x`` moved ``shift``
+    (B,) mm of 2D length along them and spanning the target's 2D length (at the source's 3D
+    per 2D length)."""
+    per_2d = _length(x, src) / src.ell
+    return _continued(target, src, x, shift * per_2d, target.ell * per_2d)
+
+
 def _length(x: np.ndarray, data: _PieceData) -> np.ndarray:
     """(B,) arc length of pieces, mm."""
     return data.ell * np.exp(np.clip(x[:, 8], -20, 20))
@@ -613,29 +630,40 @@ class _FitStore:
         self.base = np.zeros((0, 3, 3))
         self.x = np.zeros((0, 9))
         self.rms = np.zeros(0)
+        self.turns = np.zeros(0)
 
-    def fit(self, spans: list[tuple[int, int, int]], halves=None) -> None:
-        """Fit the spans not yet known, in one batch: from the dictionary, or, for unions of
-        two known neighbours (``halves[span]`` = their spans), from their helices."""
+    def fit(self, spans: list[tuple[int, int, int]], halves=None, parents=None) -> None:
+        """Fit the spans not yet known, in one batch: from the dictionary (one start per
+        tilt class); for unions of two known neighbours (``halves[span]`` = their spans)
+        from their helices; for the halves of a known piece (``parents[span]``) from its
+        helix and the nearest dictionary entry."""
         todo = sorted({s for s in spans if s not in self.row})
         if not todo:
             return
         p = self.params
-        data = _span_data(self.curves, np.array(todo, dtype=np.int64), p.samples)
+        spans_arr = np.array(todo, dtype=np.int64)
+        data = _span_data(self.curves, spans_arr, p.samples)
         give_up = np.inf
-        if halves is None:
-            starts = _dictionary_starts(data, build_dictionary(p.samples))
-        else:  # a union: its halves' helices, run over it, are the natural starts
+        if halves is not None:  # a union: its halves' helices, run over it
             parts = [halves[s] for s in todo]
             starts = _extension_starts(data, self.data([a for a, _ in parts]),
                                        self.data([b for _, b in parts]))
             give_up = 3.0 * p.merge_rms_px  # it merges only below merge_rms_px
+        elif parents is not None:
+            up = [parents[s] for s in todo]
+            shift = (spans_arr[:, 1] - np.array([u[1] for u in up])) * self.curves.step[
+                spans_arr[:, 0]]
+            starts = [_respan(data, *self.data(up), shift)]
+            starts += _dictionary_starts(data, build_dictionary(p.samples), best_only=True)
+        else:
+            starts = _dictionary_starts(data, build_dictionary(p.samples))
         base, x, rms = _best_of(data, starts, p, give_up)
         for i, key in enumerate(todo):
             self.row[key] = len(self.rms) + i
         self.base = np.concatenate([self.base, base])
         self.x = np.concatenate([self.x, x])
         self.rms = np.concatenate([self.rms, rms])
+        self.turns = np.concatenate([self.turns, _turns(x)])
 
     def data(self, spans) -> tuple[_PieceData, np.ndarray]:
         """(piece data with fitted frames, parameters) of known spans."""
@@ -654,11 +682,10 @@ class _FitStore:
 
     def merge_cost(self, key: tuple[int, int, int]) -> float:
         """RMS (px) of one helix over a span: inf if unknown or it spans too many turns."""
-        if key not in self.row:
+        i = self.row.get(key)
+        if i is None or self.turns[i] > self.params.max_turns:
             return np.inf
-        i = self.row[key]
-        ok = _turns(self.x[i : i + 1])[0] <= self.params.max_turns
-        return float(self.rms[i]) if ok else np.inf
+        return float(self.rms[i])
 
 
 # ----------------------------------------------------------------------------------------------
@@ -740,7 +767,7 @@ def _split_round(store: _FitStore, pieces: list[list[tuple[int, int]]], extrema)
     ``max_view_deg``) whose halves are at least ``split_px`` long (at a curvature extremum
     where possible), in every strand at once; fit the halves. True if anything was split."""
     p = store.params
-    todo = []
+    todo, parents = [], {}
     for s, piece in enumerate(pieces):
         out = []
         least = max(p.split_px / (store.curves.step[s] * store.curves.spx[s]), _MIN_STEPS)
@@ -750,10 +777,14 @@ def _split_round(store: _FitStore, pieces: list[list[tuple[int, int]]], extrema)
             mid = None
             if too_wide or store.rms[store.row[(s, a, b)]] > p.merge_rms_px:
                 mid = _split_point(extrema[s], a, b, least)
-            out += [(a, b)] if mid is None else [(a, mid), (mid, b)]
-            todo += [] if mid is None else [(s, a, mid), (s, mid, b)]
+            if mid is None:
+                out.append((a, b))
+                continue
+            out += [(a, mid), (mid, b)]
+            todo += [(s, a, mid), (s, mid, b)]
+            parents[(s, a, mid)] = parents[(s, mid, b)] = (s, a, b)
         pieces[s] = out
-    store.fit(todo)
+    store.fit(todo, parents=parents)
     return bool(todo)
 
 
@@ -1043,9 +1074,8 @@ def _shifted(chain: _Chain, curves: _Curves, a, b, cut, params: HelixFitParams):
     for src, spans in ((a, np.stack([s, chain.spans[a, 1], cut], axis=1)),
                        (b, np.stack([s, cut, chain.spans[b, 2]], axis=1))):
         target = _span_data(curves, spans, params.samples)
-        per_2d = _length(chain.x[src], d.take(src)) / d.ell[src]  # 3D per 2D length
-        offset = (spans[:, 1] - chain.spans[src, 1]) * curves.step[s] * per_2d
-        start = _continued(target, d.take(src), chain.x[src], offset, target.ell * per_2d)
+        shift = (spans[:, 1] - chain.spans[src, 1]) * curves.step[s]
+        start = _respan(target, d.take(src), chain.x[src], shift)
         target.base, x, rms = _best_of(target, [start], params)
         fits.append((target, x))
         misfit = misfit + rms**2 / eps2
@@ -1175,11 +1205,13 @@ def _gram(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.swapaxes(a, 1, 2) @ b
 
 
-def _block_tridiagonal_step(diag, upper, g, lam) -> np.ndarray:
+def _block_tridiagonal_step(diag, upper, g, lam, count=None) -> np.ndarray:
     """Marquardt step ``-(A + lam diag(A) + eps I)^-1 g`` of block-tridiagonal symmetric
     positive (semi-)definite systems, batched over strands: block LDL^T (block Thomas)
-    elimination, (S, K, 9) -> (S, K, 9)."""
+    elimination, (S, K, 9) -> (S, K, 9). ``count (S,)``: blocks actually used per strand
+    (the rest is padding, left at 0; default all)."""
     s_count, k = diag.shape[:2]
+    count = np.full(s_count, k) if count is None else count
     dg = np.einsum("skii->ski", diag)
     eps = 1e-12 * np.maximum(dg.max(axis=(1, 2)), 1e-300)
     dm = diag.copy()
@@ -1187,17 +1219,20 @@ def _block_tridiagonal_step(diag, upper, g, lam) -> np.ndarray:
     dm[:, :, idx, idx] += lam[:, None, None] * dg + eps[:, None, None]
     y = -g.copy()
     for j in range(1, k):
+        r = np.flatnonzero(count > j)  # strands with a block j
         # L = U_{j-1}^T D'_{j-1}^{-1};  D'_j -= L U_{j-1};  y_j -= L y_{j-1}
-        sol = np.linalg.solve(dm[:, j - 1], np.concatenate([upper[:, j - 1], y[:, j - 1, :, None]],
-                                                           axis=2))
-        ut = np.swapaxes(upper[:, j - 1], 1, 2)
-        dm[:, j] -= ut @ sol[:, :, :9]
-        y[:, j] -= (ut @ sol[:, :, 9:])[..., 0]
-    out = np.empty_like(y)
-    out[:, k - 1] = np.linalg.solve(dm[:, k - 1], y[:, k - 1, :, None])[..., 0]
-    for j in range(k - 2, -1, -1):
-        rhs = y[:, j] - (upper[:, j] @ out[:, j + 1, :, None])[..., 0]
-        out[:, j] = np.linalg.solve(dm[:, j], rhs[..., None])[..., 0]
+        rhs = np.concatenate([upper[r, j - 1], y[r, j - 1, :, None]], axis=2)
+        sol = np.linalg.solve(dm[r, j - 1], rhs)
+        ut = np.swapaxes(upper[r, j - 1], 1, 2)
+        dm[r, j] -= ut @ sol[:, :, :9]
+        y[r, j] -= (ut @ sol[:, :, 9:])[..., 0]
+    out = np.zeros_like(y)
+    for j in range(k - 1, -1, -1):
+        r = np.flatnonzero(count > j)
+        rhs = y[r, j]
+        if j < k - 1:
+            rhs = rhs - (upper[r, j] @ out[r, j + 1, :, None])[..., 0]
+        out[r, j] = np.linalg.solve(dm[r, j], rhs[..., None])[..., 0]
     return out
 
 
@@ -1210,7 +1245,8 @@ def _refine_chains(chain: _Chain, params: HelixFitParams) -> None:
     for _ in range(params.joint_iterations):
         chain.data.base = _frames(chain.x, chain.data)  # derivatives at the identity rotation
         chain.x[:, 3:6] = 0.0
-        step = _block_tridiagonal_step(*_normal_equations(chain, chain.x, params), lam)
+        step = _block_tridiagonal_step(*_normal_equations(chain, chain.x, params), lam,
+                                       np.sum(live, axis=1))
         xn = chain.x.copy()
         xn[t[live]] += step[live]
         cn = _joint_cost(chain, xn, params)

@@ -31,6 +31,7 @@ from numba import njit
 __all__ = ["element_into", "fit_pieces", "piece_points", "piece_terms"]
 
 FD_STEP = 1e-6  # forward-difference step of the normalised parameters
+GAIN_TOL = 1e-4  # a piece's fit stops when a step lowers its cost by less than this fraction
 _SERIES = 0.05  # below this omega * s the element terms use their Taylor series
 
 
@@ -307,7 +308,7 @@ def fit_pieces(
                 _fold(xb, bb, f)
                 r[:], model0[:], ends0[:] = rn, model, ends
                 lam = max(lam / 5.0, 1e-9)
-                if gain < 1e-7 or cost < 1e-16:
+                if gain < GAIN_TOL or cost < 1e-16:
                     break
             else:
                 lam *= 5.0
