@@ -33,7 +33,6 @@ import numpy as np
 
 from hairgraph.hair.camera import WeakPerspectiveCamera, camera_rotation
 from hairgraph.hair.deform2d import (
-    _CHUNK,
     _THREADS,
     SOLVERS,
     _Flow,
@@ -102,7 +101,7 @@ def iteration_parts(uv: np.ndarray, dmap: np.ndarray,
     of the midpoints, then θ by arctan2) is timed for reference.
     """
     flow = _Flow(uv, dmap, 10.0, 10.0, "iteration", 75.0, "cholesky", _THREADS)
-    p, n, s = flow.p, flow.p.shape[0], flow.p.shape[1]
+    p, n = flow.p, flow.p.shape[0]
     system = flow.system
     mid = (p[:-1] + 0.5 * (p[1:] - p[:-1])).astype(np.float32).reshape(-1, 2)
     rows = -(-mid.shape[0] // 32766)
@@ -110,8 +109,7 @@ def iteration_parts(uv: np.ndarray, dmap: np.ndarray,
     grid[: mid.shape[0]] = mid
     gu = np.ascontiguousarray(grid[:, 0].reshape(rows, 32766))
     gv = np.ascontiguousarray(grid[:, 1].reshape(rows, 32766))
-    share = flow.shares[0]
-    chunks = [(j, min(s, j + _CHUNK) - j) for j in range(0, s, _CHUNK)]
+    share, chunks = flow.buffers[0], flow.chunks
 
     def lookup():
         for j0, k in chunks:
@@ -125,13 +123,13 @@ def iteration_parts(uv: np.ndarray, dmap: np.ndarray,
                                system._factor, system._inv_diag, rhs, targets, j0, True)
 
     lookup()
-    with ThreadPoolExecutor(len(flow.shares)) as pool:
+    with ThreadPoolExecutor(len(flow.buffers)) as pool:
         parts = {
             "map lookup (midpoints, gather, half angle)": lookup,
             "  of which the gather alone": lambda: interpolate_double_angle(flow.dmap, mid),
             "delta, right-hand side, solve": targets_and_solve,
             "one iteration, 1 thread": lambda: flow.step(None),
-            f"one iteration, {len(flow.shares)} threads": lambda: flow.step(pool),
+            f"one iteration, {len(flow.buffers)} threads": lambda: flow.step(pool),
             "reference: cv2.remap of the midpoints": lambda: cv2.remap(
                 flow.dmap, gu, gv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
                 borderValue=0),

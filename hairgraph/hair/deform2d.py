@@ -25,7 +25,7 @@ at a time in two compiled passes: the map lookup at the segment midpoints
 arctan2), then δ, the right-hand side a row at a time with its forward substitution and the
 backward substitution straight into the positions. The chunk's buffers (about 0.7 MB) are
 allocated once and stay in cache; with the sorted strands the map pixels a chunk reads do
-too. Strands are independent, so two threads take half of them each (``threads``).
+too. Strands are independent, so two threads (``threads``) take the chunks from one queue.
 
 The new (u, v) are lifted back to 3D at each sample's camera depth from before the stage
 (§7.5), so depths are unchanged and 3D segment lengths may change; the root keeps its exact
@@ -52,7 +52,7 @@ only partly turn a strand that starts across it (tests/test_deform2d.py shows bo
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -366,12 +366,10 @@ def spatial_order(points: np.ndarray, cell: float = 4.0) -> np.ndarray:
                       kind="stable")
 
 
-class _Share:
+class _Buffers:
     """Work buffers of one thread: a chunk's map samples, δ, right-hand side and targets."""
 
-    def __init__(self, start: int, stop: int, n: int) -> None:
-        self.start, self.stop = start, stop
-        width = min(_CHUNK, stop - start)
+    def __init__(self, width: int, n: int) -> None:
         self.m = np.empty(2 * (n - 1) * width, np.float32)
         self.conf = np.empty((n - 1) * width, np.float32)
         self.delta = np.empty(width)
@@ -395,8 +393,9 @@ class _Flow:
     passes while its rows are in cache: the map at the segment midpoints
     (orientation2d.sample_segment_directions), then δ, the right-hand side and the banded
     Cholesky solve (the other solvers collect the right-hand sides and solve once after the
-    chunks). Strands are independent, so ``threads`` threads take contiguous shares of them
-    (the kernels release the GIL); results do not depend on ``threads``.
+    chunks). Strands are independent, so ``threads`` threads take the chunks from one queue
+    (the kernels release the GIL; a thread the shared machine holds back only delays its own
+    chunk); results do not depend on ``threads``.
     """
 
     def __init__(self, uv, dmap, alpha_orientation, alpha_curvature, anchor, max_angle_deg,
@@ -418,15 +417,15 @@ class _Flow:
         self.cos2_max = float(np.cos(np.radians(max_angle_deg)) ** 2)
         self.anchor = self.p.copy() if anchor == "initial" else self.p
         self.rhs = None if solver == "cholesky" else np.empty((n - 1, s, 2))
-        edges = np.linspace(0, s, max(1, min(threads, -(-s // _CHUNK))) + 1).astype(int)
-        self.shares = [_Share(a, b, n) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        self.chunks = [(j0, min(s, j0 + _CHUNK) - j0) for j0 in range(0, s, _CHUNK)]
+        width = min(_CHUNK, s)
+        self.buffers = [_Buffers(width, n) for _ in range(max(1, min(threads, len(self.chunks))))]
 
-    def _chunks(self, share: _Share) -> None:
-        """One iteration of the strands of ``share``, a chunk at a time."""
+    def _work(self, buffers: _Buffers, queue: Iterator[tuple[int, int]]) -> None:
+        """Chunks (first strand, count) from ``queue`` until it is empty, one iteration each."""
         p, system, n = self.p, self.system, self.p.shape[0]
-        for j0 in range(share.start, share.stop, _CHUNK):
-            k = min(share.stop, j0 + _CHUNK) - j0
-            m, conf, delta, rhs, targets = share.views(k, n)
+        for j0, k in queue:
+            m, conf, delta, rhs, targets = buffers.views(k, n)
             sample_segment_directions(self.dmap, p, m, conf, j0)
             _targets_and_solve(p, self.anchor, m, conf, delta, self.alpha, self.cos2_max,
                                system.coupling, system._factor, system._inv_diag, rhs,
@@ -435,11 +434,11 @@ class _Flow:
                 self.rhs[:, j0 : j0 + k] = rhs
 
     def step(self, pool: ThreadPoolExecutor | None) -> None:
-        if pool is None or len(self.shares) == 1:
-            for share in self.shares:
-                self._chunks(share)
+        queue = iter(self.chunks)  # next() on a list iterator is atomic under the GIL
+        if pool is None or len(self.buffers) == 1:
+            self._work(self.buffers[0], queue)
         else:
-            list(pool.map(self._chunks, self.shares))
+            list(pool.map(self._work, self.buffers, [queue] * len(self.buffers)))
         if self.rhs is not None:
             n, k = self.p.shape[0], 2 * self.p.shape[1]
             self.system.solve(self.rhs.reshape(n - 1, k), out=self.p[1:].reshape(n - 1, k))
@@ -491,7 +490,7 @@ def deform_projected(
         raise ValueError(f"deform_projected: threads must be >= 1, got {threads}")
     flow = _Flow(uv, dmap, alpha_orientation, alpha_curvature, anchor, max_angle_deg, solver,
                  threads)
-    with ThreadPoolExecutor(len(flow.shares)) as pool:
+    with ThreadPoolExecutor(len(flow.buffers)) as pool:
         for k in range(iterations):
             flow.step(pool)
             if progress is not None and (k + 1) % 10 == 0:
