@@ -66,6 +66,7 @@ from functools import lru_cache
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
+from scipy.spatial.transform import Rotation
 
 from hairgraph.hair import helix_kernels as kernels
 from hairgraph.hair.helix import helix_element, helix_element_shape
@@ -161,22 +162,10 @@ def _rotation(v: np.ndarray) -> np.ndarray:
     return np.eye(3) + a * k + b * (k @ k)
 
 
-def _rot_x(beta: np.ndarray) -> np.ndarray:
-    """(B, 3, 3) rotations by ``beta (B,)`` rad about +x (the dictionary's axis tilt)."""
-    c, s = np.cos(beta), np.sin(beta)
-    r = np.zeros(beta.shape + (3, 3))
-    r[:, 0, 0] = 1.0
-    r[:, 1, 1], r[:, 1, 2], r[:, 2, 1], r[:, 2, 2] = c, -s, s, c
-    return r
-
-
-def _rot_z(gamma: np.ndarray) -> np.ndarray:
-    """(B, 3, 3) rotations by ``gamma (B,)`` rad about +z (in the image plane)."""
-    c, s = np.cos(gamma), np.sin(gamma)
-    r = np.zeros(gamma.shape + (3, 3))
-    r[:, 2, 2] = 1.0
-    r[:, 0, 0], r[:, 0, 1], r[:, 1, 0], r[:, 1, 1] = c, -s, s, c
-    return r
+def _rot(axis: str, angle: np.ndarray) -> np.ndarray:
+    """(B, 3, 3) rotations by ``angle (B,)`` rad about +x (the dictionary's axis tilt) or +z
+    (in the image plane)."""
+    return Rotation.from_euler(axis, np.asarray(angle, dtype=np.float64).reshape(-1, 1)).as_matrix()
 
 
 def _normalise_shapes(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -430,7 +419,7 @@ def _dictionary(samples: int) -> HelixDictionary:
     data = _PieceData(q=np.zeros((n, samples, 2)), zp=np.zeros((n, samples)),
                       slope=np.zeros((n, samples, 2)), ell=np.ones(n), spx=np.ones(n),
                       origin=np.zeros((n, 3)),
-                      base=_rot_x(tilt) @ _canonical_frames(alpha, phase, hand),
+                      base=_rot("x", tilt) @ _canonical_frames(alpha, phase, hand),
                       view=np.broadcast_to(np.eye(3), (n, 3, 3)))
     x = _unit_helix_params(alpha, turns, hand)
     fine = _points_at(data, x, np.linspace(0.0, 1.0, 4 * samples - 3))[..., :2]
@@ -465,7 +454,7 @@ def _dictionary_starts(data: _PieceData, dictionary: HelixDictionary, best_only:
     for e in best.T:
         r = chord / dictionary.chord[e]  # radius, mm
         alpha, hand = dictionary.pitch_angle[e], dictionary.handedness[e].astype(np.float64)
-        base = (_rot_z(angle - dictionary.chord_angle[e]) @ _rot_x(dictionary.tilt[e])
+        base = (_rot("z", angle - dictionary.chord_angle[e]) @ _rot("x", dictionary.tilt[e])
                 @ _canonical_frames(alpha, dictionary.phase[e], hand))
         x = _unit_helix_params(alpha, dictionary.turns[e], hand)
         x[:, 6:8] *= (data.ell / r)[:, None]
