@@ -72,10 +72,10 @@ nodes:
     type: Skin
     inputs: {hair: fit.hair, guides: fit.guides}
 outputs:
+  final: skin.hair
   hair: hair.hair
   photo: photo.image
   map: orient.map
   camera: pose.camera
   strokes: strokes.strokes
   combined: cut.hair
-  final: skin.hair
