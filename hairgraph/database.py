@@ -345,7 +345,7 @@ def head_inside(sdf, grid, head_vertices: np.ndarray) -> np.ndarray:
         return inside
     axes = [grid.origin[a] + grid.spacing * np.arange(lo[a], hi[a]) for a in range(3)]
     centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    d, _ = sdf.sample(centres)
+    d = sdf.distance(centres)
     inside[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]] = (d < 0.0).reshape(tuple(hi - lo))
     return inside
 

@@ -288,6 +288,9 @@ def test_sdf_grid_sample_is_exact_on_a_linear_field():
     d, g = grid.sample(p)
     assert np.allclose(d, p @ grad + 0.25, atol=1e-4)
     assert np.allclose(g, grad, atol=1e-4)
+    outside = rng.uniform(grid.origin - 20.0, grid.upper + 20.0, size=(500, 3))
+    for q in (p, outside):  # distance() is sample()'s distance, bit for bit
+        np.testing.assert_array_equal(grid.distance(q), grid.sample(q)[0])
 
 
 def test_head_sdf_grid_of_a_sphere():

@@ -953,6 +953,24 @@ class SDFGrid:
         grads = np.gradient(v, self.spacing) if min(v.shape) > 1 else [np.zeros_like(v)] * 3
         return np.stack([v, *grads], axis=-1).reshape(-1, 4).astype(np.float32)
 
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """Trilinear signed distance at points, (N,) float64 mm: ``sample``'s distance without
+        the gradient table (a quarter of the memory traffic; e.g. inside/outside tests).
+
+        Parameters
+        ----------
+        points : (N, 3) float, mm.
+        """
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        q = np.clip(p, self.origin, self.upper)
+        u = self.grid.world_to_index(q)
+        flat = self.values.astype(np.float32, copy=False).reshape(-1, 1)
+        d = trilinear_index(flat, self.grid.dims, u)[:, 0].astype(np.float64)
+        out_dist = np.linalg.norm(p - q, axis=1)
+        outside = out_dist > 0
+        d[outside] = np.maximum(d[outside], 0.0) + out_dist[outside]
+        return d
+
     def sample(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Trilinear signed distance and unit gradient at points.
 
