@@ -1,7 +1,9 @@
 """Helpers shared by the engine tests."""
 
+import json
 from pathlib import Path
 from textwrap import dedent
+from types import SimpleNamespace
 
 from hairgraph.registry import build_registry
 
@@ -18,6 +20,28 @@ def write(path: Path, text: str) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(dedent(text).lstrip())
     return path
+
+
+def cook_graph(folder: Path, graph_text: str, node_code: str | None = None) -> SimpleNamespace:
+    """Write ``graph_text`` (and, as a module in ``folder/nodes``, test-only node types
+    ``node_code``) into ``folder``, cook it into ``folder/out`` with the cache
+    ``folder/cache``: graph, cooker, out, cache folder and ``files[node][port]`` paths."""
+    from hairgraph.cook import Cooker
+    from hairgraph.graph import load_graph
+
+    extra = []
+    if node_code is not None:
+        extra = [folder / "nodes"]
+        write(extra[0] / f"{folder.name}_fixture_nodes.py", node_code)
+    registry = build_registry(extra_folders=extra, entry_points=False)
+    graph = load_graph(write(folder / "graph.yaml", graph_text), registry=registry)
+    cooker = Cooker(graph, cache_dir=folder / "cache")
+    out = folder / "out"
+    cooker.run(out)
+    results = json.loads((out / "cook.json").read_text())["nodes"]
+    files = {name: {k: out / v for k, v in r["outputs"].items()} for name, r in results.items()}
+    return SimpleNamespace(graph=graph, cooker=cooker, out=out, cache_dir=folder / "cache",
+                           files=files, results=results)
 
 
 CHAIN = """

@@ -26,6 +26,8 @@ from hairgraph.testing import check_node_type
 from hairgraph.usd_io import read_strands
 from hairgraph.validation import validate_layer
 
+from helpers import cook_graph
+
 SIZE, ANGLE = 256, 45.0  # image size (px), the map's angle (deg from +u toward +v)
 
 FIXTURE_NODES = '''
@@ -87,18 +89,9 @@ nodes:
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("deform2d")
-    nodes = tmp / "nodes"
-    nodes.mkdir()
-    (nodes / "df_fixture_nodes.py").write_text(FIXTURE_NODES)
-    registry = build_registry(extra_folders=[nodes], entry_points=False)
-    graph_file = tmp / "graph.yaml"
-    graph_file.write_text(dedent(GRAPH).lstrip())
-    graph = load_graph(graph_file, registry=registry)
-    out = tmp / "out"
+    cooked = cook_graph(tmp, GRAPH, FIXTURE_NODES)
+    out, files, graph = cooked.out, cooked.files, cooked.graph
     cache = Cache(tmp / "cache")
-    Cooker(graph, cache_dir=tmp / "cache").run(out)
-    results = json.loads((out / "cook.json").read_text())["nodes"]
-    files = {name: {k: out / v for k, v in r["outputs"].items()} for name, r in results.items()}
     camera = artifact_type("Camera").read(files["camera"]["camera"], [])
     ctx = Context(node="test", inputs={}, params={}, workdir=tmp, memo_store=cache.memo_store())
     head, _, _ = load_standard(standard_geometry(ctx))

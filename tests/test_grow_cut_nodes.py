@@ -26,6 +26,8 @@ from hairgraph.testing import check_node_type
 from hairgraph.usd_io import read_strands
 from hairgraph.validation import validate_layer
 
+from helpers import cook_graph
+
 ROOTS, SAMPLES = 400, 16
 SIZE, EDGE_Y = 256, -40.0  # image size (px); the mask keeps the hair above y = -40 mm
 
@@ -113,23 +115,13 @@ nodes:
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("grow_cut")
-    nodes = tmp / "nodes"
-    nodes.mkdir()
-    (nodes / "gc_fixture_nodes.py").write_text(FIXTURE_NODES)
-    registry = build_registry(extra_folders=[nodes], entry_points=False)
-    graph_file = tmp / "graph.yaml"
-    graph_file.write_text(dedent(GRAPH).lstrip())
-    graph = load_graph(graph_file, registry=registry)
-    cooker = Cooker(graph, cache_dir=tmp / "cache")
-    out = tmp / "out"
-    cooker.run(out)
-    results = json.loads((out / "cook.json").read_text())["nodes"]
-    files = {name: {k: out / v for k, v in r["outputs"].items()} for name, r in results.items()}
+    cooked = cook_graph(tmp, GRAPH, FIXTURE_NODES)
+    out, files = cooked.out, cooked.files
     db = Database(files["database"]["database"])
     mesh = db.head_mesh()
     sdf = head_sdf_grid(SimpleNamespace(vertices=mesh["points"], faces=mesh["faces"]), 2.0)
-    return SimpleNamespace(tmp=tmp, out=out, files=files, db=db, sdf=sdf, graph=graph,
-                           cooker=cooker, cache=Cache(tmp / "cache"))
+    return SimpleNamespace(tmp=tmp, out=out, files=files, db=db, sdf=sdf, graph=cooked.graph,
+                           cooker=cooked.cooker, cache=Cache(tmp / "cache"))
 
 
 def read(run, node):

@@ -6,16 +6,14 @@ import json
 import numpy as np
 import pytest
 
-from hairgraph.cook import Cooker
 from hairgraph.errors import DataError
-from hairgraph.graph import load_graph
 from hairgraph.hair.helix import helix_points
 from hairgraph.registry import build_registry
 from hairgraph.strands import Strands
 from hairgraph.testing import check_node_type
 from hairgraph.usd_io import read_strands, write_strands
 
-from helpers import write
+from helpers import cook_graph
 
 GROUPS, PER_GROUP, SAMPLES = 4, 12, 40
 
@@ -44,12 +42,7 @@ def curly_groups() -> np.ndarray:
 
 
 def cook(folder, k: int) -> dict:
-    graph = write(folder / "g.yaml", GRAPH.format(k=k))
-    out = folder / "out"
-    Cooker(load_graph(graph, registry=build_registry(entry_points=False)),
-           cache_dir=folder / "cache").run(out)
-    return {name: {p: out / f for p, f in r["outputs"].items()}
-            for name, r in json.loads((out / "cook.json").read_text())["nodes"].items()}
+    return cook_graph(folder, GRAPH.format(k=k)).files
 
 
 @pytest.fixture(scope="module")

@@ -1,22 +1,19 @@
 """The Skin node in a real graph: hair and guides read from USD files (ReadStrands), the guides
 moved rigidly or overridden by an artist's layer, and the inputs Skin must refuse."""
 
-import json
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hairgraph.cook import Cooker
 from hairgraph.errors import DataError
-from hairgraph.graph import load_graph
 from hairgraph.hair.resample import arc_lengths
 from hairgraph.registry import build_registry
 from hairgraph.strands import Strands
 from hairgraph.testing import check_node_type
 from hairgraph.usd_io import read_strands, write_strands
 
-from helpers import write
+from helpers import cook_graph
 
 CLUSTERS, MEMBERS, SAMPLES = 3, 6, 24
 FADE = 20.0  # mm, Skin's default root fade
@@ -67,11 +64,7 @@ def rigid(points: np.ndarray, angle_deg: float, about: np.ndarray, shift) -> np.
 
 
 def cook(folder, override: str = "") -> dict:
-    graph = write(folder / "g.yaml", GRAPH.format(override=override))
-    registry = build_registry(entry_points=False)
-    out = folder / "out"
-    Cooker(load_graph(graph, registry=registry), cache_dir=folder / "cache").run(out)
-    return json.loads((out / "cook.json").read_text())["nodes"]
+    return cook_graph(folder, GRAPH.format(override=override)).results
 
 
 @pytest.fixture()
