@@ -69,14 +69,13 @@ def _members(hair):
     """(N, n, 3) float32 members and their (N,) cluster labels."""
     import numpy as np
 
+    from hairgraph_nodes._strands import fixed_points
+
     if hair.num_strands == 0:
         raise DataError("the hair has no strands", field="inputs.hair")
     if int(hair.counts.min()) < 2:
         raise DataError(f"{int((hair.counts < 2).sum()):,} strands have fewer than 2 points",
                         field="inputs.hair")
-    if not hair.is_fixed():
-        raise DataError("strands have different sample counts; resample them first "
-                        "(Resample)", field="inputs.hair")
     labels = hair.primvars.get("clusterId")
     if labels is None:
         raise DataError("the hair has no hairgraph:clusterId; cluster it first (HelixFit's "
@@ -84,7 +83,7 @@ def _members(hair):
     labels = np.asarray(labels, dtype=np.int64)
     if labels.min() < 0:
         raise DataError("hairgraph:clusterId has negative values", field="inputs.hair")
-    return hair.fixed_points(), labels
+    return fixed_points(hair), labels
 
 
 def _bones(x, labels, guides):
