@@ -44,6 +44,22 @@ def cook_graph(folder: Path, graph_text: str, node_code: str | None = None) -> S
                            files=files, results=results)
 
 
+def cook_more(folder: Path, graph_text: str, more_nodes: str, target: str, name: str) -> None:
+    """Cook ``target`` of ``graph_text`` with the YAML node lines ``more_nodes`` appended (its
+    ``nodes:`` block must come last), with the test node types and cache of a
+    :func:`cook_graph` run in ``folder``; the graph goes to ``folder/<name>.yaml``, the run to
+    ``folder/out_<name>``."""
+    from hairgraph.cook import Cooker
+    from hairgraph.graph import load_graph
+
+    extra = [folder / "nodes"] if (folder / "nodes").is_dir() else []
+    registry = build_registry(extra_folders=extra, entry_points=False)
+    graph_file = folder / f"{name}.yaml"
+    graph_file.write_text(dedent(graph_text).lstrip() + more_nodes)
+    graph = load_graph(graph_file, registry=registry)
+    Cooker(graph, cache_dir=folder / "cache").run(folder / f"out_{name}", target=target)
+
+
 CHAIN = """
 hairgraph: 1
 name: chain

@@ -14,19 +14,16 @@ import pytest
 from hairgraph import cli
 from hairgraph.artifacts import artifact_type
 from hairgraph.cache import Cache
-from hairgraph.cook import Cooker
 from hairgraph.errors import DataError
-from hairgraph.graph import load_graph
 from hairgraph.hair.camera import head_depth_buffer, visible_points
 from hairgraph.hair.orientation2d import OrientationMap
 from hairgraph.node import Context
-from hairgraph.registry import build_registry
 from hairgraph.standard import load_standard, standard_geometry
 from hairgraph.testing import check_node_type
 from hairgraph.usd_io import read_strands
 from hairgraph.validation import validate_layer
 
-from helpers import cook_graph
+from helpers import cook_graph, cook_more
 
 SIZE, ANGLE = 256, 45.0  # image size (px), the map's angle (deg from +u toward +v)
 
@@ -262,16 +259,11 @@ def test_a_camera_posed_on_another_head_than_the_databases_is_refused(run, datab
     node, inputs.camera and both heads."""
     from hairgraph.database import Database
 
-    graph_file = run.tmp / "other_head.yaml"
-    graph_file.write_text(dedent(GRAPH).lstrip() + (
-        f"  db: {{type: OpenDatabase, params: {{path: {databases.studio}}}}}\n"
-        "  deform_db: {type: Deform2D, inputs: {hair: hair, map: map, camera: camera, "
-        "database: db}}\n"))
-    registry = build_registry(extra_folders=[run.tmp / "nodes"], entry_points=False)
-    graph = load_graph(graph_file, registry=registry)
     with pytest.raises(DataError) as exc:
-        Cooker(graph, cache_dir=run.tmp / "cache").run(run.tmp / "out_other",
-                                                       target="deform_db")
+        cook_more(run.tmp, GRAPH, (
+            f"  db: {{type: OpenDatabase, params: {{path: {databases.studio}}}}}\n"
+            "  deform_db: {type: Deform2D, inputs: {hair: hair, map: map, camera: camera, "
+            "database: db}}\n"), "deform_db", "other_head")
     message, digest = str(exc.value), Database(databases.studio).head_id().digest
     assert "\n" not in message and exc.value.field == "inputs.camera"
     assert message.startswith("node 'deform_db': inputs.camera: the camera was posed on head "

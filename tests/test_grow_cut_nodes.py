@@ -4,29 +4,25 @@ mask covering the upper part of the projection, with length variation."""
 
 import json
 from pathlib import Path
-from textwrap import dedent
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from hairgraph.cache import Cache
-from hairgraph.cook import Cooker
 from hairgraph.database import Database
 from hairgraph.errors import DataError
-from hairgraph.graph import load_graph
 from hairgraph.hair.camera import head_depth_buffer, visible_points
 from hairgraph.hair.grow import mean_closest_point_distance
 from hairgraph.hair.head import head_sdf_grid
 from hairgraph.hair.resample import arc_lengths
 from hairgraph.node import Context
 from hairgraph.palette import HAIR_COLOR, label_colors
-from hairgraph.registry import build_registry
 from hairgraph.testing import check_node_type
 from hairgraph.usd_io import read_strands
 from hairgraph.validation import validate_layer
 
-from helpers import cook_graph
+from helpers import cook_graph, cook_more
 
 ROOTS, SAMPLES = 400, 16
 SIZE, EDGE_Y = 256, -40.0  # image size (px); the mask keeps the hair above y = -40 mm
@@ -375,17 +371,12 @@ def test_cut_refuses_a_camera_posed_on_another_head_than_the_databases(run):
     from test_retrieve_node import studio_head
 
     studio = studio_head(run.tmp / "studio", run.db)
-    graph_file = run.tmp / "other_head.yaml"
-    graph_file.write_text(dedent(GRAPH).lstrip() + (
-        f"  studio_cam: {{type: ManualCamera, params: {{width: {SIZE}, height: {SIZE}, "
-        f"head: {studio}}}}}\n"
-        "  cut_studio: {type: Cut, inputs: {hair: grow, camera: studio_cam, database: "
-        "database}}\n"))
-    registry = build_registry(extra_folders=[run.tmp / "nodes"], entry_points=False)
-    graph = load_graph(graph_file, registry=registry)
     with pytest.raises(DataError) as exc:
-        Cooker(graph, cache_dir=run.tmp / "cache").run(run.tmp / "out_other",
-                                                       target="cut_studio")
+        cook_more(run.tmp, GRAPH, (
+            f"  studio_cam: {{type: ManualCamera, params: {{width: {SIZE}, height: {SIZE}, "
+            f"head: {studio}}}}}\n"
+            "  cut_studio: {type: Cut, inputs: {hair: grow, camera: studio_cam, database: "
+            "database}}\n"), "cut_studio", "other_head")
     message = str(exc.value)
     assert "\n" not in message and exc.value.field == "inputs.camera"
     assert message.startswith("node 'cut_studio': inputs.camera: the camera was posed on head "
