@@ -21,7 +21,7 @@ class Deform2D(Node):
     (widths, guides, purpose, metadata) are kept.
     """
 
-    version = 1
+    version = 2
     inputs = [
         Input("hair", "Strands", "the strands to deform (one sample count for every strand, "
               "e.g. Cut's output)"),
@@ -43,6 +43,10 @@ class Deform2D(Node):
         Param("anchor", "enum", default="iteration", choices=("iteration", "initial"),
               doc="p̄ of Eq. 6: the positions at the start of each iteration (gradual flow) "
                   "or before the first one"),
+        Param("tether", "float", default=0.0, minimum=0.0, maximum=1e6,
+              doc="weight of a pull toward each sample's position before the stage "
+                  "(hairgraph's addition; 0 is Eq. 6 as printed): bounds how far strands "
+                  "drift along the map's flow, so they keep covering the hair's silhouette"),
         Param("max_angle", "float", default=75.0, minimum=0.0, maximum=90.0, unit="deg",
               doc="the map is ignored where it is further than this from the strand's "
                   "current segment (its sign is unreliable there)"),
@@ -77,7 +81,7 @@ class Deform2D(Node):
         result = deform_strands(
             points, camera, dmap, visible, iterations=p["iterations"],
             alpha_orientation=p["alpha_orientation"], alpha_curvature=p["alpha_curvature"],
-            anchor=p["anchor"], max_angle_deg=p["max_angle"],
+            anchor=p["anchor"], tether=p["tether"], max_angle_deg=p["max_angle"],
             progress=lambda f, s="": ctx.progress(0.1 + 0.85 * f, s))
         out = with_points(hair, result.points, primvars={"deformed": result.deformed})
         _write_report(ctx, points, result, camera, dmap, visible, time.time() - t0)

@@ -56,14 +56,15 @@ def swirl_fn(mid):
     return np.arctan2(mid[..., 1] - CENTRE, mid[..., 0] - CENTRE) + np.pi / 2
 
 
-def reference_flow(uv, dmap, iterations, alpha1, alpha2, anchor, max_angle=75.0):
+def reference_flow(uv, dmap, iterations, alpha1, alpha2, anchor, max_angle=75.0, tether=0.0):
     """Eq. 6 for one strand, straight from the energy: each iteration solves the stacked
-    residuals [p − p̄; √α₁ (Dp − M); √α₂ Lp] by least squares with p_0 fixed (§7.1, §7.3)."""
+    residuals [p − p̄; √α₁ (Dp − M); √α₂ Lp; √τ (p − p⁽⁰⁾)] by least squares with p_0 fixed
+    (§7.1, §7.3; the tether τ is hairgraph's)."""
     p = np.array(uv, dtype=np.float64)
     n = len(p)
     eye = np.eye(n)
     rows = np.vstack([eye, np.sqrt(alpha1) * np.diff(eye, axis=0),
-                      np.sqrt(alpha2) * np.diff(eye, n=2, axis=0)])
+                      np.sqrt(alpha2) * np.diff(eye, n=2, axis=0), np.sqrt(tether) * eye])
     initial = p.copy()
     for _ in range(iterations):
         o = p[1:] - p[:-1]
@@ -75,7 +76,8 @@ def reference_flow(uv, dmap, iterations, alpha1, alpha2, anchor, max_angle=75.0)
         m *= np.where(dot >= 0, 1.0, -1.0)[:, None]
         big_m = c[:, None] * np.linalg.norm(o, axis=1).mean() * m + (1 - c[:, None]) * o
         bar = p if anchor == "iteration" else initial
-        target = np.vstack([bar, np.sqrt(alpha1) * big_m, np.zeros((n - 2, 2))])
+        target = np.vstack([bar, np.sqrt(alpha1) * big_m, np.zeros((n - 2, 2)),
+                            np.sqrt(tether) * initial])
         x, *_ = np.linalg.lstsq(rows[:, 1:], target - rows[:, :1] * p[0], rcond=None)
         p = np.vstack([p[:1], x])
     return p
@@ -124,6 +126,37 @@ def test_each_reading_of_p_bar_matches_the_direct_implementation(anchor):
     got = deform_projected(uv[None], dmap, iterations=30, anchor=anchor)[0]
     assert np.abs(got - uv).max() > 1.0  # it moved
     np.testing.assert_allclose(got, expected, atol=1e-4)
+
+
+@pytest.mark.parametrize("anchor", ANCHORS)
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_the_tether_matches_the_direct_implementation(anchor, solver):
+    dmap = swirl_map()
+    uv = straight((150.0, 120.0), 0.9, 24, 2.0)
+    expected = reference_flow(uv, dmap, 30, 10.0, 10.0, anchor, tether=0.4)
+    got = deform_projected(uv[None], dmap, iterations=30, anchor=anchor, tether=0.4,
+                           solver=solver)[0]
+    np.testing.assert_allclose(got, expected, atol=1e-4)
+    untethered = deform_projected(uv[None], dmap, iterations=30, anchor=anchor)[0]
+    assert np.abs(got - untethered).max() > 0.1  # the tether changed the flow
+
+
+def test_the_tether_bounds_the_drift_and_keeps_the_local_alignment():
+    # Strands across a constant horizontal flow: untethered, the per-iteration reading turns
+    # them toward it and their tips drift far; the tether holds the tips near their start,
+    # yet the segments still turn toward the flow.
+    dmap = constant_map(0.0)
+    uv = np.stack([straight((60.0 + 12 * k, 40.0), np.radians(70), 60, 3.0) for k in range(8)])
+    drift, error = [], []
+    for tether in (0.0, 0.3, 3.0):
+        out = deform_projected(uv, dmap, iterations=100, tether=tether)
+        drift.append(np.linalg.norm(out[:, -1] - uv[:, -1], axis=1).mean())
+        error.append(mean_orientation_error(out, dmap))
+    before = mean_orientation_error(uv, dmap)
+    assert drift[0] > drift[1] > drift[2] > 0.0
+    assert error[0] < error[1] < error[2] < before
+    with pytest.raises(ValueError, match="tether"):
+        deform_projected(uv, dmap, tether=-1.0)
 
 
 def test_the_readings_differ_and_the_per_iteration_one_moves_further():

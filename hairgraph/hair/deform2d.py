@@ -80,10 +80,13 @@ _THREADS = min(2, os.cpu_count() or 1)  # the machine's 2 cores (ALGORITHMS §0.
 # ----------------------------------------------------------------------------------------------
 
 
-def system_matrix(n: int, alpha_orientation: float, alpha_curvature: float) -> np.ndarray:
-    """A = I + α₁ DᵀD + α₂ LᵀL of Eq. 6 for one strand of ``n`` samples (§7.2).
+def system_matrix(n: int, alpha_orientation: float, alpha_curvature: float,
+                  proximal: float = 1.0) -> np.ndarray:
+    """A = w I + α₁ DᵀD + α₂ LᵀL of Eq. 6 for one strand of ``n`` samples (§7.2).
 
-    D is the (n−1)×n forward-difference matrix, L the (n−2)×n second-difference matrix.
+    D is the (n−1)×n forward-difference matrix, L the (n−2)×n second-difference matrix;
+    w = ``proximal`` is the total weight of the position terms (1 in Eq. 6; 1 + τ with the
+    tether τ of :func:`deform_projected`).
 
     Returns
     -------
@@ -94,7 +97,7 @@ def system_matrix(n: int, alpha_orientation: float, alpha_curvature: float) -> n
     eye = np.eye(n)
     d = np.diff(eye, axis=0)
     lap = np.diff(eye, n=2, axis=0)
-    return eye + alpha_orientation * (d.T @ d) + alpha_curvature * (lap.T @ lap)
+    return proximal * eye + alpha_orientation * (d.T @ d) + alpha_curvature * (lap.T @ lap)
 
 
 class FixedRootSystem:
@@ -104,6 +107,7 @@ class FixedRootSystem:
     ----------
     n : samples per strand (>= 2); the unknowns are samples 1..n−1.
     alpha_orientation, alpha_curvature : α₁, α₂ (>= 0).
+    proximal : the weight of the position terms (see :func:`system_matrix`; > 0).
     solver : ``"cholesky"`` (banded factor once, numba substitution vectorised over columns),
         ``"inverse"`` (A_f⁻¹ once, one GEMM per solve) or ``"lapack"``
         (``scipy.linalg.cho_solve_banded``).
@@ -114,10 +118,10 @@ class FixedRootSystem:
     """
 
     def __init__(self, n: int, alpha_orientation: float, alpha_curvature: float,
-                 solver: str = "cholesky") -> None:
+                 solver: str = "cholesky", proximal: float = 1.0) -> None:
         if solver not in SOLVERS:
             raise ValueError(f"FixedRootSystem: solver must be one of {SOLVERS}, got {solver!r}")
-        a = system_matrix(n, alpha_orientation, alpha_curvature)
+        a = system_matrix(n, alpha_orientation, alpha_curvature, proximal)
         self.n, self.solver = n, solver
         self.coupling = a[1:, 0].copy()
         af = a[1:, 1:]
@@ -314,10 +318,12 @@ def _backward_into(factor, inv_d, y, p, j0):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _targets_and_solve(p, anchor, m, conf, delta, alpha, cos2_max, coupling, factor, inv_d,
-                       rhs, t, j0, solve):  # pragma: no cover - compiled
+def _targets_and_solve(p, anchor, weights, m, conf, delta, alpha, cos2_max, coupling, factor,
+                       inv_d, rhs, t, j0, solve):  # pragma: no cover - compiled
     """One iteration of the K strands j0 : j0 + K after the map lookup (m, conf): δ, the
-    right-hand side rhs (n−1, K, 2) = p̄[1:] + α₁ (DᵀM)[1:] − A[1:, 0] p_0 built a row at a
+    right-hand side rhs (n−1, K, 2) = w_p p[1:] + w_a anchor[1:] + α₁ (DᵀM)[1:] − A[1:, 0] p_0
+    (``weights`` = (w_p, w_a), the position terms' weights on the current and the initial
+    positions) built a row at a
     time from the targets of two consecutive segments (t (2, 2K) work buffer), each row
     forward-substituted as soon as it is complete and, if ``solve``, the backward
     substitution written into ``p[1:, j0 : j0 + K]`` (banded Cholesky, §7.2). Without
@@ -326,18 +332,19 @@ def _targets_and_solve(p, anchor, m, conf, delta, alpha, cos2_max, coupling, fac
     n, k = p.shape[0], delta.shape[0]
     x = rhs.reshape(n - 1, 2 * k)
     _mean_lengths(p, delta, j0)
+    wp, wa = weights[0], weights[1]
     prev, cur = t[0], t[1]
     _targets(p, m, conf, delta, alpha, cos2_max, 0, j0, prev)
     for i in range(1, n - 1):
         _targets(p, m, conf, delta, alpha, cos2_max, i, j0, cur)
-        row, bar = x[i - 1], _rows(anchor, i, j0, k)
+        row, now, bar = x[i - 1], _rows(p, i, j0, k), _rows(anchor, i, j0, k)
         for c in range(2 * k):
-            row[c] = bar[c] + prev[c] - cur[c]
+            row[c] = wp * now[c] + wa * bar[c] + prev[c] - cur[c]
         _finish_row(p, coupling, factor, inv_d, x, i - 1, j0, solve)
         prev, cur = cur, prev
-    row, bar = x[n - 2], _rows(anchor, n - 1, j0, k)
+    row, now, bar = x[n - 2], _rows(p, n - 1, j0, k), _rows(anchor, n - 1, j0, k)
     for c in range(2 * k):
-        row[c] = bar[c] + prev[c]
+        row[c] = wp * now[c] + wa * bar[c] + prev[c]
     _finish_row(p, coupling, factor, inv_d, x, n - 2, j0, solve)
     if solve:
         _backward_into(factor, inv_d, x, p, j0)
@@ -398,8 +405,8 @@ class _Flow:
     chunk); results do not depend on ``threads``.
     """
 
-    def __init__(self, uv, dmap, alpha_orientation, alpha_curvature, anchor, max_angle_deg,
-                 solver, threads):
+    def __init__(self, uv, dmap, alpha_orientation, alpha_curvature, anchor, tether,
+                 max_angle_deg, solver, threads):
         uv = np.asarray(uv, dtype=np.float64)
         if uv.ndim != 3 or uv.shape[2] != 2:
             raise ValueError(f"deform_projected: uv must be (S, n, 2), got {uv.shape}")
@@ -412,10 +419,13 @@ class _Flow:
         self.dmap = np.ascontiguousarray(dmap, dtype=np.float32)
         if self.dmap.ndim != 3 or self.dmap.shape[2] != 2:
             raise ValueError(f"deform_projected: dmap must be (H, W, 2), got {self.dmap.shape}")
-        self.system = FixedRootSystem(n, alpha_orientation, alpha_curvature, solver)
+        self.system = FixedRootSystem(n, alpha_orientation, alpha_curvature, solver,
+                                      proximal=1.0 + tether)
         self.alpha = float(alpha_orientation)
         self.cos2_max = float(np.cos(np.radians(max_angle_deg)) ** 2)
-        self.anchor = self.p.copy() if anchor == "initial" else self.p
+        # weights of the current and the initial positions in the right-hand side
+        self.weights = np.array([1.0, tether] if anchor == "iteration" else [0.0, 1.0 + tether])
+        self.initial = self.p.copy()
         self.rhs = None if solver == "cholesky" else np.empty((n - 1, s, 2))
         self.chunks = [(j0, min(s, j0 + _CHUNK) - j0) for j0 in range(0, s, _CHUNK)]
         width = min(_CHUNK, s)
@@ -427,9 +437,9 @@ class _Flow:
         for j0, k in queue:
             m, conf, delta, rhs, targets = buffers.views(k, n)
             sample_segment_directions(self.dmap, p, m, conf, j0)
-            _targets_and_solve(p, self.anchor, m, conf, delta, self.alpha, self.cos2_max,
-                               system.coupling, system._factor, system._inv_diag, rhs,
-                               targets, j0, self.rhs is None)
+            _targets_and_solve(p, self.initial, self.weights, m, conf, delta, self.alpha,
+                               self.cos2_max, system.coupling, system._factor,
+                               system._inv_diag, rhs, targets, j0, self.rhs is None)
             if self.rhs is not None:
                 self.rhs[:, j0 : j0 + k] = rhs
 
@@ -458,6 +468,7 @@ def deform_projected(
     alpha_orientation: float = 10.0,
     alpha_curvature: float = 10.0,
     anchor: str = "iteration",
+    tether: float = 0.0,
     max_angle_deg: float = 75.0,
     solver: str = "cholesky",
     threads: int = _THREADS,
@@ -473,6 +484,12 @@ def deform_projected(
     alpha_orientation, alpha_curvature : α₁, α₂ (the paper: 10 and 10).
     anchor : ``"iteration"``: p̄ is the position at the start of each iteration;
         ``"initial"``: p̄ is the position before the first one.
+    tether : τ >= 0, the weight of an extra term τ Σ_i ‖p_i − p_i⁽⁰⁾‖² toward the positions
+        before the first iteration (0: Eq. 6 as the paper writes it). With the per-iteration
+        p̄ nothing else holds a strand near where it started, so where the map's flow
+        disagrees with the strand's course the strand drifts across the image and strands
+        gather (on the demo photo 100 iterations left 9,000 more px of the hair mask
+        uncovered); the tether bounds that drift while local turns still align.
     max_angle_deg : the map is ignored (c_i = 0) where it is further than this from the
         current segment (§7.3: 75°).
     solver : see :class:`FixedRootSystem`.
@@ -488,8 +505,10 @@ def deform_projected(
         raise ValueError(f"deform_projected: anchor must be one of {ANCHORS}, got {anchor!r}")
     if threads < 1:
         raise ValueError(f"deform_projected: threads must be >= 1, got {threads}")
-    flow = _Flow(uv, dmap, alpha_orientation, alpha_curvature, anchor, max_angle_deg, solver,
-                 threads)
+    if not tether >= 0.0:
+        raise ValueError(f"deform_projected: tether must be >= 0, got {tether}")
+    flow = _Flow(uv, dmap, alpha_orientation, alpha_curvature, anchor, tether, max_angle_deg,
+                 solver, threads)
     with ThreadPoolExecutor(len(flow.buffers)) as pool:
         for k in range(iterations):
             flow.step(pool)
