@@ -16,14 +16,14 @@ class Skin(Node):
     The rest bones are the segments of each cluster's centre strand in `hair` (the strand the
     guide's `hairgraph:centreStrand` names), the deformed bones those of the guide (as the
     `guides` layer says after any artist override: moving or restyling a guide in a DCC moves
-    its cluster, and only it). Bones carry twist-free frames; each member sample follows its
-    `bones` nearest bones with weights ∝ (d + ε)⁻² (linear blend skinning), and each root is
-    put back on the scalp, the correction fading out over `root_fade` mm. The result keeps
-    the hair's primvars (`hairgraph:clusterId` on every strand) and carries the guides as
-    `/Hair/Guides` (purpose guide).
+    its cluster, and only it). Bones carry twist-free frames (param `frames`); each member
+    sample follows its `bones` nearest bones with weights ∝ (d + ε)⁻² (linear blend
+    skinning), and each root is put back on the scalp, the correction fading out over
+    `root_fade` mm. The result keeps the hair's primvars (`hairgraph:clusterId` on every
+    strand) and carries the guides as `/Hair/Guides` (purpose guide).
     """
 
-    version = 1
+    version = 2
     inputs = [
         Input("hair", "Strands", "the clustered strands (HelixFit's hair: one sample count, "
               "hairgraph:clusterId per strand)"),
@@ -43,6 +43,11 @@ class Skin(Node):
               doc="roots stay on the scalp; the correction fades out over this arc length"),
         Param("scale_length", "bool", default=False,
               doc="bones also stretch to the guide's segment lengths (off: rigid bones)"),
+        Param("frames", "enum", default="rest", choices=("rest", "transport"),
+              doc="the guide's bone frames: each centre-strand frame turned by the least "
+                  "rotation onto its guide bone (rest), or parallel-transported along the "
+                  "guide (transport, ALGORITHMS §9.4), which twists bones where a guide "
+                  "wiggles and swings members far from it"),
     ]
 
     def compute(self, ctx: Context) -> dict:
@@ -58,7 +63,8 @@ class Skin(Node):
         p = ctx.params
         ctx.progress(0.1, f"skinning {x.shape[0]:,} strands on {len(rest)} guides")
         out = skin(x, labels, rest, deformed, k=p["bones"], eps_mm=p["epsilon"],
-                   window=p["window"], fade_mm=p["root_fade"], scale_length=p["scale_length"])
+                   window=p["window"], fade_mm=p["root_fade"], scale_length=p["scale_length"],
+                   frames=p["frames"])
         shown = Strands(guides.points, guides.counts, guides.widths, dict(guides.primvars),
                         purpose="guide")
         return {"hair": Strands(out.reshape(-1, 3), hair.counts, hair.widths,

@@ -13,6 +13,7 @@ from hairgraph.hair.skinning import (
     BONES_PER_SAMPLE,
     EPS_MM,
     FADE_MM,
+    FRAMES,
     blend,
     bone_transforms,
     offset_transfer,
@@ -145,22 +146,55 @@ def test_identity_deformation_leaves_members_unchanged():
     np.testing.assert_allclose(out, members, atol=1e-6)
 
 
+@pytest.mark.parametrize("frames", FRAMES)
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_a_rigid_motion_of_the_centre_moves_its_members_rigidly(seed):
+def test_a_rigid_motion_of_the_centre_moves_its_members_rigidly(seed, frames):
     rest = _centres()
     members, labels = _members(rest)
     q, b = _random_rotation(seed)
-    bones = bone_transforms(rest, rest @ q.T + b)
+    bones = bone_transforms(rest, rest @ q.T + b, frames=frames)
     np.testing.assert_allclose(bones.rotation, np.broadcast_to(q, bones.rotation.shape),
                                atol=1e-9)
     idx, w = skinning_weights(members, labels, bones)
     np.testing.assert_allclose(blend(members, labels, idx, w, bones), members @ q.T + b,
                                atol=1e-9)
     # The whole skin: roots stay where they were, the rest moves rigidly past the fade.
-    out = skin(members, labels, rest, rest @ q.T + b)
+    out = skin(members, labels, rest, rest @ q.T + b, frames=frames)
     np.testing.assert_array_equal(out[:, 0], members[:, 0])
     past = arc_lengths(members) >= FADE_MM
     np.testing.assert_allclose(out[past], (members @ q.T + b)[past], atol=1e-4)
+
+
+def test_rest_frames_do_not_pick_up_the_twist_a_wiggle_gives_transported_ones():
+    # A straight rest strand along -y and a guide whose tangent runs once round a cone of
+    # half-angle β about -y and comes back to -y: parallel transport along the guide returns
+    # turned about -y by the cone's solid angle 2π(1 − cos β) (its holonomy), so its last
+    # bones twist the members round the strand although the guide ends exactly along the
+    # rest. The rest frames turn each bone only by the least rotation onto its tangent: the
+    # last bones are the identity, and every bone turns by exactly the tangent's angle.
+    n, beta = 121, np.radians(30.0)
+    phase = np.clip((np.arange(n - 1) - 20) / 80.0, 0.0, 1.0) * 2 * np.pi
+    tilt = np.where((phase > 0) & (phase < 2 * np.pi), beta, 0.0)
+    tangents = np.stack([np.sin(tilt) * np.cos(phase), -np.cos(tilt),
+                         np.sin(tilt) * np.sin(phase)], axis=-1)
+    guide = np.concatenate([[np.zeros(3)], np.cumsum(2.0 * tangents, axis=0)])[None]
+    rest = np.stack([np.zeros(n), -2.0 * np.arange(n), np.zeros(n)], axis=-1)[None]
+    turn = {f: bone_transforms(rest, guide, frames=f).rotation[0] for f in FRAMES}
+    angle = {f: np.linalg.norm(Rotation.from_matrix(r).as_rotvec(), axis=-1)
+             for f, r in turn.items()}
+    np.testing.assert_allclose(turn["rest"][-10:], np.broadcast_to(np.eye(3), (10, 3, 3)),
+                               atol=1e-9)
+    np.testing.assert_allclose(angle["rest"], tilt, atol=1e-6)
+    holonomy = 2 * np.pi * (1 - np.cos(beta))  # 0.842 rad for the circle; the tangents
+    twist = Rotation.from_matrix(turn["transport"][-1]).as_rotvec()  # run an 80-gon in it
+    np.testing.assert_allclose(np.abs(twist @ [0.0, -1.0, 0.0]), holonomy, rtol=0.04)
+    np.testing.assert_allclose(np.linalg.norm(twist), np.abs(twist[1]), atol=1e-9)
+
+
+def test_unknown_frames_are_refused():
+    rest = _centres()[:1]
+    with pytest.raises(ValueError, match="frames"):
+        bone_transforms(rest, rest, frames="bishop")
 
 
 def test_turning_a_curved_centre_about_its_first_edge_turns_its_members():
