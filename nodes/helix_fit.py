@@ -22,7 +22,7 @@ class HelixFit(Node):
     piece go to the `helices` JSON.
     """
 
-    version = 1
+    version = 2
     inputs = [
         Input("hair", "Strands", "the strands (one sample count for every strand, e.g. "
               "Deform2D's output)"),
@@ -44,6 +44,10 @@ class HelixFit(Node):
         Param("icp_iterations", "int", default=40, minimum=1, maximum=1000,
               doc="iterations of the non-rigid ICP aligning a fit to its centre strand "
                   "(the paper: 40)"),
+        Param("keep_projection", "bool", default=True,
+              doc="each guide sample keeps its centre strand sample's pixel and takes only "
+                  "its depth from the aligned fit (the photo fixes the projection; off: the "
+                  "aligned fit as it is)"),
     ]
 
     def compute(self, ctx: Context) -> dict:
@@ -72,6 +76,8 @@ class HelixFit(Node):
         fit = fit_helices(rest, camera)
         ctx.progress(0.7, "aligning the fits to the centre strands (non-rigid ICP)")
         guides = _aligned(fit, rest, p["icp_iterations"])
+        if p["keep_projection"]:
+            guides = _on_pixels_of(rest, guides, camera)
         k = clusters.count
         guide_strands = Strands.from_fixed(guides, purpose="guide", primvars={
             "clusterId": np.arange(k, dtype=np.int32),
@@ -99,6 +105,18 @@ def _aligned(fit, rest, iterations: int):
     icp = nonrigid_icp(fit.points, rest, iterations=iterations,
                        lambda_end=curl_stiffness(period, spacing))
     return icp.points.astype(np.float32)
+
+
+def _on_pixels_of(rest, guides, camera):
+    """(K, n, 3) float32: sample i of every guide moved along its camera ray to the pixel of
+    sample i of its centre strand (``rest``), keeping the guide's camera depth; roots exact."""
+    import numpy as np
+
+    uv, _ = camera.project(np.asarray(rest, np.float64))
+    _, depth = camera.project(np.asarray(guides, np.float64))
+    out = camera.unproject(uv, depth).astype(np.float32)
+    out[:, 0] = rest[:, 0]
+    return out
 
 
 def _report(clusters, fit) -> dict:

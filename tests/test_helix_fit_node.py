@@ -21,8 +21,11 @@ GRAPH = """
     hairgraph: 1
     nodes:
       hair: {{type: ReadStrands, params: {{path: hair.usda}}}}
-      camera: {{type: ManualCamera, params: {{width: 512, height: 512, scale: 1.5}}}}
-      fit: {{type: HelixFit, inputs: {{hair: hair, camera: camera}}, params: {{clusters: {k}}}}}
+      camera: {{type: ManualCamera, params: {{width: 512, height: 512, scale: 1.5, yaw: 25.0}}}}
+      fit:
+        type: HelixFit
+        inputs: {{hair: hair, camera: camera}}
+        params: {{clusters: {k}, keep_projection: {keep}}}
       skin: {{type: Skin, inputs: {{hair: fit.hair, guides: fit.guides}}}}
 """
 
@@ -41,8 +44,8 @@ def curly_groups() -> np.ndarray:
     return np.array(out, dtype=np.float32)
 
 
-def cook(folder, k: int) -> dict:
-    return cook_graph(folder, GRAPH.format(k=k)).files
+def cook(folder, k: int, keep: bool = True) -> dict:
+    return cook_graph(folder, GRAPH.format(k=k, keep=str(keep).lower())).files
 
 
 @pytest.fixture(scope="module")
@@ -73,6 +76,26 @@ def test_each_wisp_is_one_cluster_and_its_guide_starts_on_its_centre_strand(fitt
     assert np.abs(g[:, 0] - x[centre, 0]).max() < 1e-3  # roots on the centre strands' roots
     gap = np.linalg.norm(g[:, :, None] - x[centre][:, None], axis=-1).min(axis=2)
     assert np.mean(gap) < 5.0  # aligned to the centre strand by ICP (mm)
+
+
+def test_guides_keep_their_centre_strands_pixels_and_take_the_fits_depth(fitted, tmp_path):
+    # The photo fixes a centre strand's projection; the helices only give it depth. With
+    # keep_projection (default) every guide sample sits on its centre strand sample's pixel
+    # at the aligned fit's depth; without it the aligned fit is kept as it is, off those
+    # pixels but at the same depths.
+    from hairgraph.artifacts.camera import ARTIFACT as CAMERA
+
+    x, files = fitted
+    write_strands(Strands.from_fixed(x), tmp_path / "hair.usda")
+    loose = cook(tmp_path, GROUPS, keep=False)
+    camera = CAMERA.read(files["camera"]["camera"], [])
+    centre = read_strands(files["fit"]["guides"]).primvars["centreStrand"]
+    uv_c, _ = camera.project(x[centre].astype(np.float64))
+    kept = camera.project(read_strands(files["fit"]["guides"]).fixed_points().astype(float))
+    free = camera.project(read_strands(loose["fit"]["guides"]).fixed_points().astype(float))
+    np.testing.assert_allclose(kept[0], uv_c, atol=1e-3)
+    assert np.abs(free[0] - uv_c).max() > 0.5
+    np.testing.assert_allclose(kept[1], free[1], atol=1e-3)
 
 
 def test_the_helix_pieces_are_reported_per_guide(fitted):
