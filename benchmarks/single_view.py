@@ -2,11 +2,12 @@
 
 Runs ``hairgraph run pipelines/demo.yaml`` (a cold cook unless the cache has it; ``--cache``
 names a folder to keep between runs), then renders the held-out style (the ground truth) and
-the Grow, Cut, Deform2D and Skin outputs through the demo photo's camera with the same
-renderer that made the photo (head occlusion included) and prints for each stage the
-silhouette IoU against the photo's exact hair mask (structure target: >= 0.80 after Cut) and
-the mean angle (degrees, undirected) between its rendered strand orientations and the ground
-truth's, where both have hair (the fine stages should lower it).
+the Grow, Cut, Deform2D, Skin and final trim outputs through the demo photo's camera with the
+same renderer that made the photo (head occlusion included) and prints for each stage the
+silhouette IoU against the photo's exact hair mask (structure target: >= 0.80 after Cut; the
+final hair no worse than Cut's) and the mean angle (degrees, undirected) between its rendered
+strand orientations and the ground truth's, where both have hair (the fine stages should
+lower it below Cut's).
 
     python benchmarks/single_view.py [--out DIR] [--cache DIR]
 """
@@ -71,7 +72,8 @@ def main() -> int:
               f"{node['peak_memory_mb']:8.0f} MB")
     truth = render(out, "hair.hair.usdc")
     for stage, layer in (("Grow", "grow.hair.usdc"), ("Cut", "cut.hair.usdc"),
-                         ("Deform2D", "deform.hair.usdc"), ("Skin", "skin.hair.usdc")):
+                         ("Deform2D", "deform.hair.usdc"), ("Skin", "skin.hair.usdc"),
+                         ("trim", "trim.hair.usdc")):
         iou, angle = compare(out, layer, truth)
         print(f"after {stage:8s}: silhouette IoU {iou:.3f}, orientation error {angle:.1f} deg")
     return 0

@@ -9,7 +9,8 @@
 #     hairstyle grown from the standard roots (Grow) and cut to the photo's hair mask (Cut);
 #   - the strand shapes: the visible strands deformed toward the photo's orientation map
 #     (Deform2D), 300 clusters whose centre strands get their depth from piecewise helices
-#     (HelixFit: the guides), and every cluster skinned to its guide (Skin).
+#     (HelixFit: the guides), every cluster skinned to its guide (Skin), and the result cut to
+#     the mask once more (trim: the final hair).
 hairgraph: 1
 name: demo
 params:
@@ -62,17 +63,27 @@ nodes:
   cut:
     type: Cut
     inputs: {hair: grow, camera: pose.camera, mask: photo.mask, database: database}
+  # tether 0.3: the strands follow the map's local orientations but do not drift off the
+  # silhouette (demo: IoU with the mask 0.815 as after Cut, orientation error 28.6° -> 26.4°;
+  # without it 0.768 and 22.1°, 9,000 more px of the mask left uncovered).
   deform:
     type: Deform2D
     inputs: {hair: cut, map: orient.map, camera: pose.camera, database: database}
+    params: {tether: 0.3}
   fit:
     type: HelixFit
     inputs: {hair: deform, camera: pose.camera}
   skin:
     type: Skin
     inputs: {hair: fit.hair, guides: fit.guides}
+  # The fine stages reshape strands that Cut fitted to the mask: Skin's depth transfer swings
+  # some tips past the silhouette (on the demo 460 strands, the IoU with the mask 0.817 after
+  # this trim, 0.805 before it), so the final strands are cut to the mask once more.
+  trim:
+    type: Cut
+    inputs: {hair: skin.hair, camera: pose.camera, mask: photo.mask, database: database}
 outputs:
-  final: skin.hair
+  final: trim.hair
   hair: hair.hair
   photo: photo.image
   map: orient.map

@@ -10,7 +10,8 @@
 # pipelines/build_database.yaml builds it too, and `-p database=FOLDER` names another).
 # Large-scale structure: Retrieve -> Combine -> Grow -> Cut; strand shapes: Deform2D (the
 # orientation map) -> HelixFit (300 guides with helix depth; override fit.guides in a DCC to
-# restyle a cluster) -> Skin (the final hair, skin.hair).
+# restyle a cluster) -> Skin (every cluster skinned to its guide) -> Cut again to the mask
+# (the final hair, trim.hair).
 hairgraph: 1
 name: single_view
 params:
@@ -54,17 +55,27 @@ nodes:
   cut:
     type: Cut
     inputs: {hair: grow, camera: pose.camera, mask: mask.mask, database: database}
+  # tether 0.3: the strands follow the map's local orientations but do not drift off the
+  # silhouette (demo: IoU with the mask 0.815 as after Cut, orientation error 28.6° -> 26.4°;
+  # without it 0.768 and 22.1°, 9,000 more px of the mask left uncovered).
   deform:
     type: Deform2D
     inputs: {hair: cut, map: orient.map, camera: pose.camera, database: database}
+    params: {tether: 0.3}
   fit:
     type: HelixFit
     inputs: {hair: deform, camera: pose.camera}
   skin:
     type: Skin
     inputs: {hair: fit.hair, guides: fit.guides}
+  # The fine stages reshape strands that Cut fitted to the mask: Skin's depth transfer swings
+  # some tips past the silhouette (on the demo 460 strands, the IoU with the mask 0.817 after
+  # this trim, 0.805 before it), so the final strands are cut to the mask once more.
+  trim:
+    type: Cut
+    inputs: {hair: skin.hair, camera: pose.camera, mask: mask.mask, database: database}
 outputs:
-  hair: skin.hair
+  hair: trim.hair
   combined: cut.hair
   map: orient.map
   camera: pose.camera
