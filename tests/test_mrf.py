@@ -16,11 +16,9 @@ from hairgraph.hair.mrf import (
     MRFProblem,
     SiteGraph,
     Smoothness,
-    _ball,
     alpha_expansion,
     build_sites,
     data_costs,
-    dilate_ball,
     grid_edges,
     min_cut,
     solve_binary,
@@ -366,16 +364,6 @@ def test_strand_distance_equals_kd_tree_exactly():
     many = rng.uniform(-50, 50, (BRUTE_FORCE_SAMPLES + 1, 3))  # the KD-tree branch
     want = np.linalg.norm(points[:300, None] - many[None], axis=-1).min(axis=1)
     np.testing.assert_allclose(strand_distance(many, points[:300]), want, rtol=1e-12)
-
-
-def test_dilate_ball_equals_binary_dilation():
-    rng = np.random.default_rng(3)
-    for radius in (1.0, 1.5, 2.0, 2.5, 3.0):
-        mask = rng.random((17, 13, 15)) > 0.96
-        mask[0, 0, 0] = mask[-1, -1, -1] = True  # the box reaches the volume's faces
-        want = ndimage.binary_dilation(mask, structure=_ball(radius))
-        np.testing.assert_array_equal(dilate_ball(mask, radius), want)
-    assert not dilate_ball(np.zeros((4, 4, 4), bool), 2.0).any()
 
 
 def test_grid_edges_equal_shifted_comparisons():

@@ -22,6 +22,7 @@ from hairgraph.hair.grid import (
     corner_offsets,
     trilinear_weights,
 )
+from hairgraph.hair.morphology import dilate_ball, erode_ball
 
 _SPLAT_CHUNK = 1 << 20  # segments per bincount pass (bounds temporary memory)
 
@@ -399,8 +400,8 @@ def occupancy_from_known(
     known = np.asarray(known, dtype=bool)
     if not known.any():
         return np.zeros_like(known)
-    dil = distance_transform_edt(~known) <= dilate_vox
-    occ = distance_transform_edt(dil) > erode_vox if erode_vox > 0 else dil
+    dil = dilate_ball(known, dilate_vox)
+    occ = erode_ball(dil, erode_vox) if erode_vox > 0 else dil
     if fill_holes:
         occ = binary_fill_holes(occ)
     if head_inside is not None:

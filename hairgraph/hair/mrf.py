@@ -42,6 +42,7 @@ from ortools.graph.python import max_flow
 from scipy.spatial import cKDTree
 
 from hairgraph.hair import mrf_kernels as kernels
+from hairgraph.hair.morphology import dilate_ball
 
 __all__ = [
     "BinaryMove",
@@ -54,7 +55,6 @@ __all__ = [
     "alpha_expansion",
     "build_sites",
     "data_costs",
-    "dilate_ball",
     "grid_edges",
     "min_cut",
     "solve_binary",
@@ -101,64 +101,6 @@ class SiteGraph:
         site_id.reshape(-1)[flat] = np.arange(flat.size, dtype=np.int32)
         ijk = np.stack(np.unravel_index(flat, mask.shape), axis=1).astype(np.int32)
         return cls(ijk, site_id, kernels.grid_edges(site_id, ijk))
-
-
-def _ball(radius: float) -> np.ndarray:
-    r = int(np.floor(radius))
-    d = np.arange(-r, r + 1)
-    sq = d[:, None, None] ** 2 + d[None, :, None] ** 2 + d[None, None, :] ** 2
-    return sq <= radius * radius + 1e-9
-
-
-def _or_shifted(out: np.ndarray, src: np.ndarray, offset) -> None:
-    """out[x] |= src[x - offset] for the voxels where x - offset lies in the volume."""
-    dst, from_ = [], []
-    for d, n in zip(offset, src.shape, strict=True):
-        dst.append(slice(max(d, 0), n + min(d, 0)))
-        from_.append(slice(max(-d, 0), n - max(d, 0)))
-    out[tuple(dst)] |= src[tuple(from_)]
-
-
-def dilate_ball(mask: np.ndarray, radius: float) -> np.ndarray:
-    """Binary dilation of a (Nx, Ny, Nz) mask by the Euclidean ball of ``radius`` voxels
-    (``ndimage.binary_dilation(mask, _ball(radius))``, outside = False), as shifted ORs: the
-    ball is a union of z-runs, one per (dx, dy) of its disc; the mask is dilated along z once
-    per distinct run length, then shifted by each (dx, dy). Only the box of the mask grown by
-    the radius is processed."""
-    mask = np.asarray(mask, dtype=bool)
-    out = np.zeros_like(mask)
-    ball = _ball(radius)
-    r = ball.shape[0] // 2
-    box = _bbox(mask, r)
-    if r == 0 or box is None:
-        return mask.copy()
-    src = mask[box]
-    runs: dict[int, np.ndarray] = {0: src}
-    for length in range(1, r + 1):  # z-dilation by +-length, cumulative
-        z = runs[length - 1].copy()
-        _or_shifted(z, src, (0, 0, length))
-        _or_shifted(z, src, (0, 0, -length))
-        runs[length] = z
-    dst = np.zeros_like(src)
-    for dx in range(-r, r + 1):
-        for dy in range(-r, r + 1):
-            column = ball[dx + r, dy + r]
-            if column.any():
-                _or_shifted(dst, runs[int(column.sum()) // 2], (dx, dy, 0))
-    out[box] = dst
-    return out
-
-
-def _bbox(mask: np.ndarray, margin: int):
-    """Slices of the bounding box of a mask grown by ``margin`` (clipped), None if empty."""
-    box = []
-    for axis in range(mask.ndim):
-        other = tuple(a for a in range(mask.ndim) if a != axis)
-        idx = np.flatnonzero(mask.any(axis=other))
-        if idx.size == 0:
-            return None
-        box.append(slice(max(int(idx[0]) - margin, 0), int(idx[-1]) + 1 + margin))
-    return tuple(box)
 
 
 def build_sites(
