@@ -74,6 +74,41 @@ def test_splat_single_segment_known_weights():
     assert W.sum() == pytest.approx(3.0)
 
 
+def reference_splat(points, grid):
+    """The directed splat written with numpy (np.bincount over the 8 corners of every piece;
+    the library's implementation until the compiled one): the oracle of the kernel."""
+    from hairgraph.hair.grid import cell_of, corner_offsets, trilinear_weights
+
+    a, b = points[:, :-1].reshape(-1, 3), points[:, 1:].reshape(-1, 3)
+    d = b - a
+    length = np.linalg.norm(d, axis=1)
+    a, d, length = a[length > 1e-9], d[length > 1e-9], length[length > 1e-9]
+    k = np.maximum(np.ceil(length / grid.spacing), 1).astype(np.int64)
+    seg = np.repeat(np.arange(a.shape[0]), k)
+    t = (np.arange(seg.size) - (np.cumsum(k) - k)[seg] + 0.5) / k[seg]
+    mid, tangent = a[seg] + t[:, None] * d[seg], (d / length[:, None])[seg]
+    amount = (length / k)[seg] / grid.spacing
+    base, frac, inside = cell_of(grid.dims, grid.world_to_index(mid))
+    w = trilinear_weights(frac[inside]) * amount[inside, None]
+    idx = (base[inside, None] + corner_offsets(grid.dims)).ravel()
+    weight = np.bincount(idx, weights=w.ravel(), minlength=grid.size)
+    vec = np.stack([np.bincount(idx, weights=(w * tangent[inside, c:c + 1]).ravel(),
+                                minlength=grid.size) for c in range(3)], axis=1)
+    return vec.reshape(grid.shape + (3,)), weight.reshape(grid.shape)
+
+
+def test_splat_matches_the_numpy_reference():
+    rng = np.random.default_rng(4)
+    pts = np.cumsum(rng.normal(0.0, 1.7, (300, 40, 3)), axis=1) + rng.uniform(-20, 20, (300, 1, 3))
+    g = Grid(origin=[-30.0, -32.0, -28.0], spacing=2.0, dims=[28, 30, 26])  # strands leave it
+    vec, weight = splat_strands(pts, None, g)
+    ref_vec, ref_weight = reference_splat(pts, g)
+    total = np.linalg.norm(np.diff(pts, axis=1), axis=-1).sum() / g.spacing
+    assert 0.2 * total < ref_weight.sum() < 0.95 * total  # some pieces fall outside the grid
+    np.testing.assert_allclose(weight, ref_weight, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(vec, ref_vec, rtol=1e-5, atol=1e-5)
+
+
 def test_splat_ragged_matches_fixed_and_does_not_join_strands():
     g = Grid(origin=[-10.0, -10.0, -10.0], spacing=2.0, dims=[11, 11, 11])
     a = np.stack([np.linspace(-6, 6, 7), np.full(7, -4.0), np.zeros(7)], axis=1)
@@ -166,16 +201,22 @@ def test_mirror_field_is_the_flip_and_an_involution(helix_field):
         mirror_field(OrientationField(asym, np.zeros(asym.shape + (3,), np.float32), z, z, z * 0.0))
 
 
-def test_field_of_mirrored_strands_equals_mirrored_field(helix_field):
+@pytest.mark.parametrize(("diffusion", "max_deg", "mean_deg"),
+                         [("harmonic", 0.1, 0.01), ("coarse_to_fine", 0.5, 0.02)])
+def test_field_of_mirrored_strands_equals_mirrored_field(helix_field, diffusion, max_deg,
+                                                          mean_deg):
+    # The full solve converges to the mirror-symmetric answer; the coarse-to-fine fill's
+    # sweeps visit voxels in one order, so the mirrored volume relaxes a little differently.
     pts, f = helix_field
     pts = pts[:400]
-    f = field_from_strands(pts, None, f.grid)
-    fm = field_from_strands(pts * np.float32([-1, 1, 1]), None, f.grid)
+    f = field_from_strands(pts, None, f.grid, diffusion=diffusion)
+    fm = field_from_strands(pts * np.float32([-1, 1, 1]), None, f.grid, diffusion=diffusion)
     m = mirror_field(f)
     np.testing.assert_array_equal(fm.known, m.known)
     np.testing.assert_array_equal(fm.occupancy, m.occupancy)
     occ = m.occupancy
-    assert _angles_deg(fm.direction[occ], m.direction[occ]).max() < 0.1
+    err = _angles_deg(fm.direction[occ], m.direction[occ])
+    assert err.max() < max_deg and err.mean() < mean_deg
 
 
 def test_downsample_field_uniform_and_occupancy_rules():

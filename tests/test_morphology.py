@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from hairgraph.hair.morphology import ball, dilate_ball, erode_ball
+from hairgraph.hair.morphology import ball, dilate_ball, erode_ball, fill_holes
 
 RADII = (1.0, 1.5, 2.0, 2.5, 3.0)
 
@@ -40,3 +40,15 @@ def test_empty_and_full_masks():
     assert not erode_ball(empty, 2.0).any()
     np.testing.assert_array_equal(dilate_ball(~empty, 2.0), ~empty)
     np.testing.assert_array_equal(erode_ball(~empty, 2.0), ~empty)  # no outside voxel
+
+
+def test_fill_holes_is_binary_fill_holes():
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+        mask = ndimage.gaussian_filter(rng.random((21, 18, 16)), 1.5) > 0.48
+        mask[5:12, 5:12, 5:12] = True
+        mask[7:10, 7:10, 7:10] = False  # a cavity: filled
+        got = fill_holes(mask)
+        np.testing.assert_array_equal(got, ndimage.binary_fill_holes(mask))
+        assert got[8, 8, 8]
+    assert not fill_holes(np.zeros((3, 4, 5), bool)).any()

@@ -27,6 +27,7 @@ import numpy as np
 from scipy import ndimage
 
 from hairgraph.hair import mrf_kernels as kernels
+from hairgraph.hair.field_kernels import block_sums
 from hairgraph.hair.grid import Grid, block_any
 from hairgraph.hair.mrf import (
     MRFProblem,
@@ -188,7 +189,7 @@ def _block_fields(directions, blocks: np.ndarray, factor: int) -> np.ndarray:
     for vol in directions:
         if id(vol) not in done:
             vol32 = np.ascontiguousarray(vol, dtype=np.float32)
-            done[id(vol)] = _normalize(kernels.block_sums(vol32, blocks, factor))
+            done[id(vol)] = _normalize(block_sums(vol32, blocks, factor))
         out.append(done[id(vol)])
     return np.stack(out)
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["ball", "bounding_box", "dilate_ball", "erode_ball"]
+__all__ = ["ball", "bounding_box", "dilate_ball", "erode_ball", "fill_holes"]
 
 
 def ball(radius: float) -> np.ndarray:
@@ -78,3 +78,22 @@ def erode_ball(mask: np.ndarray, radius: float) -> np.ndarray:
     (``distance_transform_edt(mask) > radius``): the complement of :func:`dilate_ball` of the
     complement."""
     return ~dilate_ball(~np.asarray(mask, dtype=bool), radius)
+
+
+def fill_holes(mask: np.ndarray) -> np.ndarray:
+    """``mask`` with every background region that does not reach the volume's faces filled
+    (6-connected background): the voxels of ``scipy.ndimage.binary_fill_holes(mask)``, from
+    one connected-component labelling of the background instead of its iterated dilation
+    (about twice as fast on a database field)."""
+    from scipy import ndimage
+
+    mask = np.asarray(mask, dtype=bool)
+    if mask.ndim == 0 or mask.size == 0:
+        return mask.copy()
+    labels, count = ndimage.label(~mask)
+    reaches_face = np.zeros(count + 1, dtype=bool)
+    for axis in range(mask.ndim):
+        for end in (0, -1):
+            reaches_face[np.take(labels, end, axis=axis)] = True
+    reaches_face[0] = False  # label 0 is the mask itself
+    return ~reaches_face[labels]

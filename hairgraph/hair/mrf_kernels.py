@@ -21,7 +21,6 @@ import numpy as np
 from numba import njit
 
 __all__ = [
-    "block_sums",
     "edge_cost_sum",
     "expansion_terms",
     "nearest_distance",
@@ -147,24 +146,6 @@ def expansion_terms(  # pragma: no cover
     # copies, so the buffers of E entries are freed (a stored flow keeps the edge indices)
     arcs = ap[:count].copy(), aq[:count].copy(), aw[:count].copy(), ae[:count].copy()
     return pu0, pu1, arcs[0], arcs[1], arcs[2], arcs[3], const
-
-
-@njit(cache=True, nogil=True)
-def block_sums(volume, blocks, factor):  # pragma: no cover
-    """(M, 3) float32: the sum of ``volume (X, Y, Z, 3)`` over the ``factor**3`` voxels of each
-    block (M, 3) int (block b covers voxels factor * b + (0..factor-1)^3, added in C order;
-    voxels past the high end count as zero)."""
-    nx, ny, nz = volume.shape[0], volume.shape[1], volume.shape[2]
-    out = np.zeros((blocks.shape[0], 3), dtype=np.float32)
-    for m in range(blocks.shape[0]):
-        i0, j0, k0 = blocks[m, 0] * factor, blocks[m, 1] * factor, blocks[m, 2] * factor
-        for i in range(i0, i0 + factor):
-            for j in range(j0, j0 + factor):
-                for k in range(k0, k0 + factor):
-                    if i < nx and j < ny and k < nz:
-                        for c in range(3):
-                            out[m, c] += volume[i, j, k, c]
-    return out
 
 
 @njit(cache=True, nogil=True)
