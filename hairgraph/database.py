@@ -18,6 +18,7 @@ derived on load through the root permutation (strands) and a flip of the symmetr
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import time
@@ -350,6 +351,33 @@ def head_inside(sdf, grid, head_vertices: np.ndarray) -> np.ndarray:
     return inside
 
 
+@functools.lru_cache(maxsize=2)
+def _head_lattice(standard: str, spacing: float, align: int):
+    """(grid, inside): the head interior on the database lattice's box around the standard
+    head, computed once per worker process (every example's grid lies on that lattice)."""
+    from .hair.grid import Grid
+    from .standard import load_standard
+
+    head, _, sdf = load_standard(standard)
+    grid = Grid.around(head.vertices, spacing, pad_mm=2 * spacing, symmetric_x=True,
+                       align=align)
+    return grid, head_inside(sdf, grid, head.vertices)
+
+
+def _head_inside_on(grid, standard: str, align: int) -> np.ndarray:
+    """:func:`head_inside` on ``grid`` (a grid of the database lattice), pasted from
+    :func:`_head_lattice` instead of sampling the head's distance field again."""
+    box, inside = _head_lattice(standard, float(grid.spacing), align)
+    shift = np.rint((box.origin - grid.origin) / grid.spacing).astype(np.int64)
+    out = np.zeros(grid.shape, dtype=bool)
+    lo = np.maximum(shift, 0)
+    hi = np.minimum(shift + box.dims, grid.dims)
+    if np.all(hi > lo):
+        src = tuple(slice(a - s, b - s) for a, b, s in zip(lo, hi, shift, strict=True))
+        out[tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))] = inside[src]
+    return out
+
+
 def _build_example(folder: Path, example_file: str, example_id: int, standard: str,
                    spacing: float, samples: int, regrow: bool, coarse_factor: int,
                    band_mm: float) -> None:
@@ -363,6 +391,7 @@ def _build_example(folder: Path, example_file: str, example_id: int, standard: s
     from .hair.grid import Grid
     from .hair.grow import grow_strands
     from .hair.resample import resample_with_values, strand_lengths
+    from .npz import write_npz
     from .strands import Strands
     from .usd_io import read_strands, write_strands
 
@@ -374,7 +403,7 @@ def _build_example(folder: Path, example_file: str, example_id: int, standard: s
     hair = read_strands(example_file)
     grid = Grid.around(np.concatenate([hair.points, head.vertices]), spacing, pad_mm=10.0,
                        symmetric_x=True, align=coarse_factor)
-    inside = head_inside(sdf, grid, head.vertices)
+    inside = _head_inside_on(grid, standard, coarse_factor)
     field = field_from_strands(hair.points, hair.counts, grid, head_inside=inside,
                                band_mm=band_mm)
     n_roots = positions.shape[0]
@@ -392,9 +421,9 @@ def _build_example(folder: Path, example_file: str, example_id: int, standard: s
     out = Strands.from_fixed(x, valid, primvars={
         "exampleId": np.full(n_roots, example_id, np.int32)})
     write_strands(out, folder / _PIECE_FILES["strands"], provenance={"example": example_id})
-    np.savez_compressed(folder / _PIECE_FILES["field"], **field.to_arrays())
+    write_npz(folder / _PIECE_FILES["field"], field.to_arrays())
     coarse = downsample_field(field, coarse_factor)
-    np.savez_compressed(folder / _PIECE_FILES["field_coarse"], **coarse.to_arrays())
+    write_npz(folder / _PIECE_FILES["field_coarse"], coarse.to_arrays())
     stats = {"valid_strands": int(valid.sum()), "regrown": bool(regrow),
              "occupied_voxels": int(field.occupancy.sum()), "seconds": time.time() - t0}
     (folder / "stats.json").write_text(json.dumps(stats))

@@ -27,8 +27,10 @@ __all__ = ["ARTIFACT", "OrientationField"]
 
 
 def _write(value: OrientationField, path: Path, provenance: dict) -> None:
+    from ..npz import write_npz
+
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
-        np.savez_compressed(f, **value.to_arrays())
+        write_npz(f, value.to_arrays())
 
 
 def _read(path: Path, overrides: list[Path]) -> OrientationField:

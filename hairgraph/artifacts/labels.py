@@ -68,10 +68,12 @@ class Labels:
 def _write(value: Labels, path: Path, provenance: dict) -> None:
     table = json.dumps({"labels": [vars(label) for label in value.table],
                         "report": value.report}, default=str)
+    from ..npz import write_npz
+
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
-        np.savez_compressed(f, labels=value.volume, origin=value.grid.origin,
-                            spacing=np.float64(value.grid.spacing), dims=value.grid.dims,
-                            table=np.array(table))
+        write_npz(f, {"labels": value.volume, "origin": value.grid.origin,
+                      "spacing": np.float64(value.grid.spacing), "dims": value.grid.dims,
+                      "table": np.array(table)})
 
 
 def _read(path: Path, overrides: list[Path]) -> Labels:
