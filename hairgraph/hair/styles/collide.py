@@ -13,8 +13,8 @@ from ._common import dot, normalise
 
 # Keep-out zone in front of the face (front view superellipse, active for z > FACE_Z0):
 # hair slides around the eyes, nose and mouth instead of hanging over them.
-_FACE_C = (0.0, -32.0)  # x, y centre, mm
-_FACE_AXES = (50.0, 76.0)  # semi-axes, mm; top edge y = 44 (brows at ~37)
+FACE_C = (0.0, -32.0)  # x, y centre, mm
+FACE_AXES = (50.0, 76.0)  # semi-axes, mm; top edge y = 44 (brows at ~37)
 FACE_Z0 = 30.0
 MIN_CLEARANCE = 0.5  # mm, every point but the root ends at least this far out of the head
 
@@ -153,13 +153,13 @@ def push_out(p: np.ndarray, sampler: SdfSampler, clear: float, rounds: int = 2) 
 def face_push(p: np.ndarray, margin: float = 2.0) -> None:
     """Move points inside the face keep-out zone to its edge (x-y plane), in place."""
     sel = np.flatnonzero(
-        (p[:, 2] > FACE_Z0) & (np.abs(p[:, 0]) < _FACE_AXES[0] + margin) & (p[:, 1] < 50.0)
+        (p[:, 2] > FACE_Z0) & (np.abs(p[:, 0]) < FACE_AXES[0] + margin) & (p[:, 1] < 50.0)
     )
     if sel.size == 0:
         return
-    a, b = _FACE_AXES[0] + margin, _FACE_AXES[1] + margin
+    a, b = FACE_AXES[0] + margin, FACE_AXES[1] + margin
     x = p[sel, 0] / a
-    y = (p[sel, 1] - _FACE_C[1]) / b
+    y = (p[sel, 1] - FACE_C[1]) / b
     s = (x**4 + y**4) ** 0.25
     inside = s < 1.0
     if not inside.any():
@@ -170,7 +170,7 @@ def face_push(p: np.ndarray, margin: float = 2.0) -> None:
     x = np.where(np.abs(x) < 1e-6, np.where(p[idx, 0] >= 0, 1e-3, -1e-3), x)
     scale = 1.0 / np.maximum(s, 1e-6)
     p[idx, 0] = x * scale * a
-    p[idx, 1] = _FACE_C[1] + y * scale * b
+    p[idx, 1] = FACE_C[1] + y * scale * b
 
 
 # ---------------------------------------------------------------------------------------------

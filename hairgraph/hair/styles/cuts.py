@@ -52,14 +52,3 @@ def hard_region(p: StyleParams, sc: Scalp) -> np.ndarray:
     if p.mohawk_halfwidth_mm is not None:
         bald |= np.abs(x) > p.mohawk_halfwidth_mm
     return bald
-
-
-
-def hem_height(p: StyleParams, pts: np.ndarray) -> np.ndarray:
-    """(N,) hem height (mm) at points (N, 3); -inf without a hem."""
-    if p.hem_y_mm is None:
-        return np.full(len(pts), -np.inf)
-    x, z = pts[:, 0], pts[:, 2]
-    front = smoothstep(-30.0, 50.0, z)
-    back = smoothstep(-20.0, -90.0, z) * np.exp(-((x / 70.0) ** 2))
-    return p.hem_y_mm + p.hem_tilt * x - p.hem_front_mm * front - p.hem_v_mm * back

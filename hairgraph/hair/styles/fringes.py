@@ -36,15 +36,19 @@ def fringe_comb(p: StyleParams, sc: Scalp, fringe: np.ndarray) -> np.ndarray:
 
 
 
-def fringe_cut(p: StyleParams, pts: np.ndarray) -> np.ndarray:
-    """(N,) fringe cut height (mm) at points (N, 3)."""
-    x = pts[:, 0]
+def fringe_cut_line(p: StyleParams) -> tuple[float, float]:
+    """The fringe's cut height (mm) at x (mm) as ``(a, b)``: straight ``a + b x^2`` (flat with
+    rounded ends), side-swept ``a - b x`` (rising toward ``fringe_side``), curtain
+    ``a - b |x|`` (an arch, longest at the temples); (0, 0) without a fringe. The growth
+    kernel (:mod:`.march_kernels`) ends a strand that reaches the line in front of the face."""
     if p.fringe == "straight":
-        return p.fringe_y_mm + 0.0 * x + 0.004 * x**2
+        return p.fringe_y_mm, 0.004
     if p.fringe == "side_swept":
         s = -1.0 if p.fringe_side == "right" else 1.0
-        return p.fringe_y_mm + 8.0 - 0.28 * s * x
-    return p.fringe_y_mm + 24.0 - 0.95 * np.abs(x)  # curtain: an arch, longest at the temples
+        return p.fringe_y_mm + 8.0, 0.28 * s
+    if p.fringe == "curtain":
+        return p.fringe_y_mm + 24.0, 0.95
+    return 0.0, 0.0
 
 
 # ---------------------------------------------------------------------------------------------

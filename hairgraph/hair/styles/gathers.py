@@ -8,7 +8,7 @@ import numpy as np
 
 from hairgraph.hair.frames import frames_along
 
-from ._common import STEP_MM, dot, normalise, smoothstep
+from ._common import STEP_MM, normalise, smoothstep
 from .collide import body_sampler
 from .params import StyleParams
 from .scalp import Scalp, tie_point_on
@@ -130,31 +130,6 @@ def bun_coil(t0: np.ndarray, n0: np.ndarray, k: int) -> np.ndarray:
     ring = np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2
     return base + rho[:, None] * ring + rise[:, None] * a
 
-
-def gather_direction(pos, g, arc, target) -> np.ndarray:
-    """Direction of strands being steered over the scalp to their tie point."""
-    to = target - pos
-    dist = np.sqrt(dot(to, to))
-    unit = to / np.maximum(dist, 1e-9)[:, None]
-    tang = normalise(unit - dot(unit, g)[:, None] * g, fallback=unit)
-    close = smoothstep(30.0, 10.0, dist)[:, None]
-    lift = 2.0 * np.exp(-arc / 2.0)[:, None] * g
-    # A strand caught in a hollow (behind an ear) after a long way floats off and goes straight.
-    stuck = smoothstep(250.0, 320.0, arc)[:, None]
-    along = (1.0 - close) * (tang - 0.3 * g) + close * unit
-    return (1.0 - stuck) * along + stuck * (unit + 0.8 * g) + lift
-
-
-def tail_point(gather: Gather, ids: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Points (N, 3) of strands ``ids`` at arc length ``t`` (mm) along their bundle."""
-    k = gather.centre.shape[1]
-    f = np.clip(t / STEP_MM, 0.0, k - 1.001)
-    i0 = f.astype(np.int64)
-    row = gather.tie[ids] * k + i0
-    a = np.take(gather.table, row, axis=0)
-    c = a + (f - i0)[:, None] * (np.take(gather.table, row + 1, axis=0) - a)
-    off = gather.offset[ids] * c[:, 9:10]
-    return c[:, 0:3] + off[:, :1] * c[:, 3:6] + off[:, 1:] * c[:, 6:9]
 
 
 # ---------------------------------------------------------------------------------------------

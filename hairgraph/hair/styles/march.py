@@ -7,16 +7,16 @@ face keep-out zone, and ends the strand at its target length, the hem or the fri
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
-from ._common import MIN_STEPS, STEP_MM, dot, smoothstep
-from .collide import BODY_MARGIN, BODY_TOP_Y, FACE_Z0, body_sampler, face_push
+from . import march_kernels as mk
+from ._common import MIN_STEPS, STEP_MM
+from .collide import body_sampler
 from .comb import flow_vector
-from .cuts import hem_height
-from .fringes import fringe_cut
-from .gathers import Gather, gather_direction, tail_point
+from .fringes import fringe_cut_line
+from .gathers import Gather
 from .params import StyleParams
 from .scalp import Scalp
 
@@ -64,53 +64,9 @@ def _plan(p: StyleParams, length, valid, h, gather: Gather | None, keep: int) ->
     )
 
 
-@dataclass
-class _Strands:
-    """Per-strand state of the growing strands (float32), compacted as strands finish."""
-
-    ids: np.ndarray  # (A,) int64 root index
-    pos: np.ndarray  # (A, 3) current point
-    nrm: np.ndarray  # (A, 3) root normal
-    comb: np.ndarray  # (A, 3) root comb direction
-    lift: np.ndarray  # (A,) lift length scale
-    grav: np.ndarray  # (A,) gravity
-    stiff: np.ndarray  # (A,) stiffness length
-    shell_max: np.ndarray  # (A,) final shell above the head
-    ramp: np.ndarray  # (A,) arc length over which the shell grows to shell_max
-    hug: np.ndarray  # (A,) friction on the upper head
-    h: np.ndarray  # (A,) base step
-    length: np.ndarray  # (A,) target length
-    fringe: np.ndarray  # (A,) bool, a fringe root
-    gathered: np.ndarray  # (A,) bool, goes to a tie
-    arc: np.ndarray  # (A,) arc length grown
-    next_store: np.ndarray  # (A,) arc length of the next stored vertex
-    fin: np.ndarray  # (A,) bool, finished, awaiting compaction
-    phase: np.ndarray  # (A,) bool, following its gather's tail
-    t_tail: np.ndarray  # (A,) arc length along the tail
-    # Distance a strand can travel before it may come within its shell of the head (free) or
-    # the body (bfree); both fields are 1-Lipschitz, so the checks wait until it is spent.
-    free: np.ndarray
-    bfree: np.ndarray
-    target: np.ndarray | None  # (A, 3) point in the tie (gathers only)
-    aim: np.ndarray | None  # (A, 3) current aim: the ear detour, then the target
-    tail_len: np.ndarray | None  # (A,) tail length
-    d: np.ndarray | None = None  # (A,) head distance at pos (as of its last check)
-    g: np.ndarray | None = None  # (A, 3) head gradient there
-
-    def compact(self, keep: np.ndarray) -> _Strands:
-        """The strands where ``keep (A,)`` is True."""
-        return _Strands(**{
-            f.name: None if getattr(self, f.name) is None else getattr(self, f.name)[keep]
-            for f in fields(self)
-        })
-
-
-def _f32(v: np.ndarray) -> np.ndarray:
-    return v.astype(np.float32) if v.dtype == np.float64 else v
-
-
 def _start(p: StyleParams, sc: Scalp, inputs: tuple, gather: Gather | None, gap: float, rng):
-    """Initial :class:`_Strands` of the valid roots (draws the per-strand noise from ``rng``)."""
+    """Initial state ``(V, S, B, ids)`` of the valid roots (:mod:`.march_kernels` layout;
+    draws the per-strand noise from ``rng``)."""
     length, comb, lift, fringe, h, valid = inputs
     r = len(length)
     grav = np.maximum(p.gravity * (1.0 + 0.12 * p.noise * rng.standard_normal(r)), 0.0)
@@ -124,210 +80,89 @@ def _start(p: StyleParams, sc: Scalp, inputs: tuple, gather: Gather | None, gap:
         shell_max[gathered] = 1.0 + 2.5 * sc.layer[gathered]
         hug[gathered] = 1.0
     a = np.flatnonzero(valid)
-    n = len(a)
-    target = aim = tail_len = None
+    v = np.zeros((a.size, 6, 3), dtype=np.float32)
+    v[:, mk.POS], v[:, mk.NRM], v[:, mk.COMB] = sc.pos[a], sc.nrm[a], comb[a]
     if gather is not None:
-        target = _f32(gather.target[a])
-        aim = _f32(np.where(gather.use_via[a, None], gather.via[a], gather.target[a]))
-        tail_len = _f32(gather.tail_len[a])
-    zeros = _f32(np.zeros(n))
-    return _Strands(
-        ids=a, pos=_f32(sc.pos[a].copy()), nrm=_f32(sc.nrm[a]), comb=_f32(comb[a]),
-        lift=_f32(lift[a]), grav=_f32(grav[a]), stiff=_f32(stiff[a]),
-        shell_max=_f32(shell_max[a]), ramp=_f32(ramp[a]), hug=_f32(hug[a]), h=_f32(h[a]),
-        length=_f32(length[a]), fringe=fringe[a], gathered=gathered[a], arc=zeros.copy(),
-        next_store=_f32(np.full(n, gap)), fin=np.zeros(n, dtype=bool),
-        phase=np.zeros(n, dtype=bool), t_tail=zeros.copy(), free=zeros.copy(),
-        bfree=zeros.copy(), target=target, aim=aim, tail_len=tail_len,
-    )
-
-
-class _Store:
-    """Stored vertices of every strand: (R, cols, 3) float32 rows and a count per root."""
-
-    def __init__(self, pos: np.ndarray, plan: _Plan) -> None:
-        cols = int(np.ceil(plan.kmax * STEP_MM / plan.gap)) + 4
-        self.points = np.empty((len(pos), cols, 3), dtype=np.float32)
-        self.points[:, 0] = pos
-        self.count = np.ones(len(pos), dtype=np.int64)
-
-    def add(self, ids: np.ndarray, pos: np.ndarray) -> None:
-        self.points[ids, self.count[ids]] = pos
-        self.count[ids] += 1
-
-    def ragged(self, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(points (P, 3) float32 CSR, counts (R,) int64; 1 for invalid roots)."""
-        counts = np.where(valid, self.count, 1)
-        mask = np.arange(self.points.shape[1])[None, :] < counts[:, None]
-        return self.points[mask], counts
-
-
-def _step_lengths(st: _Strands, few: float) -> np.ndarray:
-    """(A,) this step's length: 2 or 4 mm away from the head (all but the first few cm)."""
-    arc, free = st.arc, st.free
-    hh = st.h * np.where(
-        (free > 6.0 * STEP_MM) & (arc > 80.0),
-        np.float32(4.0),
-        np.where((free > 1.0) & (arc > 20.0), np.float32(2.0), np.float32(1.0)),
-    )
-    if st.ids.size < few:  # the last few slow strands: cheaper to finish in 2 mm steps
-        hh = np.where(arc > 40.0, np.maximum(hh, np.float32(2.0)), hh)
-    return hh
-
-
-def _shell(p: StyleParams, plan: _Plan, st: _Strands) -> np.ndarray:
-    """(A,) clearance each strand keeps from the head at its arc length."""
-    shell = 1.0 + (st.shell_max - 1.0) * np.minimum(1.0, st.arc / st.ramp)
-    if plan.curl_env > 0:  # a curly strand's centreline stays a curl radius further out
-        env = np.where(st.gathered, np.float32(0.0), np.float32(plan.curl_env))
-        shell = shell + env * smoothstep(0.0, p.curl_start_mm, st.arc)
-    return shell
-
-
-def _direction(plan: _Plan, st: _Strands, shell: np.ndarray, gather) -> np.ndarray:
-    """(A, 3) unnormalised step direction.
-
-    On the head the comb follows the surface (projected on its tangent plane) and, where the
-    scalp faces up and carries the hair, friction ("hug") holds back the sliding part of
-    gravity; below the widest point the hair falls freely. A strand keeps its root comb for
-    about comb_mm, then follows the global flow (both tangent to the head where it touches).
-    """
-    arc, d, g = st.arc, st.d, st.g
-    near = np.exp(-np.maximum(d - shell, 0.0) / 6.0)
-    keep_root = np.exp(-arc / plan.comb_len)
-    dirn = st.comb - (near * dot(st.comb, g))[:, None] * g
-    dirn *= keep_root[:, None]
-    fg = plan.flow_vec[None, :] - (near * dot(g, plan.flow_vec))[:, None] * g
-    dirn += (plan.flow_w * (near + plan.hold * (1.0 - near)) * (1.0 - keep_root))[:, None] * fg
-    dirn += st.nrm * (3.0 * np.exp(-arc / st.lift))[:, None]
-    grav_l = st.grav * (arc / st.stiff) ** 2
-    fr = st.hug * near * smoothstep(0.0, 0.35, g[:, 1])
-    dirn[:, 1] -= grav_l * (1.0 - fr)
-    dirn -= (grav_l * fr * g[:, 1])[:, None] * g
+        v[:, mk.TARGET] = gather.target[a]
+        v[:, mk.AIM] = np.where(gather.use_via[a, None], gather.via[a], gather.target[a])
+    s = np.zeros((a.size, mk.N_SCALARS), dtype=np.float32)
+    for col, values in ((mk.LIFT, lift), (mk.GRAV, grav), (mk.STIFF, stiff),
+                        (mk.SHELL_MAX, shell_max), (mk.RAMP, ramp), (mk.HUG, hug), (mk.H, h),
+                        (mk.LENGTH, length)):
+        s[:, col] = values[a]
+    s[:, mk.NEXT] = gap
     if gather is not None:
-        gi = np.flatnonzero(st.gathered & ~st.phase)
-        if gi.size:
-            dirn[gi] = gather_direction(st.pos[gi], g[gi], arc[gi], st.aim[gi])
-    return dirn
+        s[:, mk.TAIL_LEN] = gather.tail_len[a]
+    b = np.zeros((a.size, 4), dtype=bool)
+    b[:, mk.FRINGE], b[:, mk.GATHERED] = fringe[a], gathered[a]
+    return v, s, b, a
 
 
-def _advance(st: _Strands, hh: np.ndarray, dirn: np.ndarray, gather) -> np.ndarray:
-    """(A, 3) next points; tied strands are placed on their bundle (``hh`` set to 4 mm)."""
-    new = st.pos + (hh / np.maximum(np.sqrt(dot(dirn, dirn)), 1e-12))[:, None] * dirn
-    if gather is not None:
-        ti = np.flatnonzero(st.phase)
-        if ti.size:
-            # Tails are placed on their bundle curve, not integrated: long steps are exact.
-            hh[ti] = 4.0 * STEP_MM
-            st.t_tail[ti] += hh[ti]
-            new[ti] = tail_point(gather, st.ids[ti], st.t_tail[ti])
-    return new
+def _grids(head, body) -> tuple:
+    """The head and body grid samplers as the kernels take them: (htab, btab, gp, gd)."""
+    gp = np.zeros((2, 7), dtype=np.float32)
+    gd = np.zeros((2, 3), dtype=np.int64)
+    for w, sampler in ((mk.HEAD, head), (mk.BODY, body)):
+        if not sampler.grid:
+            raise ValueError("styles: the head SDF must be a grid (origin, spacing, values)")
+        gp[w] = (*sampler.origin32, *sampler.upper32, np.float32(1.0 / sampler.h))
+        gd[w] = sampler.shape
+    return head.flat, body.flat, gp, gd
 
 
-def _collide_head(st: _Strands, new, shell, hh, sampler, plan: _Plan) -> None:
-    """Push ``new`` out of the head to each strand's shell, where it may be that close."""
-    st.free -= hh
-    need = np.flatnonzero(st.free <= 0)
-    if need.size:
-        dn, gn = sampler(new[need])
-        sh = shell[need]
-        bad = dn < sh
-        new[need[bad]] += (sh[bad] - dn[bad])[:, None] * gn[bad]
-        dn[bad] = sh[bad]
-        st.d[need], st.g[need] = dn, gn
-        st.free[need] = dn - st.shell_max[need] - plan.curl_env - 0.5
+def _gather_fields(gather: Gather | None) -> tuple:
+    """A gather as the kernels take it: (table, tail of each root, offset of each root)."""
+    if gather is None:
+        return np.zeros((2, 10)), np.zeros(1, dtype=np.int64), np.zeros((1, 2))
+    return gather.table, gather.tie.astype(np.int64), gather.offset.astype(np.float64)
 
 
-def _collide_body(st: _Strands, new, shell, hh, body, plan: _Plan) -> None:
-    """Push ``new`` out of the body (its 4 mm grid) by the shell plus a margin."""
-    st.bfree -= hh
-    low = np.flatnonzero((new[:, 1] < BODY_TOP_Y) & (st.bfree <= 0))
-    if low.size:
-        db, gb = body(new[low], raw=True)
-        sh = shell[low] + BODY_MARGIN
-        hit = np.flatnonzero(db < sh)
-        gh = gb[hit]
-        new[low[hit]] += ((sh[hit] - db[hit]) / np.maximum(dot(gh, gh), 0.2))[:, None] * gh
-        st.bfree[low] = db - st.shell_max[low] - plan.curl_env - BODY_MARGIN - 0.5
-
-
-def _capture(st: _Strands, tie_arc: np.ndarray) -> np.ndarray:
-    """Gathered strands near their aim turn to the target; at the target they are tied.
-
-    Returns the strands that never reached their tie (they end where they are).
-    """
-    pos, arc = st.pos, st.arc
-    gi = np.flatnonzero(st.gathered & ~st.phase & ~st.fin)
-    if gi.size == 0:
-        return gi
-    to_aim = st.aim[gi] - pos[gi]
-    passed = gi[dot(to_aim, to_aim) < 12.0**2]
-    st.aim[passed] = st.target[passed]
-    miss = st.target[gi] - pos[gi]
-    cap = gi[dot(miss, miss) < 1.5**2]
-    pos[cap] = st.target[cap]
-    st.phase[cap] = True
-    tie_arc[st.ids[cap]] = arc[cap]
-    return gi[arc[gi] > _PHASE0_MAX_MM - 2.0]
-
-
-def _done(p: StyleParams, plan: _Plan, st: _Strands, gather, tie_arc) -> np.ndarray:
-    """(A,) bool: strands that end at this step (length, tail, hem or fringe cut)."""
-    pos, arc = st.pos, st.arc
-    if gather is not None:
-        lost = _capture(st, tie_arc)
-        done = np.where(st.phase, st.t_tail >= st.tail_len, False)
-        done[lost] = True
-        loose = ~st.gathered
-        done[loose] = arc[loose] >= st.length[loose] - 1e-9
-    else:
-        done = arc >= st.length - 1e-9
+def _constants(p: StyleParams, plan: _Plan, gather: Gather | None) -> tuple:
+    """(cf float32, ci int64, flow (3,) float32) of one march (:mod:`.march_kernels`)."""
+    cf = np.zeros(mk.N_FLOATS, dtype=np.float64)
+    cf[[mk.FLOW_W, mk.COMB_LEN, mk.HOLD, mk.CURL_ENV, mk.GAP]] = (
+        plan.flow_w, plan.comb_len, plan.hold, plan.curl_env, plan.gap)
+    if p.curl_start_mm != 0.0:
+        cf[mk.CURL_INV] = 1.0 / p.curl_start_mm
+    ci = np.zeros(mk.N_INTS, dtype=np.int64)
+    ci[[mk.KMAX, mk.HAS_ENV, mk.CURL_STEP]] = plan.kmax, plan.curl_env > 0, p.curl_start_mm == 0.0
     if plan.hem_top is not None:
-        low_y = np.flatnonzero(pos[:, 1] < plan.hem_top)
-        if low_y.size:
-            q = pos[low_y]
-            done[low_y] |= (q[:, 1] < hem_height(p, q)) & (arc[low_y] >= 4.0) & ~st.phase[low_y]
-    if p.fringe != "none":
-        # The fringe is cut along a line across the face: any strand reaching it there
-        # stops, and so do the fringe's own strands wherever they fall.
-        in_face = (pos[:, 2] > FACE_Z0 + 15.0) & (np.abs(pos[:, 0]) < 60.0)
-        fi = np.flatnonzero((in_face | st.fringe) & (arc >= 4.0))
-        if fi.size:
-            done[fi] |= pos[fi, 1] < fringe_cut(p, pos[fi])
-    return done & ~st.fin
+        ci[mk.HAS_HEM] = 1
+        cf[[mk.HEM_TOP, mk.HEM_Y, mk.HEM_TILT, mk.HEM_FRONT, mk.HEM_V]] = (
+            plan.hem_top, p.hem_y_mm, p.hem_tilt, p.hem_front_mm, p.hem_v_mm)
+    ci[mk.FRINGE_KIND] = mk.FRINGE_KINDS[p.fringe]
+    cf[mk.FR_A], cf[mk.FR_B] = fringe_cut_line(p)
+    if gather is not None:
+        k = gather.centre.shape[1]
+        ci[mk.TAIL_K], cf[mk.KCLIP] = k, k - 1.001
+    return cf.astype(np.float32), ci, plan.flow_vec
 
 
-def _step(p, plan: _Plan, st: _Strands, gather, sampler, body, few) -> None:
-    """Advance every growing strand by one step, with collisions (in place)."""
-    hh = _step_lengths(st, few)
-    shell = _shell(p, plan, st)
-    new = _advance(st, hh, _direction(plan, st, shell, gather), gather)
-    _collide_head(st, new, shell, hh, sampler, plan)
-    _collide_body(st, new, shell, hh, body, plan)
-    face_push(new)
-    st.pos = new
-    st.arc += hh
+def _spatial_order(pos: np.ndarray, cell_mm: float = 4.0) -> np.ndarray:
+    """(A,) int64 order of the points (A, 3) mm along a Morton (Z-order) curve of ``cell_mm``
+    cells: strands grown in this order sample nearby grid cells one after another."""
+    q = np.floor((pos - pos.min(axis=0)) / cell_mm).astype(np.int64)
+    code = np.zeros(len(pos), dtype=np.int64)
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((q[:, axis] >> bit) & 1) << (3 * bit + axis)
+    return np.argsort(code, kind="stable")
 
 
-def _store_step(st: _Strands, store: _Store, done: np.ndarray, gap: float) -> _Strands:
-    """Store due and final vertices; drop finished strands once compaction pays."""
-    save = np.flatnonzero(((st.arc >= st.next_store) & ~st.fin) | done)
-    if save.size:
-        store.add(st.ids[save], st.pos[save])
-        st.next_store[save] = st.arc[save] + gap
-    # Finished strands ride along (unsaved) until enough of them make compaction pay.
-    st.fin |= done
-    nfin = int(np.count_nonzero(st.fin))
-    if nfin and (nfin > 0.08 * len(st.fin) + 16 or nfin == len(st.fin)):
-        return st.compact(~st.fin)
-    return st
+def _store(pos: np.ndarray, plan: _Plan) -> tuple[np.ndarray, np.ndarray]:
+    """(points (R, cols, 3) float32 with each root in column 0, count (R,) int64 of 1)."""
+    cols = int(np.ceil(plan.kmax * STEP_MM / plan.gap)) + 4
+    points = np.empty((len(pos), cols, 3), dtype=np.float32)
+    points[:, 0] = pos
+    return points, np.ones(len(pos), dtype=np.int64)
 
 
 def march(p: StyleParams, sc: Scalp, length, comb, lift, fringe, gather, sampler, rng, keep):
     """Grow every strand from its root.
 
-    ``keep`` is the number of vertices per strand needed downstream: every ``stride``-th
-    step is stored (and each strand's last point), about 1.5 * keep vertices at most.
+    ``keep`` is the number of vertices per strand needed downstream: a vertex is stored
+    every ``gap`` mm of growth (and each strand's last point), about 1.5 * keep vertices at
+    most.
 
     Returns (points (P, 3) float32 CSR, counts (R,) int64, grown (R,) bool, arc length (mm)
     at which each gathered strand reached its tie (R,), 0 for loose strands).
@@ -337,19 +172,14 @@ def march(p: StyleParams, sc: Scalp, length, comb, lift, fringe, gather, sampler
         valid = valid | gather.mask
     h = _step_sizes(length, gather)
     plan = _plan(p, length, valid, h, gather, keep)
-    store = _Store(sc.pos, plan)
+    points, count = _store(sc.pos, plan)
     tie_arc = np.zeros(len(length))  # arc length at which a gathered strand reached its tie
-    st = _start(p, sc, (length, comb, lift, fringe, h, valid), gather, plan.gap, rng)
-    st.d, st.g = sampler(st.pos)
-    body = body_sampler()
-    few = 0.03 * len(st.ids)
-    k = 0
-    while st.ids.size and k < plan.kmax:
-        k += 1
-        _step(p, plan, st, gather, sampler, body, few)
-        st = _store_step(st, store, _done(p, plan, st, gather, tie_arc), plan.gap)
-    ids = st.ids[~st.fin]
-    if ids.size:  # strands still growing at the step limit end where they are
-        store.add(ids, st.pos[~st.fin])
-    flat, counts = store.ragged(valid)
-    return flat, counts, valid, tie_arc
+    v, s, b, ids = _start(p, sc, (length, comb, lift, fringe, h, valid), gather, plan.gap, rng)
+    s[:, mk.D], v[:, mk.G] = sampler(v[:, mk.POS].copy())
+    mk.grow(v, s, b, ids, _constants(p, plan, gather), _grids(sampler, body_sampler()),
+            _gather_fields(gather), (points, count, tie_arc), _spatial_order(v[:, mk.POS]))
+    if count.max() > points.shape[1]:
+        raise IndexError("march: more stored vertices than planned")
+    counts = np.where(valid, count, 1)
+    mask = np.arange(points.shape[1])[None, :] < counts[:, None]
+    return points[mask], counts, valid, tie_arc
