@@ -2,8 +2,13 @@
 
 Run: ``python benchmarks/database.py [--styles a,b,c] [--workers 2]``. Cooks
 ``pipelines/build_database.yaml`` in a fresh cache through the public CLI and prints the wall
-time, the peak memory (main process plus workers, from cook.json) and the size on disk.
-Targets (issue 3): <= 15 min, <= 6 GB peak, <= 2 GB on disk on a 2-core machine.
+time, the peak memory (main process plus workers, from cook.json), the size on disk and the
+build's profile: seconds per node (GenerateExamples is the style growth), BuildDatabase's
+phases (all examples in the workers, the coarse copy, the contact sheet; wall) and the
+example stages summed over the examples (read, head interior, splat, fill, occupancy,
+resample or regrowth, 8 mm preview, write; seconds in the workers, so with 2 workers about
+twice the phase's wall time). Targets: <= 5 min (goal 3), <= 2 GB peak with 2 workers on a
+2-core machine.
 """
 
 from __future__ import annotations
@@ -45,6 +50,14 @@ def main() -> None:
         for name, node in report["nodes"].items():
             print(f"  {name}: {node['seconds']:.1f} s, peak {node['peak_memory_mb']:.0f} MB")
         print(f"on disk: {size / 1e9:.2f} GB")
+        profile = manifest.get("profile", {})
+        for phase, seconds in profile.get("wall_s", {}).items():
+            print(f"  BuildDatabase {phase}: {seconds:.1f} s wall")
+        stages = profile.get("example_stages_s", {})
+        total = sum(stages.values()) or 1.0
+        for stage, seconds in sorted(stages.items(), key=lambda kv: -kv[1]):
+            share = 100 * seconds / total
+            print(f"    {stage:10s} {seconds:7.1f} s in the workers ({share:4.1f} %)")
         per = sorted((e["seconds"], e["name"]) for e in manifest["examples"])
         print(f"per example field+strands: median {per[len(per) // 2][0]:.1f} s, "
               f"max {per[-1][0]:.1f} s ({per[-1][1]})")

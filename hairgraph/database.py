@@ -250,6 +250,7 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
     from .hair.grid import Grid
     from .standard import load_standard, standard_geometry
     from .strands import Strands
+    from .timing import StageTimer
     from .usd_io import write_mesh
 
     start = time.time()
@@ -287,7 +288,9 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
         args = (str(examples.path(i)), i, str(standard), params.grid_mm, params.samples,
                 regrow, params.coarse_factor, params.diffusion_band_mm)
         pieces.append((parts, args))
+    timer = StageTimer()
     folders = ctx.memo_map(pieces, _build_example, workers=params.workers, label="example")
+    timer.lap("examples")
 
     entries = []
     for i, (entry, folder) in enumerate(zip(examples.entries, folders, strict=True)):
@@ -302,6 +305,7 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
                         **stats})
     ctx.progress(0.9, "coarse copy for retrieval")
     _write_coarse(out, entries, roots.mirror, params)
+    timer.lap("coarse_copy")
     manifest = {
         "hairgraph_database": FORMAT, "created": time.strftime("%Y-%m-%d %H:%M:%S"),
         "build": params.recorded(), "grid": grid_doc,
@@ -319,8 +323,24 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
         contact_sheet(previews, [e["name"] for e in entries], out / "contact_sheet.png",
                       head={"points": head.vertices, "faces": head.faces})
         manifest["contact_sheet"] = "contact_sheet.png"
+        timer.lap("contact_sheet")
+    manifest["profile"] = _profile(entries, timer)
     atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1))
     return Database(out)
+
+
+def _profile(entries: list[dict], timer) -> dict:
+    """The build's profile for the manifest: wall seconds of its phases (``examples``: all
+    examples in the workers, ``coarse_copy``, ``contact_sheet``) and, summed over the
+    examples built now (cached pieces carry their own), the seconds of each example stage
+    (``read``, ``head``, ``splat``, ``fill``, ``occupancy``, ``resample`` or ``regrowth``,
+    ``preview``, ``write``)."""
+    stages: dict[str, float] = {}
+    for e in entries:
+        for stage, seconds in e.get("stages", {}).items():
+            stages[stage] = stages.get(stage, 0.0) + seconds
+    return {"wall_s": timer.rounded(), "example_stages_s": {k: round(v, 2)
+                                                            for k, v in stages.items()}}
 
 
 #: File names inside one example's memo piece.
@@ -389,44 +409,66 @@ def _build_example(folder: Path, example_file: str, example_id: int, standard: s
     """
     from .hair.field import downsample_field, field_from_strands
     from .hair.grid import Grid
-    from .hair.grow import grow_strands
-    from .hair.resample import resample_with_values, strand_lengths
     from .npz import write_npz
+    from .standard import load_standard
     from .strands import Strands
+    from .timing import StageTimer
     from .usd_io import read_strands, write_strands
 
     t0 = time.time()
-    from .standard import load_standard
-
+    timer = StageTimer()
+    lap = timer.lap
     head, roots, sdf = load_standard(standard)
-    positions, normals = roots.positions, roots.normals
     hair = read_strands(example_file)
     grid = Grid.around(np.concatenate([hair.points, head.vertices]), spacing, pad_mm=10.0,
                        symmetric_x=True, align=coarse_factor)
+    lap("read")
     inside = _head_inside_on(grid, standard, coarse_factor)
+    lap("head")
     field = field_from_strands(hair.points, hair.counts, grid, head_inside=inside,
-                               band_mm=band_mm)
-    n_roots = positions.shape[0]
-    if regrow:
-        lengths = strand_lengths(hair.points, hair.counts)
-        grown = grow_strands(field, positions, normals, samples=samples, sdf=sdf.sample,
-                             max_length_mm=min(1000.0, 1.05 * float(lengths.max())))
-        x, valid = grown.points, grown.valid
-    else:
-        pts, _ = resample_with_values(hair.points, hair.counts, samples)
-        x = np.zeros((n_roots, samples, 3), np.float32)
-        valid = np.zeros(n_roots, bool)
-        index = hair.primvars.get("rootIndex", np.arange(hair.num_strands))
-        x[index], valid[index] = pts, True
+                               band_mm=band_mm, timings=timer.seconds)
+    timer.restart()
+    n_roots = roots.positions.shape[0]
+    x, valid = (_regrown(hair, field, roots, sdf, samples) if regrow
+                else _on_roots(hair, n_roots, samples))
+    lap("regrowth" if regrow else "resample")
+    coarse = downsample_field(field, coarse_factor)
+    lap("preview")
     out = Strands.from_fixed(x, valid, primvars={
         "exampleId": np.full(n_roots, example_id, np.int32)})
     write_strands(out, folder / _PIECE_FILES["strands"], provenance={"example": example_id})
     write_npz(folder / _PIECE_FILES["field"], field.to_arrays())
-    coarse = downsample_field(field, coarse_factor)
     write_npz(folder / _PIECE_FILES["field_coarse"], coarse.to_arrays())
+    lap("write")
     stats = {"valid_strands": int(valid.sum()), "regrown": bool(regrow),
-             "occupied_voxels": int(field.occupancy.sum()), "seconds": time.time() - t0}
+             "occupied_voxels": int(field.occupancy.sum()), "seconds": time.time() - t0,
+             "stages": timer.rounded()}
     (folder / "stats.json").write_text(json.dumps(stats))
+
+
+def _regrown(hair, field, roots, sdf, samples: int):
+    """(R, samples, 3) float32 strands grown from the standard roots through the example's
+    field, at most 5 % longer than its longest strand, and their (R,) validity."""
+    from .hair.grow import grow_strands
+    from .hair.resample import strand_lengths
+
+    lengths = strand_lengths(hair.points, hair.counts)
+    grown = grow_strands(field, roots.positions, roots.normals, samples=samples,
+                         sdf=sdf.sample, max_length_mm=min(1000.0, 1.05 * float(lengths.max())))
+    return grown.points, grown.valid
+
+
+def _on_roots(hair, n_roots: int, samples: int):
+    """The example's own strands (already on the standard roots, ``rootIndex`` saying which)
+    resampled to ``samples`` points: (R, samples, 3) float32 and (R,) validity."""
+    from .hair.resample import resample_with_values
+
+    pts, _ = resample_with_values(hair.points, hair.counts, samples)
+    x = np.zeros((n_roots, samples, 3), np.float32)
+    valid = np.zeros(n_roots, bool)
+    index = hair.primvars.get("rootIndex", np.arange(hair.num_strands))
+    x[index], valid[index] = pts, True
+    return x, valid
 
 
 def _write_coarse(out: Path, entries: list[dict], mirror: np.ndarray, params) -> None:

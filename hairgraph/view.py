@@ -241,15 +241,19 @@ def contact_sheet(
                 lines = _polylines(strands, strand_colors(strands, "none"))
                 plotter.clear()  # every subplot's actors: the last example's views
                 for i, view in enumerate(views):
+                    # render=False: the screenshot renders once (software GL: each render
+                    # of the two views costs ~0.3 s, and every call rendered by default)
                     plotter.subplot(0, i)
                     plotter.set_background(BACKGROUND)
                     if strands.num_points:
-                        plotter.add_mesh(lines, scalars="rgb", rgb=True, lighting=False)
+                        plotter.add_mesh(lines, scalars="rgb", rgb=True, lighting=False,
+                                         render=False)
                     if head_poly is not None:
-                        plotter.add_mesh(head_poly, color=SKIN_COLOR, smooth_shading=True)
+                        plotter.add_mesh(head_poly, color=SKIN_COLOR, smooth_shading=True,
+                                         render=False)
                     direction, up = VIEWS[view]
-                    plotter.view_vector(direction, viewup=up)
-                    plotter.reset_camera()
+                    plotter.view_vector(direction, viewup=up, render=False)
+                    plotter.reset_camera(render=False)
                     plotter.camera.zoom(1.15)
                 tiles.append(np.asarray(plotter.screenshot(return_img=True))[..., :3])
         finally:

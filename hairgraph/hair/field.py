@@ -500,6 +500,7 @@ def field_from_strands(
     band_mm: float | None = 30.0,
     rtol: float = 1e-3,
     maxiter: int = 500,
+    timings: dict | None = None,
 ) -> OrientationField:
     """Orientation field and hair volume of one hairstyle (§1.3 + §1.4).
 
@@ -519,12 +520,17 @@ def field_from_strands(
         whole grid; about 5 times slower), ``"nearest"`` (nearest known value everywhere) or
         ``"none"`` (zero outside K).
     rtol, maxiter : CG settings of the harmonic fill.
+    timings : if given, receives the seconds of its stages: ``splat`` (with the known set),
+        ``fill`` (with the normalisation) and ``occupancy``.
 
     Returns
     -------
     OrientationField (direction unit on and near the hair).
     """
     from hairgraph.hair.field_kernels import known_directions
+    from hairgraph.timing import StageTimer
+
+    lap = StageTimer(timings).lap
 
     if diffusion not in DIFFUSIONS:
         raise ValueError(f"field_from_strands: unknown diffusion '{diffusion}'")
@@ -535,6 +541,7 @@ def field_from_strands(
     known_directions(acc, w_min, coherence_min, unit.reshape(-1, 3), coherence.ravel(),
                      known.ravel())
     del acc
+    lap("splat")
     band = None if band_mm is None else band_mm / grid.spacing
     if diffusion == "coarse_to_fine":
         filled = coarse_to_fine_fill(unit, known, band_vox=band)
@@ -545,7 +552,9 @@ def field_from_strands(
     else:
         filled = unit
     direction = normalize(filled).astype(np.float32, copy=False)
+    lap("fill")
     occ = occupancy_from_known(known, head_inside=head_inside)
+    lap("occupancy")
     return OrientationField(grid, direction, occ, known, coherence)
 
 
