@@ -375,6 +375,7 @@ def coarse_to_fine_fill(
     sweeps: int = FINE_SWEEPS,
     omega: float = FINE_OMEGA,
     coarsest_voxels: int = COARSEST_VOXELS,
+    overwrite: bool = False,
 ) -> np.ndarray:
     """Harmonic extension of a vector volume from the known voxels, coarse to fine (§1.4).
 
@@ -404,6 +405,8 @@ def coarse_to_fine_fill(
     band_vox : half-width of the band, voxels (None: every unknown voxel).
     sweeps, omega : sweeps per level and their over-relaxation (1: Gauss–Seidel).
     coarsest_voxels : the cascade stops at the first grid this small (or this one).
+    overwrite : fill ``values`` itself when it is a C-contiguous float32 array (saves a
+        copy of the volume).
 
     Returns
     -------
@@ -420,7 +423,8 @@ def coarse_to_fine_fill(
         return np.zeros(values.shape, dtype=np.float32)
     if known.size <= coarsest_voxels:
         return harmonic_fill(values, known, band_vox=None)[0]
-    filled = np.array(values, dtype=np.float32, order="C")
+    filled = np.array(values, dtype=np.float32, order="C",
+                      copy=None if overwrite else True)
     coarse = np.empty(tuple(-(-np.array(known.shape) // 2)) + values.shape[3:])
     count = block_mean_known(filled, known, 2, coarse)
     coarse_band = None if band_vox is None else 0.5 * band_vox + 1.0
@@ -489,6 +493,16 @@ def occupancy_from_known(
     return occ
 
 
+def _normalized_in_place(v: np.ndarray) -> np.ndarray:
+    """``v`` (..., 3) float32 C-contiguous, its rows made unit (0 where shorter than 1e-8)."""
+    from hairgraph.hair.field_kernels import unit_vectors
+
+    v = np.ascontiguousarray(v)
+    flat = v.reshape(-1, 3)
+    unit_vectors(flat, 1e-8, flat)
+    return v
+
+
 def field_from_strands(
     points: np.ndarray,
     counts: np.ndarray | None,
@@ -544,14 +558,14 @@ def field_from_strands(
     lap("splat")
     band = None if band_mm is None else band_mm / grid.spacing
     if diffusion == "coarse_to_fine":
-        filled = coarse_to_fine_fill(unit, known, band_vox=band)
+        filled = coarse_to_fine_fill(unit, known, band_vox=band, overwrite=True)
     elif diffusion == "harmonic":
         filled, _ = harmonic_fill(unit, known, band_vox=band, rtol=rtol, maxiter=maxiter)
     elif diffusion == "nearest":
         filled, _ = harmonic_fill(unit, known, band_vox=0.0)
     else:
         filled = unit
-    direction = normalize(filled).astype(np.float32, copy=False)
+    direction = _normalized_in_place(np.asarray(filled, dtype=np.float32))
     lap("fill")
     occ = occupancy_from_known(known, head_inside=head_inside)
     lap("occupancy")

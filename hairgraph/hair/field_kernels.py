@@ -61,7 +61,8 @@ def splat_segments(a, b, origin, spacing, dims, piece, acc):  # pragma: no cover
 
 @njit(cache=True, nogil=True)
 def unit_vectors(v, eps, out):  # pragma: no cover
-    """out (N, 3) ← v (N, 3) / ‖v‖ per row, 0 where ‖v‖ <= eps (``field.normalize``)."""
+    """out (N, 3) ← v (N, 3) / ‖v‖ per row, 0 where ‖v‖ <= eps (``field.normalize``); out
+    may be v."""
     for q in range(v.shape[0]):
         x, y, z = v[q, 0], v[q, 1], v[q, 2]
         n = math.sqrt(x * x + y * y + z * z)
@@ -181,7 +182,7 @@ def band_system(state):  # pragma: no cover
     (U,) float32 of neighbours taking part.
     """
     flat = state.ravel()
-    row = np.full(flat.shape[0], -1, dtype=np.int64)
+    row = np.full(flat.shape[0], -1, dtype=np.int32)
     p = 0
     u = 0
     for q in range(flat.shape[0]):
@@ -218,7 +219,7 @@ def _neighbour_rows(shape, row, q, missing, out):  # pragma: no cover
             step = 1 if side else -1
             r = -1
             if 0 <= pos[axis] + step < shape[axis]:
-                r = row[q + step * strides[axis]]
+                r = int(row[q + step * strides[axis]])
             out[2 * axis + side] = r if r >= 0 else missing
             found += r >= 0
     return found
