@@ -102,29 +102,20 @@ def resample_with_values(
         raise ValueError("every strand needs at least 2 points to be resampled")
     check_allocation(resample_bytes(s, int(counts.sum()), samples), "resampling",
                      detail=f"{s:,} strands × {samples:,} samples")
+    from . import resample_kernels as rk
+
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    d = np.diff(pts, axis=0)
-    seg = np.sqrt(np.einsum("ij,ij->i", d, d))
-    seg[starts[1:] - 1] = 0.0  # the "segment" joining two strands does not exist
-    cum = np.concatenate([[0.0], np.cumsum(seg)])  # (P,) running length over all strands
-    base = cum[starts]
-    total = cum[starts + counts - 1] - base  # (S,)
-    # Strand i's targets live in [base_i, base_i + total_i]; one global search serves all.
-    target = base[:, None] + np.linspace(0.0, 1.0, samples)[None, :] * total[:, None]
-    idx = np.searchsorted(cum, target, side="right") - 1
-    idx = np.clip(idx, starts[:, None], (starts + counts - 2)[:, None])
-    lo, hi = cum[idx], cum[idx + 1]
-    span = hi - lo
-    t = np.divide(target - lo, span, out=np.zeros_like(target), where=span > 0)
-    t[:, 0], t[:, -1] = 0.0, 1.0  # roots and tips exactly
-    idx[:, 0] = starts
-    idx[:, -1] = starts + counts - 2
-    out = _lerp(np.asarray(points, dtype=np.float32).reshape(-1, 3), idx, t.astype(np.float32))
+    cum = rk.running_length(pts, starts, counts)  # (P,) running length over all strands
+    idx = np.empty((s, samples), dtype=np.int64)
+    t = np.empty((s, samples))
+    rk.sample_positions(cum, starts, counts, np.linspace(0.0, 1.0, samples), idx, t)
+    out = np.empty((s, samples, 3), dtype=np.float32)
+    rk.lerp_points(np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 3), idx, t, out)
     vals = None
     if values is not None:
         vals = _lerp(np.asarray(values, dtype=np.float64), idx, t)
-    return out.astype(np.float32), None if vals is None else vals.astype(np.float32)
+    return out, None if vals is None else vals.astype(np.float32)
 
 
 def _lerp(values: np.ndarray, idx: np.ndarray, t: np.ndarray) -> np.ndarray:
