@@ -10,6 +10,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip "setuptools>=69" wheel
 	$(PY) -m pip install --quiet -e ".[dev,landmarks]"
+	$(VENV)/bin/hairgraph warmup
 	touch $(STAMP)
 
 install: $(STAMP)

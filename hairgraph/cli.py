@@ -186,6 +186,15 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("styles", parents=[common],
                        help="list the procedural hairstyle catalogue")
     p.set_defaults(func=_cmd_styles)
+
+    p = sub.add_parser("warmup", parents=[common],
+                       help="compile hairgraph's kernels now (once per machine)",
+                       description="Cook a toy-sized copy of the demo graph in a temporary "
+                                   "folder so that numba compiles every kernel once and "
+                                   "caches it next to the sources; `make install` runs it, "
+                                   "so that a first real cook (or farm task) does not spend "
+                                   "a minute compiling. Writes nothing else.")
+    p.set_defaults(func=_cmd_warmup)
     return parser
 
 
@@ -225,6 +234,25 @@ def _cmd_run(args) -> int:
     stream = sys.stderr if args.progress == "openjd" else sys.stdout
     print(f"hairgraph: {len(results)} nodes, {cooked} cooked, {len(results) - cooked} cached, "
           f"{seconds:.2f} s of cooking; results in {args.out}/", file=stream)
+    return EXIT_OK
+
+
+def _cmd_warmup(args) -> int:
+    import tempfile
+    import time
+    from importlib import resources
+
+    from .cook import Cooker
+    from .graph import load_graph
+    from .progress import make_reporter
+
+    start = time.perf_counter()
+    with resources.as_file(resources.files("hairgraph") / "data" / "warmup.yaml") as path, \
+            tempfile.TemporaryDirectory(prefix="hairgraph-warmup-") as tmp:
+        cooker = Cooker(load_graph(path), cache_dir=Path(tmp) / "cache",
+                        reporter=make_reporter("none"))
+        cooker.run(Path(tmp) / "out")
+    print(f"hairgraph: kernels compiled and cached in {time.perf_counter() - start:.0f} s")
     return EXIT_OK
 
 

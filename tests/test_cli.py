@@ -173,6 +173,9 @@ def test_demo_graph_checks_and_documents(capsys):
     for graph in graphs:
         code, out, _ = run(["check", REPO / "pipelines" / graph], capsys)
         assert code == 0 and ": ok (" in out
+    # the toy graph `hairgraph warmup` cooks at install (it covers the demo's node types)
+    code, out, _ = run(["check", REPO / "hairgraph" / "data" / "warmup.yaml"], capsys)
+    assert code == 0 and ": ok (13 nodes" in out
 
 
 def test_convert_real_files(tmp_path, capsys, shared_data):

@@ -38,3 +38,4 @@ def test_wheel_install_finds_builtin_nodes(tmp_path):
                             str(REPO / "pipelines" / "demo.yaml")], capture_output=True,
                            text=True, cwd=tmp_path)
     assert check.returncode == 0, check.stderr
+    assert (site / "hairgraph" / "data" / "warmup.yaml").is_file()  # `hairgraph warmup`
