@@ -9,6 +9,7 @@ from the standard roots, and its bounding box.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import re
 from dataclasses import dataclass, field
@@ -170,13 +171,22 @@ def generate_examples(ctx, folder: Path, names: list[str], root_count: int = 100
     return writer.close()
 
 
+@functools.lru_cache(maxsize=2)
+def _standard(folder: str):
+    """``load_standard(folder)``, once per worker process: a stored standard folder never
+    changes, and its SDF grid keeps the gradient table the style growth builds on first use
+    (~0.1 s a style otherwise)."""
+    from .standard import load_standard
+
+    return load_standard(folder)
+
+
 def _generate_style(folder: Path, name: str, standard: str, samples: int) -> None:
     """Grow one catalogue style (runs in a worker process)."""
     from .hair.styles import CATALOGUE, generate_style
-    from .standard import load_standard
     from .usd_io import write_strands
 
-    head, roots, sdf = load_standard(standard)
+    head, roots, sdf = _standard(standard)
     style = generate_style(CATALOGUE[name], head, roots, sdf, samples=samples)
     meta = {"params": style.params, "seed": style.params.get("seed")}
     hair = Strands.from_fixed(style.points, style.valid,

@@ -8,7 +8,7 @@ import numpy as np
 
 from hairgraph.hair.frames import frames_along
 
-from ._common import STEP_MM, normalise, smoothstep
+from ._common import normalise, smoothstep
 from .collide import body_sampler
 from .params import StyleParams
 from .scalp import Scalp, tie_point_on
@@ -96,24 +96,21 @@ def gather_of(p: StyleParams, sc: Scalp, fringe, valid, sampler, rng) -> Gather 
 
 
 def falling_tail(p: StyleParams, t0: np.ndarray, n0: np.ndarray, k: int, sampler) -> np.ndarray:
-    """(k, 3) centreline of a falling bundle from tie point t0 leaving along n0, 1 mm steps."""
+    """(k, 3) centreline of a falling bundle from tie point t0 leaving along n0, 1 mm steps:
+    each step along 3 exp(-arc / 18) n0 + gravity (arc / 35)^2 down (and slightly back where
+    n0 does not face back), then pushed out of the head and the body to clear the bundle
+    (:func:`.march_kernels.falling_tail`)."""
+    from . import march_kernels as mk
+
     out = np.empty((k, 3))
-    out[0] = t0
-    pt = t0.copy()
     clear = _TIE_RADIUS_MM * 1.6 + 3.0 + 0.5 * p.volume_mm
-    down = np.array([0.0, -1.0, 0.0])
-    body = body_sampler()
     n0 = normalise(n0 + np.array([0.0, 0.25, 0.0]))
-    for i in range(1, k):
-        arc = float(i)
-        d = 3.0 * np.exp(-arc / 18.0) * n0 + p.gravity * (arc / 35.0) ** 2 * down
-        d += 0.15 * np.array([0.0, 0.0, -1.0]) * (n0[2] < 0.5)
-        pt = pt + normalise(d[None])[0] * STEP_MM
-        for field in (sampler, body):
-            dd, gg = field(pt[None])
-            if dd[0] < clear:
-                pt = pt + (clear - dd[0]) * gg[0]
-        out[i] = pt
+    grids = []
+    for field in (sampler, body_sampler()):
+        box = np.array([*field.origin, *field.upper, 1.0 / field.h])
+        grids += [field.flat, box, np.asarray(field.shape, dtype=np.int64)]
+    mk.falling_tail(np.asarray(t0, dtype=np.float64), n0, float(p.gravity), clear,
+                    tuple(grids), out)
     return out
 
 

@@ -483,3 +483,82 @@ def grow(V, S, B, ids, consts, grids, gather, out, order):  # pragma: no cover
         j = active[a]
         if not B[j, FIN]:
             _store(out[0], out[1], ids[j], V[j, POS, 0], V[j, POS, 1], V[j, POS, 2])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _dot64(a0, a1, a2, b0, b1, b2):  # pragma: no cover
+    """float64 dot product in np.einsum's order for float64: (x0 y0 + x2 y2) + x1 y1."""
+    return (a0 * b0 + a2 * b2) + a1 * b1
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _unit64(v0, v1, v2, fallback):  # pragma: no cover
+    """``_common.normalise`` of a float64 vector (+y below 1e-9 if ``fallback``)."""
+    n = math.sqrt(_dot64(v0, v1, v2, v0, v1, v2))
+    if fallback and n < 1e-9:
+        return 0.0, 1.0, 0.0
+    n = max(n, 1e-12)
+    return v0 / n, v1 / n, v2 / n
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def sample64(table, box, dims, p0, p1, p2):  # pragma: no cover
+    """(d, unit gradient) of a float32 ``table`` grid at a float64 point
+    (``SdfSampler.__call__`` in float64): ``box (7,)`` float64 lower corner, upper corner and
+    1 / spacing, ``dims (3,)`` int64."""
+    q0 = min(max(p0, box[0]), box[3])
+    q1 = min(max(p1, box[1]), box[4])
+    q2 = min(max(p2, box[2]), box[5])
+    u0, u1, u2 = (q0 - box[0]) * box[6], (q1 - box[1]) * box[6], (q2 - box[2]) * box[6]
+    i0, f0, in0 = _axis64(u0, np.float64(dims[0] - 1))
+    i1, f1, in1 = _axis64(u1, np.float64(dims[1] - 1))
+    i2, f2, in2 = _axis64(u2, np.float64(dims[2] - 1))
+    sx, sy, sz = dims[1] * dims[2] * (dims[0] > 1), dims[2] * (dims[1] > 1), np.int64(dims[2] > 1)
+    b = (i0 * dims[1] + i1) * dims[2] + i2
+    c = np.zeros(4)
+    if in0 and in1 and in2:
+        for ch in range(4):
+            c[ch] = _blend(table, b, sx, sy, sz, _F(f0), _F(f1), _F(f2), ch)
+    g0, g1, g2 = _unit64(c[1], c[2], c[3], True)
+    o0, o1, o2 = p0 - q0, p1 - q1, p2 - q2
+    dist = math.sqrt(_dot64(o0, o1, o2, o0, o1, o2))
+    d = c[0]
+    if dist > 0:
+        d = max(d, 0.0) + dist
+        m = max(d - dist, 0.0)
+        g0, g1, g2 = _unit64(o0 + m * g0, o1 + m * g1, o2 + m * g2, False)
+    return d, g0, g1, g2
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _axis64(u, hi):  # pragma: no cover
+    """:func:`_axis` in float64."""
+    uc = min(max(u, 0.0), hi)
+    fl = min(np.floor(uc), max(hi - 1.0, 0.0))
+    return np.int64(fl), uc - fl, uc == u
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def falling_tail(t0, n0, gravity, clear, grids, out):  # pragma: no cover
+    """Fill ``out (k, 3)`` float64 with the centreline (1 mm steps, mm) of a falling bundle
+    from tie point ``t0 (3,)`` leaving along unit ``n0 (3,)`` under ``gravity``, kept
+    ``clear`` mm out of the head and the body (``gathers.falling_tail``). ``grids = (htab,
+    hbox, hdims, btab, bbox, bdims)`` (:func:`sample64`)."""
+    htab, hbox, hdims, btab, bbox, bdims = grids
+    p0, p1, p2 = t0[0], t0[1], t0[2]
+    out[0, 0], out[0, 1], out[0, 2] = p0, p1, p2
+    side = -0.15 if n0[2] < 0.5 else -0.0
+    for i in range(1, out.shape[0]):
+        arc = float(i)
+        e = 3.0 * math.exp(-arc / 18.0)
+        s = gravity * ((arc / 35.0) * (arc / 35.0))
+        v0, v1, v2 = _unit64(e * n0[0] + s * 0.0 + 0.0, e * n0[1] + s * -1.0 + 0.0,
+                             e * n0[2] + s * 0.0 + side, False)
+        p0, p1, p2 = p0 + v0 * 1.0, p1 + v1 * 1.0, p2 + v2 * 1.0
+        d, g0, g1, g2 = sample64(htab, hbox, hdims, p0, p1, p2)
+        if d < clear:
+            p0, p1, p2 = p0 + (clear - d) * g0, p1 + (clear - d) * g1, p2 + (clear - d) * g2
+        d, g0, g1, g2 = sample64(btab, bbox, bdims, p0, p1, p2)
+        if d < clear:
+            p0, p1, p2 = p0 + (clear - d) * g0, p1 + (clear - d) * g1, p2 + (clear - d) * g2
+        out[i, 0], out[i, 1], out[i, 2] = p0, p1, p2
