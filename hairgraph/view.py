@@ -192,18 +192,18 @@ def render(
             border=False,
         )
         try:
-            for i, view in enumerate(views):
+            for i, view in enumerate(views):  # render=False: see contact_sheet
                 plotter.subplot(0, i)
                 plotter.set_background(BACKGROUND)
                 if strands.num_points:
-                    plotter.add_mesh(
-                        lines, scalars="rgb", rgb=True, lighting=False, line_width=line_width
-                    )
+                    plotter.add_mesh(lines, scalars="rgb", rgb=True, lighting=False,
+                                     line_width=line_width, render=False)
                 if head is not None:
-                    plotter.add_mesh(head, color=SKIN_COLOR, smooth_shading=True)
+                    plotter.add_mesh(head, color=SKIN_COLOR, smooth_shading=True,
+                                     render=False)
                 direction, up = VIEWS[view]
-                plotter.view_vector(direction, viewup=up)
-                plotter.reset_camera()
+                plotter.view_vector(direction, viewup=up, render=False)
+                plotter.reset_camera(render=False)
             image = np.asarray(plotter.screenshot(return_img=True))[..., :3]
         finally:
             plotter.close()
