@@ -148,4 +148,6 @@ def exp32_matches_numpy(x: np.ndarray) -> bool:
     x = np.ascontiguousarray(x, dtype=np.float32)
     out = np.empty_like(x)
     _exp_all(x, out)
-    return bool(np.array_equal(out.view(np.int32), np.exp(x).view(np.int32)))
+    with np.errstate(over="ignore", under="ignore"):
+        want = np.exp(x)
+    return bool(np.array_equal(out.view(np.int32), want.view(np.int32)))

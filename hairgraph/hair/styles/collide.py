@@ -50,11 +50,10 @@ class SdfSampler:
         """
         if not self.grid:
             return np.ones(len(p), dtype=bool)
-        q = np.clip(p, self.origin, self.upper)
-        i = np.rint((q - self.origin) * (1.0 / self.h)).astype(np.int64)
-        near = np.take(self.flat[:, 0], i @ self.strides)
-        out = p - q
-        return near + np.sqrt(dot(out, out)) < level + 0.9 * self.h
+        from .collide_kernels import maybe_below
+
+        return maybe_below(np.ascontiguousarray(p, dtype=np.float64), self.flat[:, 0], self.origin,
+                           self.upper, 1.0 / self.h, self.strides, level + 0.9 * self.h)
 
     def __call__(self, p: np.ndarray, raw: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """(d (N,) mm, grad (N, 3)) at points p (N, 3) mm, in p's float precision.

@@ -72,13 +72,13 @@ _FACE_Y0 = _F(FACE_C[1])
 _FACE_A, _FACE_B = FACE_AXES[0] + 2.0, FACE_AXES[1] + 2.0  # collide.face_push's margin 2 mm
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _dot(a0, a1, a2, b0, b1, b2):  # pragma: no cover
     """float32 dot product in np.einsum's order."""
     return a0 * b0 + a1 * b1 + a2 * b2
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _axis(u, hi):  # pragma: no cover
     """(lower node, fraction, inside) of voxel coordinate ``u`` on an axis of ``hi + 1``
     nodes (``grid.cell_of_columns``)."""
@@ -87,12 +87,12 @@ def _axis(u, hi):  # pragma: no cover
     return np.int64(fl), uc - fl, uc == u
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _lerp(a, b, f):  # pragma: no cover
     return (b - a) * f + a
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _blend(table, b, sx, sy, sz, f0, f1, f2, ch):  # pragma: no cover
     """Separable trilinear lerps (z, then y, then x) of channel ``ch`` of the cell with lower
     corner ``b`` and axis strides ``sx, sy, sz`` (``grid.lerp_corners_into``)."""
@@ -103,7 +103,7 @@ def _blend(table, b, sx, sy, sz, f0, f1, f2, ch):  # pragma: no cover
     return _lerp(_lerp(z00, z01, f1), _lerp(z10, z11, f1), f0)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _trilinear4(table, gd, w, u0, u1, u2):  # pragma: no cover
     """The 4 channels of grid ``w`` blended at voxel coordinates, 0 outside the grid
     (``grid.trilinear_index``)."""
@@ -120,7 +120,7 @@ def _trilinear4(table, gd, w, u0, u1, u2):  # pragma: no cover
             select(inside, _blend(table, b, sx, sy, sz, f0, f1, f2, 3), _ZERO))
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def sample_raw(table, gp, gd, w, p0, p1, p2):  # pragma: no cover
     """(q0, q1, q2, d, g0, g1, g2): the float32 point clamped to the box of grid ``w``, the
     trilinear value and gradient there (``SdfSampler(..., raw=True)`` plus the clamped
@@ -202,7 +202,7 @@ def _shell(arc, shell_max, ramp, env, inv, has_env, step):  # pragma: no cover
     return shell
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _direction(V, S, j, shell, cf, fv):  # pragma: no cover
     """Unnormalised step direction of a loose strand (``march._direction``)."""
     arc = S[j, ARC]
@@ -225,7 +225,7 @@ def _direction(V, S, j, shell, cf, fv):  # pragma: no cover
     return d0 - k * g0, d1 - k * g1, d2 - k * g2
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _gather_direction(V, S, j):  # pragma: no cover
     """Direction of a strand steered over the scalp to its aim (``gathers``)."""
     arc = S[j, ARC]
@@ -254,12 +254,12 @@ def _gather_direction(V, S, j):  # pragma: no cover
             s * a2 + stuck * (u2 + w * g2) + lift * g2)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _row_lerp(gtab, row, w, m):  # pragma: no cover
     return gtab[row, m] + w * (gtab[row + 1, m] - gtab[row, m])
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _tail_point(gtab, gtie, goff, root, t, k, kclip):  # pragma: no cover
     """Point (float32 x3) of root ``root``'s strand at arc length ``t`` along its bundle
     (``gathers``: the tail's centreline plus the root's offset in its frame, scaled by the
@@ -278,14 +278,14 @@ def _tail_point(gtab, gtie, goff, root, t, k, kclip):  # pragma: no cover
                + o1 * _row_lerp(gtab, row, w, 8)))
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _along(V, j, hh, d0, d1, d2):  # pragma: no cover
     """The strand's point moved ``hh`` mm along direction d."""
     s = hh / max(math.sqrt(_dot(d0, d1, d2, d0, d1, d2)), _F(1e-12))
     return V[j, POS, 0] + s * d0, V[j, POS, 1] + s * d1, V[j, POS, 2] + s * d2
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _collide_head(V, S, j, n0, n1, n2, shell, htab, gp, gd, cf):  # pragma: no cover
     """The point pushed out of the head to the shell; the strand's head distance, gradient
     and free distance updated."""
@@ -301,7 +301,7 @@ def _collide_head(V, S, j, n0, n1, n2, shell, htab, gp, gd, cf):  # pragma: no c
     return n0, n1, n2
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _collide_body(S, j, n0, n1, n2, shell, btab, gp, gd, cf):  # pragma: no cover
     """The point pushed out of the body grid by the shell plus a margin; the strand's free
     distance to the body updated."""
@@ -315,14 +315,14 @@ def _collide_body(S, j, n0, n1, n2, shell, btab, gp, gd, cf):  # pragma: no cove
     return n0, n1, n2
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _near(a0, a1, a2, b0, b1, b2, r2):  # pragma: no cover
     """Whether points a and b are closer than sqrt(r2)."""
     t0, t1, t2 = b0 - a0, b1 - a1, b2 - a2
     return _dot(t0, t1, t2, t0, t1, t2) < r2
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _capture(V, S, j, live, root, tie_arc):  # pragma: no cover
     """A gathered strand near its aim turns to the target; at the target it is tied (only
     if ``live``: gathered and not yet tied). Returns (tied now, lost: never reached its tie)."""
@@ -373,7 +373,7 @@ def _cut(x, y, z, arc, phase, fringe, hem, hem_top, hem_y, tilt, front_mm, v_mm,
     return kind != 0 and (in_face or fringe) and _fringe_cut(x, y, kind, a, b)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _done(V, S, B, j, root, cf, ci, tie_arc):  # pragma: no cover
     """Whether the strand ends at this step (length, tail, hem or fringe cut); a gathered
     strand at its tie is tied (``B[j, PHASE]``)."""
@@ -388,7 +388,7 @@ def _done(V, S, B, j, root, cf, ci, tie_arc):  # pragma: no cover
                        cf[HEM_FRONT], cf[HEM_V], ci[FRINGE_KIND], cf[FR_A], cf[FR_B])
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _store(points, count, root, p0, p1, p2):  # pragma: no cover
     """Append a point to root ``root``'s stored vertices (past the last column: counted, and
     :func:`grow`'s caller raises)."""
