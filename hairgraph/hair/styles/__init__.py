@@ -7,7 +7,7 @@ gravity, curl, clumping, gathers, fringe); :func:`generate_style` grows one stra
 Frame H, millimetres: +y up, +z out of the face, +x toward the subject's left, x = 0 the
 symmetry plane. "left"/"right" always mean the subject's left (+x) / right (-x).
 
-Growth (HAIRSTYLES.md "Growing a strand"; all strands march together, vectorised over roots):
+Growth (HAIRSTYLES.md "Growing a strand"; all strands march in step, in a compiled loop):
 each step goes along normalise(lift(l) n + comb(l) + gravity(l) (0, -1, 0) + gather pull), with
 l the arc length grown (mm), n the root normal, comb the root's comb direction (away from the
 part, blended with the global flow and a crown whorl) fading after ``comb_mm`` into the global

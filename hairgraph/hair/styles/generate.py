@@ -30,14 +30,16 @@ def generate_style(params: StyleParams, head, roots, sdf, samples: int = 100) ->
     roots : scalp roots: an object with ``positions (R, 3)`` and outward unit ``normals (R, 3)``
         (as :func:`hairgraph.hair.roots.scalp_roots` returns), a dict with those keys, or a
         tuple ``(positions, normals, ...)``; mm, frame H.
-    sdf : the head SDF (:func:`hairgraph.hair.head.head_sdf_grid`), or any object with
-        ``sample(points) -> (d, grad)``.
+    sdf : the head SDF grid (:func:`hairgraph.hair.head.head_sdf_grid`, or any object with
+        ``origin``, ``spacing`` and ``values``); the compiled growth samples its nodes.
     samples : points per strand, >= 2.
 
     Returns
     -------
     GeneratedStyle; strand i grows from root i (point 0 equals the root position exactly).
     Every other point lies at least about 0.5 mm outside the head and the body.
+
+    Raises ValueError for an SDF that is not a grid.
     """
     if not isinstance(params, StyleParams):
         raise ValueError("generate_style: params must be a StyleParams")

@@ -1,4 +1,5 @@
-"""The growth core: every strand marches from its root at once, vectorised over roots.
+"""The growth core: every strand marches from its root, all in step (the compiled loop of
+:mod:`.march_kernels`; this module plans the march and lays out its state).
 
 Each step goes along the comb / flow / lift / gravity direction (or toward its tie for a
 gathered strand, or along its bundle once tied), is pushed out of the head, the body and the
