@@ -139,17 +139,6 @@ def _constants(p: StyleParams, plan: _Plan, gather: Gather | None) -> tuple:
     return cf.astype(np.float32), ci, plan.flow_vec
 
 
-def _spatial_order(pos: np.ndarray, cell_mm: float = 4.0) -> np.ndarray:
-    """(A,) int64 order of the points (A, 3) mm along a Morton (Z-order) curve of ``cell_mm``
-    cells: strands grown in this order sample nearby grid cells one after another."""
-    q = np.floor((pos - pos.min(axis=0)) / cell_mm).astype(np.int64)
-    code = np.zeros(len(pos), dtype=np.int64)
-    for bit in range(10):
-        for axis in range(3):
-            code |= ((q[:, axis] >> bit) & 1) << (3 * bit + axis)
-    return np.argsort(code, kind="stable")
-
-
 def _store(pos: np.ndarray, plan: _Plan) -> tuple[np.ndarray, np.ndarray]:
     """(points (R, cols, 3) float32 with each root in column 0, count (R,) int64 of 1)."""
     cols = int(np.ceil(plan.kmax * STEP_MM / plan.gap)) + 4
@@ -178,7 +167,7 @@ def march(p: StyleParams, sc: Scalp, length, comb, lift, fringe, gather, sampler
     v, s, b, ids = _start(p, sc, (length, comb, lift, fringe, h, valid), gather, plan.gap, rng)
     s[:, mk.D], v[:, mk.G] = sampler(v[:, mk.POS].copy())
     mk.grow(v, s, b, ids, _constants(p, plan, gather), _grids(sampler, body_sampler()),
-            _gather_fields(gather), (points, count, tie_arc), _spatial_order(v[:, mk.POS]))
+            _gather_fields(gather), (points, count, tie_arc), np.arange(len(ids)))
     if count.max() > points.shape[1]:
         raise IndexError("march: more stored vertices than planned")
     counts = np.where(valid, count, 1)
