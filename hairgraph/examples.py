@@ -102,12 +102,14 @@ class ExampleSetWriter:
             from .usd_io import write_strands
 
             write_strands(strands, dest, provenance={"example": name, "source": source})
+        from .hair.grid import point_bounds
+
         pts = strands.points
         self.entries.append({
             "name": name, "file": filename, "source": source,
             "on_standard_roots": bool(on_standard_roots),
             "strands": strands.num_strands, "points": strands.num_points,
-            "bounds": [pts.min(axis=0).tolist(), pts.max(axis=0).tolist()] if len(pts)
+            "bounds": [b.tolist() for b in point_bounds(pts)] if len(pts)
             else [[0.0] * 3, [0.0] * 3],
         })
 

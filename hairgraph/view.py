@@ -225,43 +225,75 @@ def contact_sheet(
     """One PNG showing every hairstyle on the head (``views`` side by side per example), with
     its name under it, ``columns`` examples per row. ``hairstyles`` are Strands or strand
     layers; a few thousand strands per style are plenty at tile size. Written atomically."""
-    import cv2
+    with TileRenderer(head, tile, views) as renderer:
+        tiles = [renderer.render(item if isinstance(item, Strands) else read_strands(item))
+                 for item in hairstyles]
+    return assemble_sheet(tiles, names, png_path, tile, columns)
 
-    tiles = []
-    with _quiet_vtk():
+
+class TileRenderer:
+    """Renders contact-sheet tiles (``views`` side by side, ``tile`` px square each) of
+    strands on the head with one off-screen plotter; use it as a context manager."""
+
+    def __init__(self, head: dict | None = None, tile: int = 220,
+                 views: Sequence[str] = ("front", "side")) -> None:
+        self.head, self.tile, self.views = head, tile, tuple(views)
+        self._plotter = None
+
+    def __enter__(self) -> TileRenderer:
         import pyvista as pv
 
-        pv.OFF_SCREEN = True
-        head_poly = _head_polydata(head) if head is not None else None
-        plotter = pv.Plotter(off_screen=True, shape=(1, len(views)),
-                             window_size=(tile * len(views), tile), border=False)
-        try:
-            for item in hairstyles:
-                strands = item if isinstance(item, Strands) else read_strands(item)
-                lines = _polylines(strands, strand_colors(strands, "none"))
-                plotter.clear()  # every subplot's actors: the last example's views
-                for i, view in enumerate(views):
-                    # render=False: the screenshot renders once (software GL: each render
-                    # of the two views costs ~0.3 s, and every call rendered by default)
-                    plotter.subplot(0, i)
-                    plotter.set_background(BACKGROUND)
-                    if strands.num_points:
-                        plotter.add_mesh(lines, scalars="rgb", rgb=True, lighting=False,
-                                         render=False)
-                    if head_poly is not None:
-                        plotter.add_mesh(head_poly, color=SKIN_COLOR, smooth_shading=True,
-                                         render=False)
-                    direction, up = VIEWS[view]
-                    plotter.view_vector(direction, viewup=up, render=False)
-                    plotter.reset_camera(render=False)
-                    plotter.camera.zoom(1.15)
-                tiles.append(np.asarray(plotter.screenshot(return_img=True))[..., :3])
-        finally:
-            plotter.close()
+        with _quiet_vtk():
+            pv.OFF_SCREEN = True
+            self._head_poly = _head_polydata(self.head) if self.head is not None else None
+            self._plotter = pv.Plotter(off_screen=True, shape=(1, len(self.views)),
+                                       window_size=(self.tile * len(self.views), self.tile),
+                                       border=False)
+        # A plotter's first screenshot frames its scene differently from every later one
+        # (VTK settles the cameras on the first render), so render one throwaway tile first:
+        # each tile then looks the same whichever tiles this renderer drew before it.
+        self.render(Strands.from_fixed(np.array([[[0.0, 100.0, 0.0], [0.0, 90.0, 0.0]]],
+                                                np.float32)))
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._plotter.close()
+
+    def render(self, strands: Strands) -> np.ndarray:
+        """(tile, tile · views, 3) uint8."""
+        plotter = self._plotter
+        with _quiet_vtk():
+            lines = _polylines(strands, strand_colors(strands, "none"))
+            plotter.clear()  # every subplot's actors: the last example's views
+            for i, view in enumerate(self.views):
+                # render=False: the screenshot renders once (software GL: each render of
+                # the two views costs ~0.3 s, and every call rendered by default)
+                plotter.subplot(0, i)
+                plotter.set_background(BACKGROUND)
+                if strands.num_points:
+                    plotter.add_mesh(lines, scalars="rgb", rgb=True, lighting=False,
+                                     render=False)
+                if self._head_poly is not None:
+                    plotter.add_mesh(self._head_poly, color=SKIN_COLOR, smooth_shading=True,
+                                     render=False)
+                direction, up = VIEWS[view]
+                plotter.view_vector(direction, viewup=up, render=False)
+                plotter.reset_camera(render=False)
+                plotter.camera.zoom(1.15)
+            return np.asarray(plotter.screenshot(return_img=True))[..., :3]
+
+
+def assemble_sheet(tiles: Sequence[np.ndarray], names: Sequence[str],
+                   png_path: str | os.PathLike, tile: int = 220, columns: int = 8) -> Path:
+    """The contact sheet PNG from rendered tiles (:class:`TileRenderer`), ``columns`` a row,
+    each named under it; written atomically."""
+    import cv2
+
+    cell_w = tiles[0].shape[1] if len(tiles) else 2 * tile
     label_h = 22
-    cell_w, cell_h = tile * len(views), tile + label_h
+    cell_h = tile + label_h
     rows = (len(tiles) + columns - 1) // columns
-    sheet = np.full((rows * cell_h, columns * cell_w, 3), 255, np.uint8)
+    sheet = np.full((max(rows, 1) * cell_h, columns * cell_w, 3), 255, np.uint8)
     for k, (img, name) in enumerate(zip(tiles, names, strict=True)):
         r, c = divmod(k, columns)
         y, x = r * cell_h, c * cell_w

@@ -25,7 +25,7 @@ from hairgraph.hair.morphology import fill_holes as fill_background_holes
 DIFFUSIONS = ("coarse_to_fine", "harmonic", "nearest", "none")
 _COMPILED_NORMALIZE = 1 << 16  # elements from which normalize runs compiled
 FINE_SWEEPS, FINE_OMEGA = 30, 1.8  # relaxation of coarse_to_fine_fill (see its docstring)
-COARSEST_VOXELS = 1 << 18  # coarse_to_fine_fill solves grids this small exactly
+COARSEST_VOXELS = 1 << 12  # coarse_to_fine_fill solves grids this small exactly
 
 
 @dataclass(eq=False)
