@@ -249,6 +249,7 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
     """
     from .hair.grid import Grid
     from .standard import load_standard, standard_geometry
+    from .strands import Strands
     from .timing import StageTimer
     from .usd_io import write_mesh
 
@@ -283,10 +284,9 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
                  "spacing": params.grid_mm, "roots": [params.root_count, params.root_seed],
                  "samples": params.samples, "regrow": regrow,
                  "coarse_factor": params.coarse_factor, "standard": standard.name,
-                 "band_mm": params.diffusion_band_mm, "tile": params.contact_sheet}
+                 "band_mm": params.diffusion_band_mm}
         args = (str(examples.path(i)), i, str(standard), params.grid_mm, params.samples,
-                regrow, params.coarse_factor, params.diffusion_band_mm,
-                params.contact_sheet)
+                regrow, params.coarse_factor, params.diffusion_band_mm)
         pieces.append((parts, args))
     timer = StageTimer()
     folders = ctx.memo_map(pieces, _build_example, workers=params.workers, label="example")
@@ -314,11 +314,17 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
         "examples": entries, "build_seconds": time.time() - start,
     }
     if params.contact_sheet:
+        # One renderer after the fields, not one per worker: VTK's software rasteriser
+        # already uses both cores, and two renderers in the workers took twice the CPU
+        # time and 0.7 GB more memory.
         ctx.progress(0.95, "contact sheet")
-        from .view import assemble_sheet
+        from .view import contact_sheet
 
-        assemble_sheet([np.load(folder / _TILE) for folder in folders],
-                       [e["name"] for e in entries], out / "contact_sheet.png")
+        coarse = Database.coarse_of(out / "coarse.npz")
+        previews = [Strands.from_fixed(coarse.points[i], coarse.valid[i])
+                    for i in range(len(entries))]  # the originals, every 4th strand
+        contact_sheet(previews, [e["name"] for e in entries], out / "contact_sheet.png",
+                      head={"points": head.vertices, "faces": head.faces})
         manifest["contact_sheet"] = "contact_sheet.png"
         timer.lap("contact_sheet")
     manifest["profile"] = _profile(entries, timer)
@@ -343,7 +349,6 @@ def _profile(entries: list[dict], timer) -> dict:
 #: File names inside one example's memo piece.
 _PIECE_FILES = {"strands": "strands.usdc", "field": "field.npz",
                 "field_coarse": "field_coarse.npz"}
-_TILE = "tile.npy"  # the example's contact-sheet tile, (220, 440, 3) uint8
 
 
 def _grid_doc(grid) -> dict:
@@ -398,10 +403,8 @@ def _head_inside_on(grid, standard: str, align: int) -> np.ndarray:
 
 def _build_example(folder: Path, example_file: str, example_id: int, standard: str,
                    spacing: float, samples: int, regrow: bool, coarse_factor: int,
-                   band_mm: float, tile: bool = False) -> None:
-    """One example's database files (runs in a worker process), and with ``tile`` its
-    contact-sheet tile (rendered here, so the tiles render in parallel and are cached with
-    the example).
+                   band_mm: float) -> None:
+    """One example's database files (runs in a worker process).
 
     The field lives on the example's own box of the database lattice (symmetric about
     x = 0, corners on multiples of ``coarse_factor x spacing``), so short styles cost little
@@ -440,11 +443,6 @@ def _build_example(folder: Path, example_file: str, example_id: int, standard: s
     write_npz(folder / _PIECE_FILES["field"], field.to_arrays())
     write_npz(folder / _PIECE_FILES["field_coarse"], coarse.to_arrays())
     lap("write")
-    if tile:
-        points, shown = _coarse_subset(x, valid, samples)
-        np.save(folder / _TILE, _tile_renderer(standard).render(
-            Strands.from_fixed(points, shown)))
-        lap("contact_sheet")
     stats = {"valid_strands": int(valid.sum()), "regrown": bool(regrow),
              "occupied_voxels": int(field.occupancy.sum()), "seconds": time.time() - t0,
              "stages": timer.rounded()}
@@ -476,35 +474,14 @@ def _on_roots(hair, n_roots: int, samples: int):
     return x, valid
 
 
-@functools.lru_cache(maxsize=1)
-def _tile_renderer(standard: str):
-    """One contact-sheet tile renderer per worker process, on the standard head."""
-    from .standard import load_standard
-    from .view import TileRenderer
-
-    head, _, _ = load_standard(standard)
-    return TileRenderer({"points": head.vertices, "faces": head.faces}).__enter__()
-
-
-def _coarse_indices(root_count: int, samples: int) -> tuple[np.ndarray, np.ndarray]:
-    """The strands and samples of the coarse copy: every COARSE_STEP-th (tip kept)."""
-    strand_index = np.arange(0, root_count, COARSE_STEP)
-    sample_index = np.unique(np.r_[np.arange(0, samples, COARSE_STEP), samples - 1])
-    return strand_index, sample_index
-
-
-def _coarse_subset(x: np.ndarray, valid: np.ndarray, samples: int):
-    """(points float16, valid) of one example's coarse copy (as ``coarse.npz`` stores it)."""
-    strand_index, sample_index = _coarse_indices(len(x), samples)
-    return x[strand_index][:, sample_index].astype(np.float16), valid[strand_index]
-
-
 def _write_coarse(out: Path, entries: list[dict], mirror: np.ndarray, params) -> None:
     """Every COARSE_STEP-th strand and sample (tip kept) of every example, mirrors too."""
     from .hair.grow import mirror_strands
     from .usd_io import read_strands
 
-    strand_index, sample_index = _coarse_indices(params.root_count, params.samples)
+    strand_index = np.arange(0, params.root_count, COARSE_STEP)
+    sample_index = np.unique(np.r_[np.arange(0, params.samples, COARSE_STEP),
+                                   params.samples - 1])
     n = len(entries)
     total = n * (2 if params.mirror else 1)
     points = np.zeros((total, strand_index.size, sample_index.size, 3), np.float16)
