@@ -6,7 +6,7 @@
 #
 # The defaults run on a rendered portrait shipped beside this file (a synthetic head has no
 # face for the detectors, so its pose is given by hand: pose=manual). The database is the
-# built-in procedural one, built through the cache on first use (about 20 min on 2 cores;
+# built-in procedural one, built through the cache on first use (about 5 min on 2 cores;
 # pipelines/build_database.yaml builds it too, and `-p database=FOLDER` names another).
 # Large-scale structure: Retrieve -> Combine -> Grow -> Cut; strand shapes: Deform2D (the
 # orientation map) -> HelixFit (300 guides with helix depth; override fit.guides in a DCC to

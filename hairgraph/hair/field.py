@@ -379,9 +379,9 @@ def coarse_to_fine_fill(
 ) -> np.ndarray:
     """Harmonic extension of a vector volume from the known voxels, coarse to fine (§1.4).
 
-    A cascade of grids, each of 2³-voxel blocks of the one above (2 mm, 4 mm, 8 mm for a
-    database field): the known values are averaged into the blocks (a block is known if any
-    of its voxels is), down to a grid of at most ``coarsest_voxels``, where
+    A cascade of grids, each of 2³-voxel blocks of the one above (2 mm down to 32 mm for a
+    database field of 10 M voxels): the known values are averaged into the blocks (a block
+    is known if any of its voxels is), down to a grid of at most ``coarsest_voxels``, where
     :func:`harmonic_fill` solves the whole grid. Going back up, each level interpolates the
     coarser solution (trilinear, cell-centred) onto its unknown voxels and runs ``sweeps``
     symmetric over-relaxed Gauss–Seidel sweeps of its Laplace equation on the unknown voxels
@@ -394,9 +394,11 @@ def coarse_to_fine_fill(
     iteration needs hundreds for.
 
     Against the full 2 mm solve (CG to a relative residual of 1e-3, the database's until
-    this function; tests/test_database_tolerance.py, three styles): 0.1–0.2° mean inside
+    this function; tests/test_database_tolerance.py, three styles): 0.015–0.017° mean inside
     the occupancy, and strands regrown through either field lie within 1 mm of each other
-    (the CG answer itself is 0.8 mm from the converged one on a long wavy style).
+    (0.007–0.83 mm; the CG answer itself is 0.8 mm from the converged one on the long wavy
+    style). On a long style's 10.5 M voxels about 2 s, where the 2 mm CG fill with its
+    distance-transform start took 8.7 s.
 
     Parameters
     ----------
