@@ -130,14 +130,15 @@ class OrientationField:
         return cls(grid, direction, occ, known, coherence)
 
 
-def normalize(v: np.ndarray, eps: float = 1e-8) -> np.ndarray:
-    """Unit vectors along the last axis of ``v (..., 3)``; vectors shorter than ``eps`` -> 0."""
+def normalize(v: np.ndarray, eps: float = 1e-8, in_place: bool = False) -> np.ndarray:
+    """Unit vectors along the last axis of ``v (..., 3)``; vectors shorter than ``eps`` -> 0.
+    ``in_place``: overwrite ``v`` itself when it is a C-contiguous float array (returned)."""
     v = np.asarray(v)
     if v.size >= _COMPILED_NORMALIZE and v.dtype in (np.float32, np.float64):
         from hairgraph.hair.field_kernels import unit_vectors
 
         flat = np.ascontiguousarray(v).reshape(-1, 3)
-        out = np.empty_like(flat)
+        out = flat if in_place else np.empty_like(flat)
         unit_vectors(flat, eps, out)  # one pass: 10 M voxels in 0.05 s instead of 0.4 s
         return out.reshape(v.shape)
     n = np.sqrt(np.einsum("...i,...i->...", v, v))[..., None]
@@ -495,16 +496,6 @@ def occupancy_from_known(
     return occ
 
 
-def _normalized_in_place(v: np.ndarray) -> np.ndarray:
-    """``v`` (..., 3) float32 C-contiguous, its rows made unit (0 where shorter than 1e-8)."""
-    from hairgraph.hair.field_kernels import unit_vectors
-
-    v = np.ascontiguousarray(v)
-    flat = v.reshape(-1, 3)
-    unit_vectors(flat, 1e-8, flat)
-    return v
-
-
 def field_from_strands(
     points: np.ndarray,
     counts: np.ndarray | None,
@@ -567,7 +558,7 @@ def field_from_strands(
         filled, _ = harmonic_fill(unit, known, band_vox=0.0)
     else:
         filled = unit
-    direction = _normalized_in_place(np.asarray(filled, dtype=np.float32))
+    direction = normalize(np.asarray(filled, dtype=np.float32), in_place=True)
     lap("fill")
     occ = occupancy_from_known(known, head_inside=head_inside)
     lap("occupancy")
