@@ -36,6 +36,7 @@ examples:
   hairgraph run g.yaml --wedge photo='p/*.jpg' one run per photo, into out/<photo>/
   hairgraph submit g.yaml --bundle b/          an Open Job Description job bundle
   hairgraph export skin.usdc hair.ply          write strands for a DCC (docs/exports.md)
+  hairgraph edit pipelines/single_view.yaml    draw strokes in a browser (docs/editor.md)
 
 exit codes: 0 ok, 2 bad input (graph, params, files, data), 1 internal error.
 """
@@ -234,7 +235,7 @@ def _add_layer_commands(sub, common: list[argparse.ArgumentParser]) -> None:
 
 
 def _add_artist_commands(sub, common: list[argparse.ArgumentParser]) -> None:
-    """override, warmup."""
+    """override, edit, warmup."""
     p = sub.add_parser("override", parents=common,
                        help="write a ready-to-edit override layer for a node's curves",
                        description="Write a USD layer of `over` prims for NODE's curve "
@@ -252,6 +253,27 @@ def _add_artist_commands(sub, common: list[argparse.ArgumentParser]) -> None:
     p.add_argument("--force", action="store_true", help="replace FILE if it exists")
     p.add_argument("--cache", type=_user_path, default=None, help="cache folder (as for run)")
     p.set_defaults(func=_cmd_override)
+
+    p = sub.add_parser("edit", parents=common,
+                       help="the browser stroke editor with live retrieval and preview",
+                       description="Serve a local web page for the graph's photo: draw "
+                                   "strokes root to tip, see per stroke the retrieved example "
+                                   "and strand and, within about a second, the preview "
+                                   "combination (8 mm fields, about 2,000 strands) over the "
+                                   "photo and from the side and back; undo, delete, pin a "
+                                   "stroke to an example; Save writes the SVG the graph's "
+                                   "Strokes node reads, Cook runs the whole graph. Cooks the "
+                                   "photo, camera, database and mask through the cache first. "
+                                   "Listens on 127.0.0.1 only unless --host says otherwise; "
+                                   "writes only inside the graph's folder and the cache. "
+                                   "See docs/editor.md.")
+    _graph_args(p)
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to listen on (default 127.0.0.1: this machine only)")
+    p.add_argument("--port", type=int, default=8765,
+                   help="port to listen on (default 8765; 0 picks a free one)")
+    p.add_argument("--cache", type=_user_path, default=None, help="cache folder (as for run)")
+    p.set_defaults(func=_cmd_edit)
 
     p = sub.add_parser("warmup", parents=common,
                        help="compile hairgraph's kernels now (once per machine)",
@@ -328,6 +350,14 @@ def _cmd_override(args) -> int:
     from .override_layer import override_command
 
     return override_command(args, _load(args), _parse_params(args.param))
+
+
+def _cmd_edit(args) -> int:
+    from .editor.server import run_editor
+
+    if not 0 <= args.port <= 65535:
+        raise DataError(f"must be 0..65535, got {args.port}", field="--port")
+    return run_editor(args.graph, _parse_params(args.param), args.host, args.port, args.cache)
 
 
 def _cmd_warmup(args) -> int:

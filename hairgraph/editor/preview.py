@@ -1,0 +1,132 @@
+"""The editor's preview: the strokes' examples combined on the 8 mm fields and grown from
+every 5th standard root (about 2,000 strands), in process.
+
+This is the graph's ``Combine {preview: true}`` -> ``Grow {preview: true}`` with the graph's
+own Combine and Grow params, on the same inputs: :func:`hairgraph_nodes.combine.common_fields`
+and :func:`~hairgraph_nodes.combine.label_strands` gather the labels, the solver is
+:func:`hairgraph.hair.combine.combine_fields`, growth :func:`hairgraph.hair.grow.grow_strands`.
+What is slow to load stays in memory between strokes: the examples' 8 mm fields, the head's
+signed distance field and its interior per common grid.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Combine's params when the graph has no Combine node (the node's defaults).
+COMBINE_DEFAULTS = {"costs": [0, 5, 100], "tau": 0.7, "signed": True, "pair_factor": 1,
+                    "grid_scale": True, "max_cycles": 20}
+#: Grow's params when the graph has no Grow node.
+GROW_DEFAULTS = {"samples": 100, "max_length_mm": 1000.0}
+
+
+@dataclass(eq=False)
+class PreviewStrands:
+    """Grown preview strands.
+
+    Attributes
+    ----------
+    points : (R, n, 3) float32, mm, frame H.
+    valid : (R,) bool.
+    example : (R,) int32, the example of the label at each root (colours).
+    seconds : {"combine": s, "grow": s} wall time.
+    """
+
+    points: np.ndarray
+    valid: np.ndarray
+    example: np.ndarray
+    seconds: dict = field(default_factory=dict)
+
+
+class _FieldCache:
+    """A database whose ``field(i, coarse)`` is read once per example (loaded fields stay in
+    memory between strokes); everything else is the database's."""
+
+    def __init__(self, db) -> None:
+        self._db, self._fields = db, {}
+
+    def field(self, i: int, coarse: bool = False):
+        if (i, coarse) not in self._fields:
+            self._fields[(i, coarse)] = self._db.field(i, coarse=coarse)
+        return self._fields[(i, coarse)]
+
+    def __getattr__(self, name):
+        return getattr(self._db, name)
+
+
+class PreviewBuilder:
+    """Builds :class:`PreviewStrands` for a retrieval.
+
+    Parameters
+    ----------
+    ctx : a context with the cache's memo store (the database's head geometry is a shared
+        memo piece).
+    db : the database.
+    combine_params, grow_params : the graph's Combine and Grow params (or the defaults).
+    stride : grow every ``stride``-th standard root (Grow's preview stride, 5).
+    """
+
+    def __init__(self, ctx, db, combine_params: dict, grow_params: dict, stride: int) -> None:
+        from hairgraph.hair.mrf import Smoothness
+
+        self.db = _FieldCache(db)
+        self.head, _, self.sdf = db.standard_geometry(ctx)
+        p = {**COMBINE_DEFAULTS, **{k: combine_params[k] for k in COMBINE_DEFAULTS
+                                    if k in combine_params}}
+        self.smooth = Smoothness(costs=tuple(float(c) for c in p["costs"]), tau=p["tau"],
+                                 signed=p["signed"], pair_factor=float(p["pair_factor"]))
+        self.grid_scale, self.max_cycles = bool(p["grid_scale"]), int(p["max_cycles"])
+        g = {**GROW_DEFAULTS, **{k: grow_params[k] for k in GROW_DEFAULTS if k in grow_params}}
+        self.samples, self.max_length = int(g["samples"]), float(g["max_length_mm"])
+        roots = db.roots()
+        self.index = np.arange(len(roots.positions))[::stride]
+        self.roots, self.normals = roots.positions[self.index], roots.normals[self.index]
+        self.reference_mm = float(db.manifest["build"]["grid_mm"])
+        self._inside: dict[tuple, np.ndarray] = {}
+
+    def head_interior(self, grid) -> np.ndarray:
+        from hairgraph.database import head_inside
+
+        key = (tuple(grid.origin.tolist()), float(grid.spacing), tuple(grid.dims.tolist()))
+        if key not in self._inside:
+            self._inside[key] = head_inside(self.sdf, grid, self.head.vertices)
+        return self._inside[key]
+
+    def build(self, retrieval) -> PreviewStrands:
+        """Combine the retrieval's labels at 8 mm and grow the preview strands."""
+        from hairgraph.hair.combine import combine_fields
+        from hairgraph.hair.field import OrientationField
+        from hairgraph.hair.grow import grow_strands
+        from hairgraph_nodes.combine import common_fields, label_strands
+
+        t0 = time.perf_counter()
+        grid, directions, occupancies = common_fields(self.db, retrieval, True, "editor")
+        strands = label_strands(self.db, retrieval)
+        result = combine_fields(
+            directions, occupancies, strands, grid, head_inside=self.head_interior(grid),
+            smooth=self.smooth, factor=1, dilate_vox=1.0, grid_scale=self.grid_scale,
+            reference_mm=self.reference_mm, max_cycles=self.max_cycles, report_energy=False)
+        occ = result.occupancy
+        combined = OrientationField(grid, result.direction, occ, occ.copy(),
+                                    occ.astype(np.float32))
+        t1 = time.perf_counter()
+        grown = grow_strands(combined, self.roots, self.normals, samples=self.samples,
+                             sdf=self.sdf.sample, max_length_mm=self.max_length)
+        example = _root_examples(result.labels, grid, self.roots, retrieval)
+        return PreviewStrands(grown.points, grown.valid, example,
+                              {"combine": t1 - t0, "grow": time.perf_counter() - t1})
+
+
+def _root_examples(labels: np.ndarray, grid, roots: np.ndarray, retrieval) -> np.ndarray:
+    """(R,) int32: the example of the label at the site nearest each root (Grow's rule)."""
+    from hairgraph_nodes.grow import nearest_sites
+
+    if not (labels >= 0).any():
+        return np.full(len(roots), -1, np.int32)
+    site = nearest_sites(labels >= 0, grid.world_to_index(roots))
+    label = labels[tuple(site.T)].astype(np.int64)
+    table = np.array([m.example_index for m in retrieval.matches], np.int32)
+    return table[label]

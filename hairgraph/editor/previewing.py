@@ -1,0 +1,38 @@
+"""The preview pictures of a session: the preview strands projected over the photo (a
+transparent layer) and seen from the side and back, in label colours."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+
+def strand_pictures(session, points: np.ndarray, valid: np.ndarray,
+                    example: np.ndarray) -> dict:
+    """PNG bytes ``front`` (RGBA, the photo's size), ``side`` and ``back`` (RGB) of strands
+    (S, n, 3) mm with their examples (S,) (label colours)."""
+    from hairgraph.palette import label_colors
+
+    from .render import encode_png, srgb8, strands_layer
+
+    colors = srgb8(label_colors(example))
+    views = session.head_views
+    return {"front": encode_png(strands_layer(session.camera, points, valid, colors)),
+            "side": encode_png(views.render("side", points, valid, colors)),
+            "back": encode_png(views.render("back", points, valid, colors))}
+
+
+def render_preview(session, retrieval) -> dict:
+    """The preview of ``retrieval`` (None: no strokes, just the head): pictures, the number
+    of strands grown and the seconds per stage."""
+    if retrieval is None:
+        empty = np.zeros((0, 2, 3), np.float32)
+        pictures = strand_pictures(session, empty, np.zeros(0, bool), np.zeros(0, np.int32))
+        return {**pictures, "strands": 0, "stages": {}}
+    strands = session.preview_builder.build(retrieval)
+    start = time.perf_counter()
+    pictures = strand_pictures(session, strands.points, strands.valid, strands.example)
+    stages = {**strands.seconds, "render": time.perf_counter() - start}
+    return {**pictures, "strands": int(strands.valid.sum()),
+            "stages": {k: round(v, 3) for k, v in stages.items()}}

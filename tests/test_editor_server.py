@@ -1,0 +1,244 @@
+"""The editor's server (Starlette TestClient) on a small real graph: every endpoint, the same
+retrieval as the graph's own Retrieve on the saved SVG, and bad requests refused with a 4xx
+that change nothing, in memory or on disk."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+from editor_world import fresh_copy, shared_world
+
+PORT = 8765
+BASE = f"http://127.0.0.1:{PORT}"
+JSON = {"content-type": "application/json"}
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory):
+    return shared_world(tmp_path_factory)
+
+
+@pytest.fixture
+def editor(world, tmp_path):
+    """A fresh session on a copy of the graph folder, and a client addressed as a browser on
+    127.0.0.1 would address it."""
+    from starlette.testclient import TestClient
+
+    from hairgraph.editor.app import create_app
+    from hairgraph.editor.server import allowed_hosts
+    from hairgraph.editor.session import EditSession
+
+    w = fresh_copy(world, tmp_path)
+    session = EditSession(w["graph"], {}, w["cache"], log=lambda text: None)
+    client = TestClient(create_app(session, allowed_hosts("127.0.0.1", PORT)), base_url=BASE)
+    return w, session, client
+
+
+def post(client, path, body, **headers):
+    return client.post(path, content=json.dumps(body), headers={**JSON, **headers})
+
+
+def snapshot(folder):
+    """Every file under ``folder`` with its bytes (what a refused request must not change)."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+def test_state_starts_from_the_graphs_strokes_file(editor):
+    w, session, client = editor
+    st = client.get("/api/state").json()
+    assert len(st["strokes"]) == 1 and st["saved"] and not st["can_undo"]
+    assert st["save_path"] == "strokes/drawn.svg" and st["image_size"] == [256, 256]
+    assert st["examples"] == ["bob_chin", "afro", "bob_chin__mirror", "afro__mirror"]
+    first = st["strokes"][0]
+    assert first["example"] == "bob_chin" and len(first["strand_uv"]) >= 2
+    assert first["candidates"][0]["example"] == "bob_chin" and len(first["candidates"]) == 4
+    for name in ("photo", "mask", "pose"):
+        r = client.get(f"/api/layer/{name}.png")
+        assert r.status_code == 200 and r.content[:8] == b"\x89PNG\r\n\x1a\n"
+    assert client.get("/api/layer/nothing.png").status_code == 404
+    page = client.get("/")
+    assert page.status_code == 200 and "editor.js" in page.text
+    assert client.get("/static/editor.js").status_code == 200
+    assert "default-src 'self'" in page.headers["content-security-policy"]
+
+
+def test_a_drawn_stroke_retrieves_what_the_graph_retrieves_from_the_saved_svg(editor):
+    from hairgraph.cli import main
+
+    w, session, client = editor
+    for stroke in w["strokes"][1:]:
+        r = post(client, "/api/strokes", {"points": stroke.tolist()})
+        assert r.status_code == 200, r.text
+    st = r.json()
+    assert [s["example"] for s in st["strokes"]] == ["bob_chin", "bob_chin", "afro"]
+    assert all(s["retrieve_ms"] >= 0 for s in st["strokes"]) and not st["saved"]
+    r = post(client, "/api/save", {})
+    assert r.status_code == 200 and r.json()["saved"] == "strokes/drawn.svg"
+    assert r.json()["state"]["saved"]
+    out = w["folder"] / "out"
+    assert main(["run", str(w["graph"]), "--node", "ret", "-o", str(out), "--cache",
+                 str(w["cache"]), "--progress", "none"]) == 0
+    cooked = json.loads((out / "ret.retrieval.json").read_text())["strokes"]
+    mine = session.retrieval().matches
+    assert len(cooked) == len(mine) == 3
+    for c, m in zip(cooked, mine, strict=True):
+        assert (c["example"], c["strand"], c["distance_px"], c["mean_distance_px"]) == (
+            m.example, m.strand, m.distance_px, m.mean_distance_px)
+        assert [x["example"] for x in c["candidates"]] == [x.example for x in m.candidates]
+
+
+def test_undo_redo_delete_and_pin(editor):
+    w, session, client = editor
+    post(client, "/api/strokes", {"points": w["strokes"][2].tolist()})
+    st = post(client, "/api/undo", {}).json()
+    assert len(st["strokes"]) == 1 and st["can_redo"]
+    st = post(client, "/api/redo", {}).json()
+    assert len(st["strokes"]) == 2 and st["strokes"][1]["example"] == "afro"
+    other = next(c["example"] for c in st["strokes"][1]["candidates"]
+                 if c["example"] != "afro")
+    st = post(client, "/api/pin", {"index": 1, "example": other}).json()
+    assert st["strokes"][1]["example"] == other and st["strokes"][1]["pin"] == other
+    assert session.retrieval().matches[1].pinned
+    st = post(client, "/api/pin", {"index": 1, "example": None}).json()
+    assert st["strokes"][1]["example"] == "afro" and st["strokes"][1]["pin"] is None
+    st = post(client, "/api/delete", {"index": 0}).json()
+    assert [s["example"] for s in st["strokes"]] == ["afro"]
+    st = post(client, "/api/undo", {}).json()
+    assert [s["example"] for s in st["strokes"]] == ["bob_chin", "afro"]
+
+
+def test_preview_pictures_change_with_the_strokes(editor):
+    w, session, client = editor
+    first = client.get("/api/preview").json()
+    assert first["strands"] > 0 and first["version"] == session.history.version
+    for key in ("front", "side", "back"):
+        assert first[key].startswith("data:image/png;base64,")
+    post(client, "/api/strokes", {"points": w["strokes"][2].tolist()})
+    second = client.get("/api/preview").json()
+    assert second["version"] == first["version"] + 1
+    assert second["front"] != first["front"] and second["side"] != first["side"]
+    assert set(second["stages"]) == {"combine", "grow", "render"}
+
+
+def test_cook_runs_the_graph_and_shows_the_final_strands(editor):
+    w, session, client = editor
+    post(client, "/api/strokes", {"points": w["strokes"][2].tolist()})
+    r = post(client, "/api/cook", {})
+    assert r.status_code == 200, r.text
+    assert post(client, "/api/cook", {}).status_code in (200, 422)  # running: refused
+    deadline = time.monotonic() + 120
+    while (status := client.get("/api/cook").json())["state"] in ("queued", "running"):
+        assert time.monotonic() < deadline
+        time.sleep(0.2)
+    assert status["state"] == "done", status["error"]
+    assert status["fraction"] == 1.0 and status["final"] == "cut.hair"
+    assert status["pictures"] == ["back", "front", "side"]
+    for name in status["pictures"]:
+        r = client.get(f"/api/cook/{name}.png")
+        assert r.status_code == 200 and r.content[:4] == b"\x89PNG"
+    assert "<path" in w["svg"].read_text() and w["svg"].read_text().count("<path") == 2
+
+
+BAD_STROKES = [
+    ({"points": [[10, 10]]}, 422),  # one point
+    ({"points": [[10, 10], [10, 10], [10, 10]]}, 422),  # one distinct point
+    ({"points": [[10, 10], [300, 20]]}, 422),  # outside the 256 px image
+    ({"points": [[10, 10], [-3, 20]]}, 422),
+    ({"points": [[10, 10], [20, 20]] * 10_001}, 422),  # too many points
+    ({"points": [[10, 10], ["a", 20]]}, 400),
+    ({"points": [[10, 10], [20, 20, 30]]}, 400),
+    ({"points": [[10, 10], [True, 20]]}, 400),
+    ({"points": "M 10 10 L 20 20"}, 400),
+    ({}, 400),
+]
+
+
+def test_bad_requests_get_a_4xx_and_change_nothing(editor, tmp_path_factory):
+    w, session, client = editor
+    before, version = snapshot(w["folder"]), session.history.version
+    outside = tmp_path_factory.mktemp("outside")
+    (w["folder"] / "linked").symlink_to(outside, target_is_directory=True)
+    (w["folder"] / "strokes" / "link.svg").symlink_to(outside / "x.svg")
+    before = snapshot(w["folder"])
+    for body, status in BAD_STROKES:
+        assert post(client, "/api/strokes", body).status_code == status, body
+    raw = [('{"points": [[1, 2], [NaN, 3]]}', 400), ('{"points": [[1, 2], [Infinity, 3]]}', 400),
+           ('{"points": [[1, 2], [1e999, 3]]}', 422), ("not json", 400), ("[1, 2]", 400),
+           ('{"points": ' + "[" * 100_000 + "]" * 100_000 + "}", 400)]
+    for text, status in raw:
+        assert client.post("/api/strokes", content=text, headers=JSON).status_code == status
+    huge = json.dumps({"points": [[10.123456, 10.123456]] * 60_000})
+    assert client.post("/api/strokes", content=huge, headers=JSON).status_code == 413
+
+    def chunks():
+        yield huge.encode()
+
+    assert client.post("/api/strokes", content=chunks(), headers=JSON).status_code == 413
+    good = json.dumps({"points": w["strokes"][2].tolist()})
+    assert client.post("/api/strokes", content=good).status_code == 415  # not declared JSON
+    for header in ({"origin": "http://evil.example"}, {"sec-fetch-site": "cross-site"}):
+        r = client.post("/api/strokes", content=good, headers={**JSON, **header})
+        assert r.status_code == 403
+    r = client.get("/api/state", headers={"host": "evil.example:8765"})
+    assert r.status_code == 403  # DNS rebinding: a name that is not ours
+    for path in ("../escape.svg", "/tmp/escape.svg", str(outside / "x.svg"),
+                 "strokes/../../escape.svg", "linked/x.svg", "strokes/link.svg", "notes.txt",
+                 "", "a\0b.svg", "strokes", 7):
+        r = post(client, "/api/save", {"path": path})
+        assert 400 <= r.status_code < 500, path
+    for body in ({"index": 5}, {"index": -1}, {"index": "0"}, {"index": 0, "example": "nope"},
+                 {"index": 0, "example": 3}):
+        assert 400 <= post(client, "/api/pin", body).status_code < 500, body
+    assert 400 <= post(client, "/api/delete", {"index": 9}).status_code < 500
+    far = {"points": [[3.0, 250.0], [20.0, 252.0], [40.0, 252.0]]}
+    r = post(client, "/api/strokes", far)
+    assert r.status_code == 422 and "no strand of the database comes near it" in r.json()["error"]
+    assert snapshot(w["folder"]) == before and session.history.version == version
+    assert list(outside.iterdir()) == []
+    assert len(client.get("/api/state").json()["strokes"]) == 1
+
+
+def test_save_writes_only_inside_the_folder_and_reads_back(editor):
+    from hairgraph.hair.strokes import parse_svg_strokes
+
+    w, session, client = editor
+    post(client, "/api/strokes", {"points": w["strokes"][1].tolist()})
+    r = post(client, "/api/save", {"path": "strokes/copy.svg"})
+    assert r.status_code == 200 and not r.json()["state"]["saved"]  # not the graph's file
+    raw = parse_svg_strokes((w["folder"] / "strokes" / "copy.svg").read_text(),
+                            image_size=(256, 256))
+    assert len(raw) == 2
+    assert np.array_equal(raw[1], session.history.current[1].points)
+
+
+def test_the_server_binds_to_localhost_unless_told_otherwise(editor):
+    from hairgraph.editor.server import EditorServer, allowed_hosts
+
+    w, session, client = editor
+    server = EditorServer(session, port=0)
+    try:
+        assert server.sock.getsockname()[0] == "127.0.0.1"
+        assert server.url == f"http://127.0.0.1:{server.port}/"
+    finally:
+        server.stop()
+    assert allowed_hosts("127.0.0.1", 9000) == {"127.0.0.1:9000", "localhost:9000",
+                                                "[::1]:9000"}
+
+
+def test_cli_edit_errors_are_one_line(tmp_path, capsys):
+    from hairgraph.cli import main
+
+    assert main(["edit", str(tmp_path / "missing.yaml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "graph file not found" in err[0]
+    graph = tmp_path / "g.yaml"
+    graph.write_text(json.dumps({"hairgraph": 1, "nodes": {
+        "cam": {"type": "ManualCamera", "params": {"width": 64, "height": 64}}}}))
+    assert main(["edit", str(graph)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "exactly one Retrieve node" in err[0]
+    assert main(["edit", str(graph), "--port", "70000"]) == 2
