@@ -14,6 +14,8 @@ from typing import Any
 
 from ..errors import GraphError
 
+#: A Strokes ``path`` naming no file whose name is this word selects its method auto.
+AUTO_WORD = "auto"
 #: Port reference: (upstream node, output).
 Ref = tuple[str, str]
 
@@ -30,8 +32,10 @@ class EditorGraph:
     ----------
     graph : the loaded :class:`~hairgraph.graph.Graph`.
     strokes : name of the Strokes node whose file the editor writes.
-    strokes_path : that file (absolute), from the node's resolved ``path`` param.
-    strokes_method : the Strokes node's ``method`` param when it has one, else "file".
+    strokes_path : that file (absolute), from the node's resolved ``path`` param; None when
+        it names none (method auto).
+    strokes_method : "auto" when the Strokes node proposes its strokes itself (its
+        ``method``, or a ``path`` that is the word auto), else its method ("file").
     retrieve, combine, grow : node names (combine and grow None when the graph has none).
     database, camera, image : references feeding Retrieve.
     mask : the hair mask feeding the first node that takes one, or None.
@@ -88,11 +92,14 @@ def find_parts(graph) -> EditorGraph:
                                file=str(graph.path))
     strokes = graph.nodes[up]
     path = strokes.params.get("path")
+    method = str(strokes.params.get("method") or "file")
+    if path and Path(path).name == AUTO_WORD and not Path(path).exists():
+        method, path = "auto", None  # Strokes' -p strokes=auto: no file named
     combine = _reader_of(graph, by_type.get("Combine", []), "retrieval", retrieve.name)
     grow = _reader_of(graph, by_type.get("Grow", []), "field", combine) if combine else None
     return EditorGraph(
         graph=graph, strokes=strokes.name, strokes_path=Path(path) if path else None,
-        strokes_method=str(strokes.params.get("method") or "file"), retrieve=retrieve.name,
+        strokes_method=method, retrieve=retrieve.name,
         combine=combine, grow=grow, database=retrieve.inputs["database"],
         camera=retrieve.inputs["camera"], image=retrieve.inputs.get("image")
         or strokes.inputs.get("image"), mask=_first_mask(graph))

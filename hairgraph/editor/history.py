@@ -26,9 +26,12 @@ class Stroke:
 
 def svg_rounded(points) -> np.ndarray:
     """Points rounded as ``strokes_to_svg`` writes them (``%.2f``) and the SVG reader parses
-    them back: (m, 2) float64, read-only."""
+    them back, consecutive repeats dropped as that reader drops them: (m', 2) float64,
+    read-only."""
     p = np.array([[float(f"{u:.2f}"), float(f"{v:.2f}")]
                   for u, v in np.asarray(points, np.float64)], dtype=np.float64).reshape(-1, 2)
+    if len(p) > 1:
+        p = p[np.r_[True, np.any(p[1:] != p[:-1], axis=1)]]
     p.setflags(write=False)
     return p
 

@@ -19,6 +19,9 @@ import numpy as np
 #: Combine's params when the graph has no Combine node (the node's defaults).
 COMBINE_DEFAULTS = {"costs": [0, 5, 100], "tau": 0.7, "signed": True, "pair_factor": 1,
                     "grid_scale": True, "max_cycles": 20}
+#: Growth step (mm) of the editor's preview: Grow's is 1 mm; 2 mm, half the 8 mm voxel (the
+#: most :func:`~hairgraph.hair.grow.grow_strands` advises), halves the growth time.
+PREVIEW_STEP_MM = 2.0
 #: Grow's params when the graph has no Grow node.
 GROW_DEFAULTS = {"samples": 100, "max_length_mm": 1000.0}
 
@@ -67,9 +70,11 @@ class PreviewBuilder:
     db : the database.
     combine_params, grow_params : the graph's Combine and Grow params (or the defaults).
     stride : grow every ``stride``-th standard root (Grow's preview stride, 5).
+    step_mm : the growth step.
     """
 
-    def __init__(self, ctx, db, combine_params: dict, grow_params: dict, stride: int) -> None:
+    def __init__(self, ctx, db, combine_params: dict, grow_params: dict, stride: int,
+                 step_mm: float = PREVIEW_STEP_MM) -> None:
         from hairgraph.hair.mrf import Smoothness
 
         self.db = _FieldCache(db)
@@ -81,6 +86,7 @@ class PreviewBuilder:
         self.grid_scale, self.max_cycles = bool(p["grid_scale"]), int(p["max_cycles"])
         g = {**GROW_DEFAULTS, **{k: grow_params[k] for k in GROW_DEFAULTS if k in grow_params}}
         self.samples, self.max_length = int(g["samples"]), float(g["max_length_mm"])
+        self.step_mm = float(step_mm)
         roots = db.roots()
         self.index = np.arange(len(roots.positions))[::stride]
         self.roots, self.normals = roots.positions[self.index], roots.normals[self.index]
@@ -114,7 +120,8 @@ class PreviewBuilder:
                                     occ.astype(np.float32))
         t1 = time.perf_counter()
         grown = grow_strands(combined, self.roots, self.normals, samples=self.samples,
-                             sdf=self.sdf.sample, max_length_mm=self.max_length)
+                             step_mm=self.step_mm, sdf=self.sdf.sample,
+                             max_length_mm=self.max_length)
         example = _root_examples(result.labels, grid, self.roots, retrieval)
         return PreviewStrands(grown.points, grown.valid, example,
                               {"combine": t1 - t0, "grow": time.perf_counter() - t1})

@@ -4,8 +4,11 @@ transparent layer) and seen from the side and back, in label colours."""
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
+
+_POOL = ThreadPoolExecutor(max_workers=3, thread_name_prefix="editor-render")
 
 
 def strand_pictures(session, points: np.ndarray, valid: np.ndarray,
@@ -18,9 +21,12 @@ def strand_pictures(session, points: np.ndarray, valid: np.ndarray,
 
     colors = srgb8(label_colors(example))
     views = session.head_views
-    return {"front": encode_png(strands_layer(session.camera, points, valid, colors)),
-            "side": encode_png(views.render("side", points, valid, colors)),
-            "back": encode_png(views.render("back", points, valid, colors))}
+    jobs = {"front": lambda: strands_layer(session.camera, points, valid, colors),
+            "side": lambda: views.render("side", points, valid, colors),
+            "back": lambda: views.render("back", points, valid, colors)}
+    # OpenCV drawing and PNG encoding release the GIL: the three pictures in parallel.
+    done = {k: _POOL.submit(lambda job=job: encode_png(job())) for k, job in jobs.items()}
+    return {k: f.result() for k, f in done.items()}
 
 
 def render_preview(session, retrieval) -> dict:

@@ -216,6 +216,9 @@ class EditSession:
         from .paths import confined_path
 
         target = relative if relative is not None else self._save_default()
+        if target is None and self.parts.strokes_path is None:
+            raise DataError("the graph's Strokes node names no file (method auto): name an "
+                            ".svg file inside the graph's folder to save to", field="path")
         if target is None:
             raise DataError(f"the graph's strokes file {self.parts.strokes_path} is not inside "
                             f"the graph's folder {self.parts.folder}: name a file inside it",

@@ -68,16 +68,18 @@ def load_session_inputs(graph_path: Path, params: dict, cache_dir: Path | None,
         parts=parts, camera=camera, matcher=matcher, preview=preview, photo=photo,
         head_views=HeadViews(head.vertices, head.faces), spacing=float(
             spec[parts.strokes].params.get("spacing", 5.0)),
-        initial=_initial_strokes(parts, camera, _pins(spec[parts.retrieve].params), notes),
+        initial=_initial_strokes(parts, cooker, camera, _pins(spec[parts.retrieve].params),
+                                 notes),
         notes=notes)
 
 
 def _notes(parts: EditorGraph) -> list[str]:
     notes = []
-    if parts.strokes_method not in ("file", "svg", "path"):
+    if parts.strokes_method != "file":
         notes.append(f"the graph's Strokes node '{parts.strokes}' has method "
-                     f"'{parts.strokes_method}': it does not read the strokes drawn here. "
-                     "Saved strokes go to its path; set its method to read that file.")
+                     f"'{parts.strokes_method}': it proposes its own strokes and does not read "
+                     "the ones drawn here (shown as a starting set). Save them to an .svg in "
+                     "the graph's folder and point the node's path at it (method file).")
     if parts.combine is None or parts.grow is None:
         notes.append("the graph has no Combine -> Grow after Retrieve: the preview uses "
                      "their default params")
@@ -135,12 +137,28 @@ def _pins(retrieve_params: dict) -> dict[int, str]:
     return parse_pins(retrieve_params.get("pin") or [])
 
 
-def _initial_strokes(parts: EditorGraph, camera, pins: dict[int, str],
+def _auto_strokes(parts: EditorGraph, cooker, notes: list[str]) -> list[Stroke]:
+    """The strokes a Strokes node with method auto proposes (cooked through the cache)."""
+    from .loader import read_output
+
+    try:
+        if not cooker.is_cached(parts.strokes):
+            cooker.run(None, target=parts.strokes)
+        proposed = read_output(cooker, (parts.strokes, "strokes")).strokes
+    except DataError as exc:
+        notes.append(f"the automatic strokes could not be made ({exc}): starting empty")
+        return []
+    return [Stroke(svg_rounded(p)) for p in proposed]
+
+
+def _initial_strokes(parts: EditorGraph, cooker, camera, pins: dict[int, str],
                      notes: list[str]) -> list[Stroke]:
     """The strokes of the graph's strokes file as a starting set (none when it is missing
-    or not an SVG), with the Retrieve node's pins."""
+    or not an SVG; a method auto node's proposal), with the Retrieve node's pins."""
     from hairgraph.hair.strokes import parse_svg_strokes
 
+    if parts.strokes_method == "auto":
+        return _auto_strokes(parts, cooker, notes)
     path = parts.strokes_path
     if path is None or not path.is_file() or path.suffix.lower() != ".svg":
         if path is not None and path.suffix.lower() == ".json":

@@ -116,7 +116,7 @@ function showState(doc) {
   state = doc;
   $("undo").disabled = !doc.can_undo;
   $("redo").disabled = !doc.can_redo;
-  $("save").disabled = doc.strokes.length === 0 || !doc.save_path;
+  $("save").disabled = doc.strokes.length === 0;
   $("save").textContent = doc.saved ? "Saved" : "Save";
   const last = doc.strokes[doc.strokes.length - 1];
   const ms = last && last.retrieve_ms ? `; retrieve ${last.retrieve_ms.toFixed(1)} ms` : "";
@@ -200,8 +200,15 @@ async function requestPreview() {
 // ------------------------------------------------------------------------- save, cook
 
 async function save() {
+  let body = {};
+  if (!state.save_path) {  // the graph names no strokes file inside its folder
+    const path = window.prompt("Save the strokes as (an .svg inside the graph's folder):",
+                               "strokes.svg");
+    if (!path) return;
+    body = { path };
+  }
   try {
-    const doc = await api("POST", "/api/save", {});
+    const doc = await api("POST", "/api/save", body);
     showState(doc.state);
     setStatus(`saved ${doc.saved}`);
   } catch (err) {
