@@ -118,3 +118,12 @@ def test_draw_three_strokes_undo_one_and_save(served, page):
     for drawn, kept in zip(raw, session.history.current, strict=True):
         assert (drawn == kept.points).all()
     assert page.inner_text("#save") == "Saved"
+    # The strokes drawn on the page, saved, and run through the graph: the same retrieval.
+    from hairgraph.cli import main
+
+    out = w["folder"] / "out"
+    assert main(["run", str(w["graph"]), "--node", "ret", "-o", str(out), "--cache",
+                 str(w["cache"]), "--progress", "none"]) == 0
+    cooked = json.loads((out / "ret.retrieval.json").read_text())["strokes"]
+    assert [(c["example"], c["strand"], c["distance_px"]) for c in cooked] == [
+        (m.example, m.strand, m.distance_px) for m in session.retrieval().matches]

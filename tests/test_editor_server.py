@@ -136,7 +136,7 @@ def test_cook_runs_the_graph_and_shows_the_final_strands(editor):
         time.sleep(0.2)
     assert status["state"] == "done", status["error"]
     assert status["fraction"] == 1.0 and status["final"] == "cut.hair"
-    assert status["pictures"] == ["back", "front", "side"]
+    assert status["pictures"] == ["front", "side", "back"]
     for name in status["pictures"]:
         r = client.get(f"/api/cook/{name}.png")
         assert r.status_code == 200 and r.content[:4] == b"\x89PNG"

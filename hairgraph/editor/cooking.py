@@ -52,7 +52,7 @@ class CookJob:
     def status(self) -> dict:
         return {"state": self.state, "fraction": round(self.progress.fraction, 4),
                 "text": self.progress.text, "error": self.error, "final": self.final,
-                "seconds": round(self.seconds, 2), "pictures": sorted(self.pictures)}
+                "seconds": round(self.seconds, 2), "pictures": list(self.pictures)}
 
     def _run(self) -> None:
         from hairgraph.cook import Cooker

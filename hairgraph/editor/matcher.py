@@ -17,6 +17,10 @@ import numpy as np
 
 from ..errors import DataError
 
+#: Projected full-resolution examples kept in memory (memory-mapped memo pieces, ~10 MB each
+#: at 10,000 x 100).
+FULL_CACHE = 32
+
 
 class StrokeRejected(DataError):
     """A stroke retrieval cannot use (nowhere near any strand of the database)."""
@@ -49,6 +53,9 @@ class StrokeMatcher:
         self.strands = full
         self.projected = load_projection(ctx, projection_parts(ctx, self.db, self.camera),
                                          self.db, self.camera, full)
+        # Strokes come back to the same examples (undo, redo, small changes): keep more of
+        # the projected full-resolution examples than a one-shot cook does.
+        self.projected.full_cache = FULL_CACHE
         self.names: list[str] = list(self.db.names)
         self._memo: dict[tuple[bytes, int | None], Match] = {}
 

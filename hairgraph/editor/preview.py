@@ -46,10 +46,12 @@ class PreviewStrands:
 
 class _FieldCache:
     """A database whose ``field(i, coarse)`` is read once per example (loaded fields stay in
-    memory between strokes); everything else is the database's."""
+    memory between strokes) and whose ``strands`` is ``strands`` (the matcher's memoised
+    reader); everything else is the database's."""
 
-    def __init__(self, db) -> None:
+    def __init__(self, db, strands=None) -> None:
         self._db, self._fields = db, {}
+        self.strands = strands or db.strands
 
     def field(self, i: int, coarse: bool = False):
         if (i, coarse) not in self._fields:
@@ -71,13 +73,15 @@ class PreviewBuilder:
     combine_params, grow_params : the graph's Combine and Grow params (or the defaults).
     stride : grow every ``stride``-th standard root (Grow's preview stride, 5).
     step_mm : the growth step.
+    strands : ``i -> (X, valid)``, example ``i``'s strands (default ``db.strands``; pass a
+        memoised one: a label's strand is read from its example's full strands).
     """
 
     def __init__(self, ctx, db, combine_params: dict, grow_params: dict, stride: int,
-                 step_mm: float = PREVIEW_STEP_MM) -> None:
+                 step_mm: float = PREVIEW_STEP_MM, strands=None) -> None:
         from hairgraph.hair.mrf import Smoothness
 
-        self.db = _FieldCache(db)
+        self.db = _FieldCache(db, strands)
         self.head, _, self.sdf = db.standard_geometry(ctx)
         p = {**COMBINE_DEFAULTS, **{k: combine_params[k] for k in COMBINE_DEFAULTS
                                     if k in combine_params}}

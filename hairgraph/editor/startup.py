@@ -59,7 +59,7 @@ def load_session_inputs(graph_path: Path, params: dict, cache_dir: Path | None,
     grow = dict(spec[parts.grow].params) if parts.grow else {}
     from hairgraph_nodes.grow import PREVIEW_STRIDE
 
-    preview = PreviewBuilder(ret, db, combine, grow, PREVIEW_STRIDE)
+    preview = PreviewBuilder(ret, db, combine, grow, PREVIEW_STRIDE, strands=matcher.strands)
     head = preview.head
     notes = _notes(parts)
     photo = Photo(_photo_rgb(cooker, parts, camera), _mask_layer(cooker, parts, notes),

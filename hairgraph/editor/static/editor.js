@@ -56,9 +56,14 @@ function redraw() {
   if (!state) return;
   const matched = $("show-matched").checked;
   state.strokes.forEach((s, k) => {
-    polyline(s.points, "#ffffffcc", 5);
-    polyline(s.points, s.color, 3);
-    if (matched) polyline(s.strand_uv, "#000000", 1.5);
+    if (matched) {  // the matched strand: dashed, in the stroke's colour over white
+      ctx.setLineDash([6, 4]);
+      polyline(s.strand_uv, "#ffffff", 3);
+      polyline(s.strand_uv, s.color, 1.5);
+      ctx.setLineDash([]);
+    }
+    polyline(s.points, "#000000", 7);  // the stroke: its example's colour, outlined
+    polyline(s.points, s.color, 4);
     const [u, v] = s.points[0];
     ctx.fillStyle = s.color;
     ctx.beginPath();
@@ -119,7 +124,8 @@ function showState(doc) {
   $("save").disabled = doc.strokes.length === 0;
   $("save").textContent = doc.saved ? "Saved" : "Save";
   const last = doc.strokes[doc.strokes.length - 1];
-  const ms = last && last.retrieve_ms ? `; retrieve ${last.retrieve_ms.toFixed(1)} ms` : "";
+  const ms = !last ? "" : last.retrieve_ms ? `; retrieve ${last.retrieve_ms.toFixed(1)} ms`
+                                           : "; retrieve: known stroke";
   setStatus(`${doc.strokes.length} strokes${ms}`);
   $("notes").replaceChildren(...doc.notes.map((n) => {
     const li = document.createElement("li");
