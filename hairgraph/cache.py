@@ -214,7 +214,7 @@ def digest_path(value: str, kind: str, suffixes: tuple[str, ...] = ()) -> str:
         return digest_file(p)  # the content alone: the same file elsewhere, the same key
     files = expand_path(value, suffixes)
     if not files:
-        return sha256(canonical_json(["missing", kind, value]))
+        return sha256(canonical_json(["missing", kind, p.name]))  # not where it was looked for
     root = p if p.is_dir() else None
     return sha256(canonical_json([[str(f.relative_to(root)) if root else f.name,
                                    digest_user_path(f) or digest_file(f)] for f in files]))

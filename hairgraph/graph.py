@@ -138,6 +138,8 @@ def _build(doc, path: Path, cli: dict[str, str], registry: Registry, env) -> Gra
         nodes[name] = _node(name, raw, registry, gparams, env, base, _line(raw_nodes, name))
     for spec in nodes.values():
         _check_inputs(spec, nodes, raw_nodes[spec.name])
+        for port in spec.type.unused_inputs(dict(spec.params)):
+            spec.inputs.pop(port, None)  # not read with these params: not a dependency
     order = _topological(nodes)
     for name in order:
         _validate(nodes[name], nodes)

@@ -176,6 +176,14 @@ class Node:
         """
 
     @classmethod
+    def unused_inputs(cls, params: dict[str, Any]) -> set[str]:
+        """Input ports the node does not read with these (resolved) params, e.g. the seeds of
+        a method that is not selected. The graph disconnects them when it is loaded, so what
+        feeds them is not cooked for this node, is not in its cache key and does not count
+        for cycles (a graph may wire both methods and pick one with a param)."""
+        return set()
+
+    @classmethod
     def data_files(cls, params: dict[str, Any]) -> list[Path]:
         """Model and data files the node reads beyond its path params (a landmark model,
         a detector's cascades, a catalogue's source) for these params. Their contents enter

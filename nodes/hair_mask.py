@@ -42,6 +42,12 @@ class HairMask(Node):
                             field="inputs.strokes")
 
     @classmethod
+    def unused_inputs(cls, params: dict) -> set[str]:
+        # method file reads neither: a mask file then does not wait for (or re-cook with)
+        # the strokes, which may themselves be proposed from this mask (Strokes method auto)
+        return {"strokes", "camera"} if params.get("method") == "file" else set()
+
+    @classmethod
     def data_files(cls, params: dict) -> list[Path]:
         if params.get("method") != "grabcut":
             return []
