@@ -242,3 +242,12 @@ def test_cli_edit_errors_are_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "exactly one Retrieve node" in err[0]
     assert main(["edit", str(graph), "--port", "70000"]) == 2
+    capsys.readouterr()
+    import socket
+
+    with socket.socket() as busy:  # a busy port is said first, before any start-up work
+        busy.bind(("127.0.0.1", 0))
+        busy.listen(1)
+        assert main(["edit", str(graph), "--port", str(busy.getsockname()[1])]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--port" in err[0] and "in use" in err[0]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import socket
 import sys
 import threading
@@ -34,12 +35,13 @@ class EditorServer:
     """uvicorn serving ``create_app(session)`` on a bound socket, in this thread
     (:meth:`serve`) or a background one (:meth:`start` / :meth:`stop`, for tests)."""
 
-    def __init__(self, session, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT) -> None:
+    def __init__(self, session, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
+                 sock: socket.socket | None = None) -> None:
         import uvicorn
 
         from .app import create_app
 
-        self.sock = bind(host, port)
+        self.sock = sock if sock is not None else bind(host, port)
         self.host, self.port = host, self.sock.getsockname()[1]
         app = create_app(session, allowed_hosts(host, self.port))
         config = uvicorn.Config(app, log_level="warning", access_log=False, lifespan="off")
@@ -73,14 +75,19 @@ def run_editor(graph, params: dict[str, str], host: str, port: int, cache) -> in
     """``hairgraph edit``: load the session, print the URL, serve until Ctrl-C."""
     from .session import EditSession
 
-    session = EditSession(graph, params, cache, log=lambda t: print(t, file=sys.stderr))
-    try:
-        server = EditorServer(session, host, port)
+    try:  # first: a busy port is said before minutes of start-up
+        sock = bind(host, port)
     except OSError as exc:
         from ..errors import DataError
 
         raise DataError(f"cannot listen on {host}:{port}: {exc.strerror or exc}",
-                        field="--port") from None
+                        field="--port" if exc.errno == errno.EADDRINUSE else "--host") from None
+    try:
+        session = EditSession(graph, params, cache, log=lambda t: print(t, file=sys.stderr))
+    except BaseException:
+        sock.close()
+        raise
+    server = EditorServer(session, host, port, sock=sock)
     if host not in ("127.0.0.1", "localhost", "::1"):
         print(f"hairgraph edit: warning: listening on {host}, reachable from other machines",
               file=sys.stderr)
