@@ -62,9 +62,6 @@ class History:
         strokes[index] = replace(strokes[index], pin=example)
         self._push(tuple(strokes))
 
-    def replace_all(self, strokes: list[Stroke]) -> None:
-        self._push(tuple(strokes))
-
     def checkpoint(self) -> tuple:
         """Everything :meth:`restore` needs to take back the edits made after this call."""
         return list(self._undo), list(self._redo), self.current, self.version

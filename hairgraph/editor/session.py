@@ -58,7 +58,8 @@ class EditSession:
         self._preview: tuple[int, dict] | None = None
         self.cook = None
         self.history, self._matches = self._start_with(inputs.initial)
-        self.saved_version: int | None = self.history.version if inputs.initial else None
+        from_file = bool(inputs.initial) and self.parts.strokes_method == "file"
+        self.saved_version: int | None = self.history.version if from_file else None
 
     def _start_with(self, strokes: list[Stroke]) -> tuple[History, list[Match]]:
         """The strokes file's strokes as the first state (not undoable), or none when
