@@ -3,7 +3,8 @@
 #   - a held-out style rendered as the demo photo, with its exact hair mask, ground-truth
 #     orientation map and strokes traced from visible strands;
 #   - the photo analysis a real photo gets: the 2D orientation map, the head pose (manual:
-#     a synthetic head has no face for the detector), and the user's strokes loaded from SVG.
+#     a synthetic head has no face for the detector), and the user's strokes loaded from SVG
+#     (-p strokes=auto: proposed from the orientation map instead, see docs/auto_strokes.md).
 #   - the large-scale structure: per stroke the best example and strand of the database
 #     (Retrieve), their 3D fields combined by the multi-label MRF (Combine), the combined
 #     hairstyle grown from the standard roots (Grow) and cut to the photo's hair mask (Cut);
@@ -20,6 +21,10 @@ params:
     default: bob_chin,shoulder_straight_centre,long_wavy_side_part,ponytail_high,afro,pixie
     doc: catalogue styles of the demo database (the full one is pipelines/build_database.yaml)
   yaw: {type: float, default: 20.0, doc: "head turn in the demo photo (degrees)"}
+  strokes:
+    type: path
+    default: demo/strokes.svg
+    doc: "the user's strokes; auto: proposed from the orientation map (no person at all)"
 nodes:
   styles:
     type: GenerateExamples
@@ -44,10 +49,10 @@ nodes:
     type: HeadPose
     inputs: {image: photo.image}
     params: {method: manual, yaw: "${yaw}", scale: 2.0, origin: [383.5, 350.0]}
-  strokes:
+  strokes:  # map, mask and camera: read by strokes=auto only
     type: Strokes
-    inputs: {image: photo.image}
-    params: {path: demo/strokes.svg}
+    inputs: {image: photo.image, map: orient.map, mask: photo.mask, camera: pose.camera}
+    params: {path: "${strokes}"}
   inspect:
     type: Inspect
     inputs: {hair: hair}

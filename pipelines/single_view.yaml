@@ -5,6 +5,10 @@
 #       -p strokes=me.strokes.svg -p pose=landmarks -o out/me
 #
 # No mask drawn? -p mask_method=grabcut makes one from the strokes and the head pose.
+# No strokes drawn? -p strokes=auto proposes them from the orientation map (streamlines from
+# the scalp, root at the end nearer the projected scalp; docs/auto_strokes.md). It needs a
+# mask that does not come from the strokes: with mask_method=grabcut the graph is a cycle
+# (mask -> strokes -> mask): use a mask file.
 # The defaults run on a rendered portrait shipped beside this file (a synthetic head has no
 # face for the detectors, so its pose is given by hand: pose=manual). The database is the
 # built-in procedural one, built through the cache on first use (about 3 min on 2 cores;
@@ -19,7 +23,10 @@ params:
   photo: {type: path, default: single_view/portrait.jpg, doc: "the portrait"}
   mask: {type: path, default: single_view/portrait_mask.png, doc: "its hair mask (white = hair)"}
   mask_method: {type: string, default: file, doc: "file: read mask; grabcut: automatic"}
-  strokes: {type: path, default: single_view/portrait.strokes.svg, doc: "strokes, root to tip"}
+  strokes:
+    type: path
+    default: single_view/portrait.strokes.svg
+    doc: "strokes, root to tip; auto: proposed from the orientation map"
   pose: {type: string, default: manual, doc: "head pose method: landmarks, auto or manual"}
   yaw: {type: float, default: 20.0, doc: "head turn for pose=manual (degrees)"}
   database: {type: string, default: "builtin:procedural", doc: "a database folder"}
@@ -31,9 +38,11 @@ nodes:
     type: HairMask
     inputs: {image: photo.image, strokes: strokes, camera: pose.camera}
     params: {method: "${mask_method}", path: "${mask}"}
+  # map, mask and camera are read by the automatic strokes only (strokes=auto); a strokes
+  # file disconnects them, and a mask file disconnects the mask's strokes and camera.
   strokes:
     type: Strokes
-    inputs: {image: photo.image}
+    inputs: {image: photo.image, map: orient.map, mask: mask.mask, camera: pose.camera}
     params: {path: "${strokes}"}
   pose:
     type: HeadPose
