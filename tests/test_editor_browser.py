@@ -76,6 +76,14 @@ def wait_for_preview(page, version: int) -> str:
     return page.get_attribute("#preview-side", "src")
 
 
+def view_3d(page, version: int) -> str:
+    """Wait until the WebGL view shows the preview of ``version``; its pixels as a data URL."""
+    page.wait_for_function(
+        "v => document.getElementById('view3d').dataset.version == String(v)", arg=version,
+        timeout=30_000)
+    return page.evaluate("document.getElementById('view3d').toDataURL()")
+
+
 def test_draw_three_strokes_undo_one_and_save(served, page):
     from hairgraph.hair.strokes import parse_svg_strokes
 
@@ -88,6 +96,7 @@ def test_draw_three_strokes_undo_one_and_save(served, page):
     page.click("#stroke-list li button.delete")  # start from an empty set
     page.wait_for_function("() => document.querySelectorAll('#stroke-list li').length == 0")
     sides = [wait_for_preview(page, session.history.version)]
+    empty_3d = view_3d(page, session.history.version)
     for k, stroke in enumerate(w["strokes"]):
         draw(page, stroke.tolist(), size)
         page.wait_for_function(f"() => document.querySelectorAll('#stroke-list li').length "
@@ -98,6 +107,14 @@ def test_draw_three_strokes_undo_one_and_save(served, page):
     assert sides[1] != sides[0] and sides[3] != sides[2]
     assert [m.example for m in session.retrieval().matches] == ["bob_chin", "bob_chin", "afro"]
     assert "afro" in page.inner_text("#stroke-list li:nth-child(3)")
+    drawn_3d = view_3d(page, session.history.version)
+    assert drawn_3d != empty_3d  # the WebGL view shows the strands
+    box = page.locator("#view3d").bounding_box()
+    page.mouse.move(box["x"] + 60, box["y"] + 100)
+    page.mouse.down()
+    page.mouse.move(box["x"] + 160, box["y"] + 110, steps=5)
+    page.mouse.up()
+    assert page.evaluate("document.getElementById('view3d').toDataURL()") != drawn_3d  # turned
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     shot = ARTIFACTS / "editor_three_strokes.png"
     page.screenshot(path=str(shot), full_page=True)

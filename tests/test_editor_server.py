@@ -122,6 +122,19 @@ def test_preview_pictures_change_with_the_strokes(editor):
     assert second["version"] == first["version"] + 1
     assert second["front"] != first["front"] and second["side"] != first["side"]
     assert set(second["stages"]) == {"combine", "grow", "render"}
+    import base64
+
+    strands = client.get("/api/preview3d").json()
+    points = np.frombuffer(base64.b64decode(strands["points"]), np.float32)
+    colors = np.frombuffer(base64.b64decode(strands["colors"]), np.uint8)
+    k = strands["per_strand"]
+    assert strands["version"] == second["version"] and k >= 2
+    assert points.size == second["strands"] * k * 3 and colors.size == second["strands"] * 3
+    assert np.isfinite(points).all() and np.ptp(points) > 50  # mm: strands, not a point
+    head = client.get("/api/head3d").json()
+    vertices = np.frombuffer(base64.b64decode(head["vertices"]), np.float32).reshape(-1, 3)
+    faces = np.frombuffer(base64.b64decode(head["faces"]), np.uint32).reshape(-1, 3)
+    assert len(vertices) > 1000 and faces.max() == len(vertices) - 1 and len(head["center"]) == 3
 
 
 def test_cook_runs_the_graph_and_shows_the_final_strands(editor):

@@ -157,6 +157,10 @@ def _index(doc: dict) -> int:
 # ------------------------------------------------------------------------------------ app
 
 
+def _b64(data: bytes) -> str:
+    return base64.b64encode(data).decode("ascii")
+
+
 def _guarded(handler):
     """``handler`` with BadRequest and DataError answered as JSON 4xx (one-line message)."""
     async def endpoint(request: Request):
@@ -231,6 +235,23 @@ class _Endpoints:
                     for k, v in result.items() if isinstance(v, bytes)})
         return JSONResponse(out)
 
+    async def preview_3d(self, request):
+        """The current preview's strands (after computing it) for the page's WebGL view."""
+        await run_in_threadpool(self.session.preview)
+        data = self.session.preview_3d
+        return JSONResponse({"version": data["version"], "per_strand": data["per_strand"],
+                             "points": _b64(data["points"]), "colors": _b64(data["colors"])})
+
+    async def head_3d(self, request):
+        import numpy as np
+
+        views = self.session.head_views
+        return JSONResponse({
+            "vertices": _b64(np.ascontiguousarray(views.vertices, np.float32).tobytes()),
+            "faces": _b64(np.ascontiguousarray(views.faces, np.uint32).tobytes()),
+            "center": [float(c) for c in 0.5 * (views.vertices.min(axis=0)
+                                                + views.vertices.max(axis=0))]})
+
     async def save(self, request):
         path = (await read_json(request)).get("path")
         if path is not None and not isinstance(path, str):
@@ -265,6 +286,7 @@ def create_app(session, allowed_hosts: set[str]) -> SameOrigin:
            ("/api/strokes", e.add, "POST"), ("/api/delete", e.delete, "POST"),
            ("/api/pin", e.pin, "POST"), ("/api/undo", e.undo, "POST"),
            ("/api/redo", e.redo, "POST"), ("/api/preview", e.preview, "GET"),
+           ("/api/preview3d", e.preview_3d, "GET"), ("/api/head3d", e.head_3d, "GET"),
            ("/api/save", e.save, "POST"), ("/api/cook", e.cook_start, "POST"),
            ("/api/cook", e.cook_status, "GET"), ("/api/cook/{name}.png", e.cook_picture, "GET")]
     routes = [Route("/", e.page)] + [Route(p, _guarded(f), methods=[m]) for p, f, m in api]

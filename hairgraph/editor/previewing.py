@@ -29,16 +29,36 @@ def strand_pictures(session, points: np.ndarray, valid: np.ndarray,
     return {k: f.result() for k, f in done.items()}
 
 
-def render_preview(session, retrieval) -> dict:
+#: Points per strand sent to the page's 3D view.
+POINTS_3D = 25
+
+
+def strands_3d(points: np.ndarray, valid: np.ndarray, example: np.ndarray) -> dict:
+    """The valid strands for the page's WebGL view: ``points`` (S', POINTS_3D, 3) float32 mm
+    (evenly subsampled, tips kept) and ``colors`` (S', 3) uint8 sRGB, as raw bytes."""
+    from hairgraph.palette import label_colors
+
+    from .render import srgb8
+
+    n = points.shape[1] if points.ndim == 3 else 0
+    pick = np.unique(np.round(np.linspace(0, max(n - 1, 0), POINTS_3D)).astype(int))
+    keep = points[valid][:, pick] if n else np.zeros((0, POINTS_3D, 3))
+    return {"points": np.ascontiguousarray(keep, np.float32).tobytes(),
+            "colors": srgb8(label_colors(example[valid])).tobytes(), "per_strand": len(pick)}
+
+
+def render_preview(session, retrieval) -> tuple[dict, dict]:
     """The preview of ``retrieval`` (None: no strokes, just the head): pictures, the number
-    of strands grown and the seconds per stage."""
+    of strands grown and the seconds per stage; and :func:`strands_3d` of the strands."""
     if retrieval is None:
         empty = np.zeros((0, 2, 3), np.float32)
         pictures = strand_pictures(session, empty, np.zeros(0, bool), np.zeros(0, np.int32))
-        return {**pictures, "strands": 0, "stages": {}}
+        return {**pictures, "strands": 0, "stages": {}}, strands_3d(
+            empty, np.zeros(0, bool), np.zeros(0, np.int32))
     strands = session.preview_builder.build(retrieval)
     start = time.perf_counter()
     pictures = strand_pictures(session, strands.points, strands.valid, strands.example)
     stages = {**strands.seconds, "render": time.perf_counter() - start}
-    return {**pictures, "strands": int(strands.valid.sum()),
-            "stages": {k: round(v, 3) for k, v in stages.items()}}
+    return ({**pictures, "strands": int(strands.valid.sum()),
+             "stages": {k: round(v, 3) for k, v in stages.items()}},
+            strands_3d(strands.points, strands.valid, strands.example))

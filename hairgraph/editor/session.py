@@ -56,6 +56,7 @@ class EditSession:
         self.camera = inputs.camera
         self._lock, self._preview_lock = threading.RLock(), threading.Lock()
         self._preview: tuple[int, dict] | None = None
+        self.preview_3d: dict = {}  # the last preview's strands for the WebGL view
         self.cook = None
         self.history, self._matches = self._start_with(inputs.initial)
         from_file = bool(inputs.initial) and self.parts.strokes_method == "file"
@@ -201,9 +202,10 @@ class EditSession:
             if self._preview is not None and self._preview[0] == version:
                 return self._preview[1]
             start = time.perf_counter()
-            result = render_preview(self, self.retrieval(strokes, matches) if strokes
-                                    else None)
+            result, self.preview_3d = render_preview(
+                self, self.retrieval(strokes, matches) if strokes else None)
             result.update(version=version, seconds=round(time.perf_counter() - start, 3))
+            self.preview_3d["version"] = version
             self._preview = (version, result)
             return result
 

@@ -195,12 +195,38 @@ async function requestPreview() {
       strokeEnded = null;
     }
     $("preview-info").textContent = text;
+    if (view3d) await show3d();
   } catch (err) {
     setStatus(`preview: ${err.message}`, true);
   } finally {
     previewBusy = false;
     if (previewWanted) requestPreview();
   }
+}
+
+// ------------------------------------------------------------------------- 3D view
+
+let view3d = false;  // WebGL2 available and the head loaded
+
+const bytes = (b64) => Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+
+async function init3d() {
+  try {
+    if (!window.HairView3D || !HairView3D.init($("view3d"))) throw new Error("no WebGL2");
+    const head = await api("GET", "/api/head3d");
+    HairView3D.setHead(new Float32Array(bytes(head.vertices).buffer),
+                       new Uint32Array(bytes(head.faces).buffer), head.center);
+    view3d = true;
+  } catch (err) {
+    $("view3d-figure").classList.add("hidden");  // the side and back pictures remain
+  }
+}
+
+async function show3d() {
+  const doc = await api("GET", "/api/preview3d");
+  HairView3D.setStrands(new Float32Array(bytes(doc.points).buffer), doc.per_strand,
+                        bytes(doc.colors));
+  $("view3d").dataset.version = doc.version;
 }
 
 // ------------------------------------------------------------------------- save, cook
@@ -281,5 +307,6 @@ document.addEventListener("keydown", (event) => {
 (async () => {
   const doc = await api("GET", "/api/state");
   [canvas.width, canvas.height] = doc.image_size;
+  await init3d();
   showState(doc);
 })().catch((err) => setStatus(err.message, true));
