@@ -102,6 +102,8 @@ def test_undo_redo_delete_and_pin(editor):
                  if c["example"] != "afro")
     st = post(client, "/api/pin", {"index": 1, "example": other}).json()
     assert st["strokes"][1]["example"] == other and st["strokes"][1]["pin"] == other
+    assert [c["example"] for c in st["strokes"][1]["candidates"]][0] == "afro"  # to pick from
+    assert len(st["strokes"][1]["candidates"]) == 4
     assert session.retrieval().matches[1].pinned
     st = post(client, "/api/pin", {"index": 1, "example": None}).json()
     assert st["strokes"][1]["example"] == "afro" and st["strokes"][1]["pin"] is None

@@ -141,8 +141,9 @@ class EditSession:
             strokes, matches = self.history.current, list(self._matches)
             names = self.matcher.names
             items = []
-            for s, m in zip(strokes, matches, strict=True):
+            for k, (s, m) in enumerate(zip(strokes, matches, strict=True)):
                 best = m.ranked[0]
+                options = m.ranked if s.pin is None else self._unpinned(k, strokes)
                 uv = self.matcher.strand_uv(best.example, best.strand)
                 step = max(1, len(uv) // STRAND_POINTS_SHOWN)
                 items.append({
@@ -154,12 +155,20 @@ class EditSession:
                         np.array([best.example])))[0].tolist()).hex(),
                     "strand_uv": np.round(uv[::step], 2).tolist(),
                     "candidates": [{"example": names[c.example], "distance_px":
-                                    round(c.distance, 4)} for c in m.ranked]})
+                                    round(c.distance, 4)} for c in options]})
             return {"version": self.history.version, "strokes": items,
                     "can_undo": self.history.can_undo, "can_redo": self.history.can_redo,
                     "saved": self.saved_version == self.history.version,
                     "save_path": self._save_default(), "image_size": list(self.image_size),
                     "notes": self.notes, "examples": names}
+
+    def _unpinned(self, k: int, strokes) -> tuple:
+        """Stroke ``k``'s ranking without its pin (the examples it may be pinned to)."""
+        prepared = self._prepared(strokes)[k]
+        try:
+            return self.matcher.match(prepared, None, k + 1).ranked
+        except DataError:
+            return ()
 
     def _save_default(self) -> str | None:
         path = self.parts.strokes_path
