@@ -9,7 +9,7 @@ class RenderPhoto(Node):
     """Render strands as a photo (strand shading, highlights) with exact ground truth: the
     hair mask, the orientation map and root-to-tip strokes traced from visible strands."""
 
-    version = 1
+    version = 2
     resources = Resources(cheap=True)
     inputs = [
         Input("hair", "Strands", "the strands to render (frame H, mm)"),

@@ -364,6 +364,36 @@ def test_strokes_deterministic(stroke_scene):
     assert any(not np.array_equal(x, y) for x, y in zip(a, c, strict=True))
 
 
+def test_short_hair_relaxes_the_stroke_length():
+    """Strands 25 mm long (50 px) and min_length 80 px: none qualifies at the strict level,
+    so the tracer halves the length (40 px) and traces them whole, root to tip."""
+    cam = frontal_camera(size=256, scale=2.0)
+    pts = np.stack([line((x, 40.0), 90.0, 25.0) for x in (-45.0, -15.0, 15.0, 45.0)])
+    r = render_hair_photo(cam, pts.astype(np.float32), None, None, None, seed=0)
+    strokes, ids = trace_strokes(r, cam, pts, count=3, min_length_px=80, seed=0, noise_px=0.0,
+                                 tip_trim=(0.0, 0.0), return_strand_ids=True)
+    assert len(strokes) == 3
+    uv, _ = cam.project(pts)
+    for s, i in zip(strokes, ids, strict=True):
+        assert np.linalg.norm(s[0] - uv[i, 0]) < 1.0 and np.linalg.norm(s[-1] - uv[i, -1]) < 1.5
+    # A floor: nothing shorter than MIN_RELAXED_LENGTH_PX is ever traced.
+    tiny = np.stack([line((x, 40.0), 90.0, 5.0) for x in (-45.0, 0.0, 45.0)])
+    r = render_hair_photo(cam, tiny.astype(np.float32), None, None, None, seed=0)
+    assert trace_strokes(r, cam, tiny, count=3, min_length_px=80, seed=0) == []
+
+
+def test_relaxation_ladder_is_strict_first_then_loosens():
+    from hairgraph.hair.render_photo import MIN_RELAXED_LENGTH_PX, _relaxation_ladder
+
+    levels = list(_relaxation_ladder(2.0, 4.0, 80.0))
+    assert levels[0] == (2.0, 4.0, 80.0)
+    eps, gaps, lengths = zip(*levels, strict=True)
+    assert all(e > 2.0 for e in eps[1:]) and all(g > 4.0 for g in gaps[1:])
+    assert list(lengths) == sorted(lengths, reverse=True) and lengths[-1] == 20.0
+    assert min(x for *_, x in _relaxation_ladder(2.0, 4.0, 30.0)) == MIN_RELAXED_LENGTH_PX
+    assert min(x for *_, x in _relaxation_ladder(2.0, 4.0, 10.0)) == 10.0  # never above it
+
+
 def test_strokes_from_a_dense_hairstyle():
     # Side view: the hairline roots are visible, the hair combed back from them.
     cam = WeakPerspectiveCamera(camera_rotation(90, -5, 0), [0, 0, 1000], 0.8, 128, 90, 256, 256)

@@ -749,6 +749,43 @@ def _perturb(uv, rng, tip_trim, noise_px, correlation_px, spacing_px) -> np.ndar
     return _resample_polyline(dense, spacing_px).astype(np.float32)
 
 
+#: How far :func:`trace_strokes` relaxes when too few strands qualify: the visibility depth
+#: tolerance and the hidden gap (x the given ones), then the shortest stroke (x the given one).
+RELAX_VISIBILITY = 3.0
+RELAX_GAP = 6.0
+RELAX_LENGTHS = (1.0, 0.5, 0.25)
+#: The shortest stroke any relaxation allows, px.
+MIN_RELAXED_LENGTH_PX = 15.0
+
+
+def _relaxation_ladder(eps: float, gap: float, length: float):
+    """(visibility mm, gap px, min length px) levels, strict first: the given ones, then a
+    looser visibility (wavy and curly strands weave in and out of the surface layer, so few
+    stay strictly on top for long), then shorter strokes at that visibility (short hair has
+    no long visible strand)."""
+    yield eps, gap, length
+    for f in RELAX_LENGTHS:
+        yield eps * RELAX_VISIBILITY, gap * RELAX_GAP, max(min(length, MIN_RELAXED_LENGTH_PX),
+                                                           length * f)
+
+
+def _qualifying(uv, z, arc, ok, front, count: int, levels):
+    """The strands that qualify at the first of ``levels`` -- (visibility mm, gap px, min
+    length px) -- with ``count`` of them, else at the level with the most (the first among
+    equals): (candidate strand indices, visible length px per strand, the level)."""
+    best = None
+    for eps, gap, length in levels:
+        last = _visible_prefix(_visible(uv, z, front, eps), arc, gap)
+        at = np.take_along_axis(arc, np.maximum(last, 0)[:, None], axis=1)[:, 0]
+        seen = np.where(last >= 0, at, 0.0)
+        cand = np.flatnonzero(ok & (seen >= length))
+        if best is None or cand.size > best[0].size:
+            best = cand, seen, (eps, gap, length)
+        if cand.size >= count:
+            break
+    return best
+
+
 def trace_strokes(
     rendered: RenderedPhoto,
     camera: Camera,
@@ -779,6 +816,12 @@ def trace_strokes(
     Gaussian of σ = ``correlation_px`` px of arc length, scaled to a std of ``noise_px`` px
     per coordinate), resampled uniformly every ``spacing_px`` px.
 
+    When fewer than ``count`` strands qualify, the tracer relaxes as a person tracing the
+    photo would (:func:`_relaxation_ladder`): first the visibility (x ``RELAX_VISIBILITY`` in
+    depth, x ``RELAX_GAP`` in hidden gap: wavy and curly strands weave through the surface
+    layer), then the length (short hair). It keeps the first level with ``count``
+    candidates, else the one with the most (the strictest among equals).
+
     Parameters
     ----------
     rendered : the photo of these strands from :func:`render_hair_photo` with ``camera``.
@@ -801,10 +844,9 @@ def trace_strokes(
     front = np.minimum(rendered.depth, rendered.head_depth)
     uv, z = camera.project(pts)
     arc = _arc(uv)
-    last = _visible_prefix(_visible(uv, z, front, visibility_eps_mm), arc, max_gap_px)
-    rows = np.arange(len(pts))
-    seen = np.where(last >= 0, arc[rows, np.maximum(last, 0)], 0.0)
-    cand = np.flatnonzero(ok & (seen >= min_length_px))
+    cand, seen, (eps, gap, length) = _qualifying(
+        uv, z, arc, ok, front, count,
+        _relaxation_ladder(visibility_eps_mm, max_gap_px, min_length_px))
     strokes: list[np.ndarray] = []
     ids: list[int] = []
     if cand.size and count > 0:
@@ -816,8 +858,8 @@ def trace_strokes(
         while len(strokes) < count:
             free[pick] = False
             s = int(cand[pick])
-            poly = _dense_visible_polyline(camera, pts[s], front, visibility_eps_mm, max_gap_px)
-            if len(poly) >= 2 and _arc(poly)[-1] >= min_length_px:
+            poly = _dense_visible_polyline(camera, pts[s], front, eps, gap)
+            if len(poly) >= 2 and _arc(poly)[-1] >= length:
                 strokes.append(
                     _perturb(poly, rng, tip_trim, noise_px, correlation_px, spacing_px)
                 )
