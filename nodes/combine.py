@@ -25,6 +25,12 @@ of Eq. 3-5 (ALGORITHMS §4), solved coarse-to-fine; the solver is
   the 2 mm schedule's 2-voxel dilation rounded up) and outputs the 8 mm field.
 * **Edge reading of Eq. 3.** ``pair_factor`` 1 counts each unordered neighbour pair once
   (costs 0 / 5 / 100 per edge); 2 is the literal sum over ordered pairs (0 / 10 / 200).
+* **Fallback label (not in the paper).** With the ``fallback`` input (NearestExample's
+  ranking), its choice -- the one example nearest all the strokes (summed Eq. 2) -- is one
+  more label, whose E_d is the constant ``fallback_mm`` at every site: it takes the hair that
+  no stroke's strand comes near (the back and sides a photo does not show), which the
+  paper's data term otherwise hands to whichever retrieved strand happens to lie nearest.
+  Its row in the label table has stroke and strand -1.
 * **Outputs (§4.6).** ``field``: F_c and occ_c on the common grid (known = occ_c,
   coherence 1 inside occ_c, 0 elsewhere); ``labels``: the label volume (-1 off the sites),
   the label table and the energy report. Extras: ``report.json`` (sizes, per-level cycle
@@ -60,12 +66,14 @@ LOAD_THREADS = 2
 class Combine(Node):
     """Combine the retrieved examples into one directed 3D field by the MRF of Eq. 3-5."""
 
-    version = 3
+    version = 6
     resources = Resources(memory_mb=2560)
     inputs = [
         Input("retrieval", "Retrieval", "per stroke the retrieved example and strand (the "
               "labels)"),
         Input("database", "Database", "the database the retrieval searched"),
+        Input("fallback", "Json", "NearestExample's ranking: its choice becomes the fallback "
+              "label of the hair no stroke reaches", optional=True),
     ]
     outputs = [
         Output("field", "Field3D", "the combined directed field F_c and hair volume occ_c on "
@@ -93,6 +101,9 @@ class Combine(Node):
               doc="half-width of the 2 mm re-solve band around the coarse label boundaries"),
         Param("preview", "bool", default=False,
               doc="solve on the 8 mm grid only (the interactive mode); the field is 8 mm"),
+        Param("fallback_mm", "float", default=20.0, minimum=0.0, maximum=300.0, unit="mm",
+              doc="with the fallback input: E_d of the fallback label at every site (the "
+                  "hair farther than this from every stroke's strand goes to it)"),
     ]
 
     @classmethod
@@ -115,8 +126,15 @@ class Combine(Node):
         build = db.manifest["build"]
         factor = int(build["coarse_factor"])
         ctx.progress(0.0, "example fields")
-        grid, directions, occupancies = common_fields(db, retrieval, p["preview"], ctx.node)
+        table = [Label(m.example, m.example_index, m.strand, m.stroke)
+                 for m in retrieval.matches]
         strands = label_strands(db, retrieval)
+        if ctx.inputs.get("fallback") is not None:
+            table.append(fallback_label(ctx.inputs["fallback"], db))
+            strands.append(float(p["fallback_mm"]))
+        grid, directions, occupancies = common_fields(
+            db, retrieval, p["preview"], ctx.node,
+            extra=[t.example_index for t in table[len(retrieval.matches):]])
         head_inside = head_interior(ctx, db, grid)
         smooth = Smoothness(costs=tuple(float(c) for c in p["costs"]), tau=p["tau"],
                             signed=p["signed"], pair_factor=float(p["pair_factor"]))
@@ -132,8 +150,6 @@ class Combine(Node):
         occ = result.occupancy
         field = OrientationField(grid, result.direction, occ, occ.copy(),
                                  occ.astype(np.float32))
-        table = [Label(m.example, m.example_index, m.strand, m.stroke)
-                 for m in retrieval.matches]
         ctx.progress(1.0, f"energy {report.get('energy', float('nan')):.6g}")
         return {"field": field, "labels": Labels(grid, result.labels, table, report)}
 
@@ -182,12 +198,23 @@ def _offset(grid, common) -> np.ndarray:
     return index
 
 
-def common_fields(db, retrieval, coarse: bool, node: str = ""):
-    """The common grid (union of the examples' boxes) and, per label, the example's direction
-    and occupancy pasted into it (labels of one example share the arrays)."""
+def fallback_label(ranking, db):
+    """The fallback Label (stroke and strand -1): the choice of a NearestExample ranking."""
+    from hairgraph.artifacts.labels import Label
+    from hairgraph_nodes.retrieve import ranking_choice
+
+    best = ranking_choice(ranking, db, "inputs.fallback")
+    return Label(db.names[best], best, -1, -1)
+
+
+def common_fields(db, retrieval, coarse: bool, node: str = "", extra=()):
+    """The common grid (union of the examples' boxes) and, per label -- the retrieval's, then
+    the example indices ``extra`` -- the example's direction and occupancy pasted into it
+    (labels of one example share the arrays)."""
     from hairgraph.limits import check_allocation
 
-    examples = sorted({m.example_index for m in retrieval.matches})
+    label_examples = [m.example_index for m in retrieval.matches] + list(extra)
+    examples = sorted(set(label_examples))
     with ThreadPoolExecutor(LOAD_THREADS) as pool:  # decompression and numpy drop the GIL
         fields = dict(zip(examples, pool.map(lambda i: db.field(i, coarse=coarse), examples),
                           strict=True))
@@ -196,8 +223,8 @@ def common_fields(db, retrieval, coarse: bool, node: str = ""):
                                   + BYTES_PER_VOXEL_COMMON), "Combine", "inputs.retrieval",
                      detail=f"{len(examples)} examples on {grid.shape} voxels", node=node)
     pasted = {i: _paste(fields.pop(i), grid) for i in examples}
-    directions = [pasted[m.example_index][0] for m in retrieval.matches]
-    occupancies = [pasted[m.example_index][1] for m in retrieval.matches]
+    directions = [pasted[i][0] for i in label_examples]
+    occupancies = [pasted[i][1] for i in label_examples]
     return grid, directions, occupancies
 
 

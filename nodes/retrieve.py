@@ -21,6 +21,13 @@ The work is :mod:`hairgraph.hair.retrieval`; this node adds what a graph needs a
   be posed on the head the database was built on (``Camera.head`` against
   ``Database.head_id()``); another head is a one-line error on ``inputs.camera`` before
   anything is projected or stored.
+* **A preferred example (not in the paper).** With the ``prefer`` input (NearestExample's
+  ranking: the one example nearest all the strokes, summed Eq. 2), a stroke whose own mean
+  distance to that example is within ``prefer_within`` px of its best (D_pref / m <=
+  D_best / m + prefer_within) takes it instead. Near-ties then go to the example that
+  explains the whole photo, so the combination is not cut into patches of examples (or of
+  an example and its mirror image) that fit one stroke by a fraction of a pixel. Pinned
+  strokes keep their pin.
 * **Outputs.** ``retrieval`` (per stroke: example, strand, D, D/m, runners-up) and
   ``matched``, the chosen full-resolution strand of every stroke (``exampleId`` = the example,
   ``displayColor`` = the stroke's colour), plus ``overlay.png``: strokes and matched strands
@@ -54,7 +61,7 @@ CANVAS_GRAY = 235
 class Retrieve(Node):
     """Find, per stroke, the database example and strand that match it best (Eq. 1-2)."""
 
-    version = 1
+    version = 5
     inputs = [
         Input("database", "Database", "the hairstyle database"),
         Input("camera", "Camera", "the photo's camera (HeadPose or ManualCamera), posed on "
@@ -62,6 +69,8 @@ class Retrieve(Node):
         Input("strokes", "Strokes", "the user's root-to-tip strokes (px, the camera's image)"),
         Input("image", "Image", "the photo, drawn under the overlay (else a neutral canvas)",
               optional=True),
+        Input("prefer", "Json", "NearestExample's ranking: its choice wins the strokes' "
+              "near-ties (prefer_within)", optional=True),
     ]
     outputs = [
         Output("retrieval", "Retrieval", "per stroke the chosen example and strand, D and D/m "
@@ -81,6 +90,10 @@ class Retrieve(Node):
         Param("refine", "int", default=4, minimum=0, maximum=20, unit="examples",
               doc="best examples of the coarse pass searched again over all their "
                   "full-resolution strands (0: the coarse copy's strands only)"),
+        Param("prefer_within", "float", default=2.0, minimum=0.0, maximum=100.0, unit="px",
+              doc="with the prefer input: a stroke takes the preferred example when its "
+                  "mean distance per stroke point (D/m) is at most this much above the "
+                  "stroke's best (0: only exact ties)"),
         Param("max_mean_distance", "float", default=40.0, minimum=0.0, unit="px",
               doc="a stroke whose best D/m (mean distance per stroke point) exceeds this "
                   "is an error: no strand of the database comes near it"),
@@ -109,6 +122,10 @@ class Retrieve(Node):
                 raise NodeFailure(f"stroke {k + 1}: {exc}", field="inputs.strokes") from None
             _check_near(k, ranked[0], len(stroke), db.names, ctx.params["max_mean_distance"])
             results.append(ranked)
+        prefer = ranking_choice(ctx.inputs.get("prefer"), db, "inputs.prefer")
+        if prefer is not None:
+            results = [r if k in pins else prefer_near_tie(r, s, projected, prefer, ctx.params)
+                       for k, (r, s) in enumerate(zip(results, strokes.strokes, strict=True))]
         retrieval = _retrieval(results, strokes, db, pins)
         matched, strands_uv = _matched(results, lambda e, s: full(e)[0][s], camera)
         ctx.progress(0.95, "overlay")
@@ -264,6 +281,29 @@ def rank_stroke(stroke: np.ndarray, projected, pin: int | None, p: dict) -> list
         refined.append(Candidate(f.example, f.strand, f.distance, f.level))
     refined.sort(key=lambda c: (c.distance, c.example))
     return (refined + ranked[refine:])[:p["keep"]]
+
+
+def ranking_choice(ranking, db, field: str) -> int | None:
+    """The example index of a NearestExample ranking's choice (None without a ranking); a
+    choice the database lacks is a NodeFailure on ``field``."""
+    if ranking is None:
+        return None
+    choice = ranking.get("choice") if isinstance(ranking, dict) else None
+    if choice not in db.names:
+        raise NodeFailure(f"the ranking's choice {choice!r} is not an example of the database "
+                          f"{db.path} (a ranking made against another database?)", field=field)
+    return db.names.index(choice)
+
+
+def prefer_near_tie(ranked: list, stroke: np.ndarray, projected, prefer: int, p: dict) -> list:
+    """``ranked`` with the example ``prefer`` first when its own D (full resolution) is within
+    ``prefer_within`` px per stroke point of the best's; the others keep their order."""
+    if ranked[0].example == prefer:
+        return ranked
+    own = rank_stroke(stroke, projected, prefer, p)[0]
+    if not own.distance <= ranked[0].distance + p["prefer_within"] * len(stroke):
+        return ranked
+    return [own, *(c for c in ranked if c.example != prefer)][:p["keep"]]
 
 
 def _retrieval(results: list, strokes, db, pins: dict):

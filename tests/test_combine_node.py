@@ -192,3 +192,50 @@ def test_bad_retrieval_exits_2_with_one_line(env, tmp_path, capsys, monkeypatch,
     assert code == 2, err
     assert needle in err and "node 'combine'" in err and "inputs.retrieval" in err
     assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def compute_in_memory(env, tmp_path, matches, fallback=None, **params):
+    inputs = {"retrieval": Retrieval(matches), "database": env["db"]}
+    if fallback is not None:
+        inputs["fallback"] = {"choice": fallback, "examples": []}
+    ctx = Context(node="combine", inputs=inputs,
+                  params={p.name: p.default for p in Combine.params} | params, workdir=tmp_path,
+                  memo_store=Cache(env["tmp"] / "cache").memo_store(),
+                  memo_prefix={"type": "Combine", "version": Combine.version})
+    return Combine().compute(ctx)
+
+
+def test_fallback_label_takes_the_hair_far_from_every_stroke(env, tmp_path):
+    """A stroke on the leftmost strand of example 0 and the fallback example 1 at 60 mm: the
+    sites near that strand stay the stroke's, the sites far from it go to the fallback, whose
+    field there is example 1's; at 290 mm (farther than any site) it never wins, and without
+    the input there is no fallback label."""
+    db, roots = env["db"], env["roots"]
+    left = int(np.argmin(roots.positions[:, 0]))
+    matches = [match(0, db, 0, left)]
+    out = compute_in_memory(env, tmp_path, matches, db.names[1], fallback_mm=60.0)
+    labels = out["labels"]
+    assert [(t.example, t.strand, t.stroke) for t in labels.table] == [
+        (db.names[0], left, 0), (db.names[1], -1, -1)]
+    x, _ = db.strands(0)
+    centres = labels.grid.index_to_world(np.argwhere(labels.volume >= 0))
+    lab = labels.volume[labels.volume >= 0]
+    d = np.linalg.norm(centres[:, None] - x[left][None], axis=-1).min(axis=1)
+    assert (lab[d < 15.0] == 0).mean() > 0.95  # near the stroke's strand: the stroke's
+    assert (d > 120.0).sum() > 100 and (lab[d > 120.0] == 1).mean() > 0.95  # far: fallback
+    own = db.field(1)
+    where = (labels.volume == 1) & out["field"].occupancy
+    off = np.rint((own.grid.origin - labels.grid.origin) / own.grid.spacing).astype(int)
+    assert where.any() and own.occupancy[tuple((np.argwhere(where) - off).T)].all()
+    never = compute_in_memory(env, tmp_path, matches, db.names[1], fallback_mm=290.0)["labels"]
+    assert len(never.table) == 2 and not (never.volume == 1).any()
+    assert len(compute_in_memory(env, tmp_path, matches)["labels"].table) == 1
+
+
+def test_fallback_choice_not_in_the_database_is_a_field_error(env, tmp_path):
+    from hairgraph.errors import NodeFailure
+
+    db = env["db"]
+    with pytest.raises(NodeFailure, match="'bob_chin' is not an example") as err:
+        compute_in_memory(env, tmp_path, [match(0, db, 0, 3)], "bob_chin")
+    assert err.value.field == "inputs.fallback"

@@ -64,3 +64,55 @@ def test_the_sum_over_strokes_decides(world):
     code, err, out = _nearest(tmp, "first", strokes[:1])
     assert code == 0, err
     assert json.loads((out / "base.ranking.json").read_text())["value"]["choice"] == "bob_chin"
+
+
+def _prefer(tmp, name, strokes, within, first=None):
+    path = strokes_file(tmp / f"{name}.json", strokes)
+    nodes = {
+        **SMALL_DATABASE, "cam": CAMERA,
+        "all": {"type": "Strokes", "params": {"path": str(path)}},
+        "strokes": {"type": "FirstStrokes", "inputs": {"strokes": "all"},
+                    "params": {"count": first or len(strokes)}},
+        "base": {"type": "NearestExample",
+                 "inputs": {"database": "db", "camera": "cam", "strokes": "strokes"}},
+        "ret": {"type": "Retrieve", "params": {"prefer_within": within},
+                "inputs": {"database": "db", "camera": "cam", "strokes": "strokes",
+                           "prefer": "base.ranking"}},
+    }
+    return run(tmp / name, nodes, tmp / "cache")
+
+
+def _bob_afro_afro(db, cam):
+    bob, afro = db.names.index("bob_chin"), db.names.index("afro")
+    return ([pick_strands(db, cam, bob, +1)[0][1]]
+            + [uv for _, uv in pick_strands(db, cam, afro, -1, count=2)])
+
+
+def test_retrieve_gives_near_ties_to_the_preferred_example(world):
+    """Strokes along bob_chin, afro, afro: afro is the baseline's choice. With a loose
+    prefer_within (40 px a point) the bob_chin stroke takes afro too, at its own (larger)
+    afro distance; with 0 it keeps bob_chin, its strict best."""
+    tmp, db, cam = world
+    strokes = _bob_afro_afro(db, cam)
+    picks = {}
+    for within in (0.0, 40.0):
+        code, err, out = _prefer(tmp, f"prefer{within:g}", strokes, within)
+        assert code == 0, err
+        picks[within] = json.loads((out / "ret.retrieval.json").read_text())["strokes"]
+    assert [m["example"] for m in picks[0.0]] == ["bob_chin", "afro", "afro"]
+    assert [m["example"] for m in picks[40.0]] == ["afro", "afro", "afro"]
+    strict, loose = picks[0.0][0], picks[40.0][0]
+    assert loose["distance_px"] > strict["distance_px"]
+    assert "bob_chin" in [c["example"] for c in loose["candidates"]]  # the best, now second
+    assert picks[40.0][1:] == picks[0.0][1:]  # the strokes that picked afro are unchanged
+
+
+def test_first_strokes_keeps_a_prefix(world):
+    """FirstStrokes count 1 of (bob_chin, afro, afro): the baseline sees one stroke and picks
+    bob_chin, as the one-stroke file does."""
+    tmp, db, cam = world
+    code, err, out = _prefer(tmp, "prefix", _bob_afro_afro(db, cam), 0.0, first=1)
+    assert code == 0, err
+    ranking = json.loads((out / "base.ranking.json").read_text())["value"]
+    assert ranking["strokes"] == 1 and ranking["choice"] == "bob_chin"
+    assert len(json.loads((out / "strokes.strokes.json").read_text())["strokes"]) == 1

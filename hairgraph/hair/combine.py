@@ -306,7 +306,8 @@ def combine_fields(
     ----------
     directions : K arrays (Nx, Ny, Nz, 3) float, the labels' fields F_k on ``grid``.
     occupancies : K arrays (Nx, Ny, Nz) bool, occ_k.
-    strand_samples : K arrays (n, 3) float, mm; each label's best-matching strand S_k.
+    strand_samples : K arrays (n, 3) float, mm; each label's best-matching strand S_k (or a
+        float: a label without a strand whose E_d is that constant, mm).
     grid : the fine grid (2 mm).
     head_inside : (Nx, Ny, Nz) bool or None; removed from the sites.
     smooth : Eq. 5 parameters (default ``Smoothness()``).

@@ -158,7 +158,8 @@ def data_costs(
 
     Parameters
     ----------
-    strand_samples : sequence of K arrays (n_k, 3) float, mm (each label's strand, n = 100).
+    strand_samples : sequence of K arrays (n_k, 3) float, mm (each label's strand, n = 100),
+        or a float for a label whose distance is that constant (mm) at every site.
     centres : (N, 3) float, mm; the site centres.
     d_max : optional cap of the distance, mm (applied before ``scale``).
     scale : the grid factor h / 2 mm (§4.2 grid scaling; 1 on the 2 mm grid).
@@ -202,12 +203,15 @@ def _nearest_distance(points: np.ndarray, samples: np.ndarray, workers: int) -> 
 
 def strand_distance(samples, points: np.ndarray, d_max: float | None = None, workers: int = 2):
     """(N,) float64: min(min_j ||g - s_j||, d_max) from each point (N, 3) mm to one strand's
-    samples (n, 3) mm (Eq. 4 before the grid scale)."""
+    samples (n, 3) mm (Eq. 4 before the grid scale). A scalar ``samples`` is a label with no
+    strand whose distance is that constant everywhere (mm; Combine's fallback label)."""
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    bound = np.inf if d_max is None else float(d_max)
+    if np.ndim(samples) == 0:
+        return np.full(points.shape[0], min(float(samples), bound))
     pts = np.ascontiguousarray(samples, dtype=np.float64).reshape(-1, 3)
     if pts.shape[0] == 0:
         raise ValueError("data_costs: a label has no strand samples")
-    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-    bound = np.inf if d_max is None else float(d_max)
     if pts.shape[0] <= BRUTE_FORCE_SAMPLES:
         dist = _nearest_distance(points, pts, workers)
     else:
