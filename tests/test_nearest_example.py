@@ -71,7 +71,7 @@ def _prefer(tmp, name, strokes, within, first=None):
     nodes = {
         **SMALL_DATABASE, "cam": CAMERA,
         "all": {"type": "Strokes", "params": {"path": str(path)}},
-        "strokes": {"type": "FirstStrokes", "inputs": {"strokes": "all"},
+        "strokes": {"type": "ChooseStrokes", "inputs": {"strokes": "all"},
                     "params": {"count": first or len(strokes)}},
         "base": {"type": "NearestExample",
                  "inputs": {"database": "db", "camera": "cam", "strokes": "strokes"}},
@@ -108,7 +108,7 @@ def test_retrieve_gives_near_ties_to_the_preferred_example(world):
 
 
 def test_first_strokes_keeps_a_prefix(world):
-    """FirstStrokes count 1 of (bob_chin, afro, afro): the baseline sees one stroke and picks
+    """ChooseStrokes count 1 of (bob_chin, afro, afro): the baseline sees one stroke and picks
     bob_chin, as the one-stroke file does."""
     tmp, db, cam = world
     code, err, out = _prefer(tmp, "prefix", _bob_afro_afro(db, cam), 0.0, first=1)
