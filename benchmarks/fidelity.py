@@ -55,11 +55,16 @@ def build_database(out: Path, cache: Path) -> Path:
 
 
 def cook_case(case, database: Path, out: Path, cache: Path) -> tuple[Path, float]:
+    """Cook ``pipelines/fidelity.yaml`` for ``case`` into ``OUT/cases/<id>`` (in this process:
+    a worker cooks its view's cases one after the other through the shared cache)."""
+    from hairgraph.cook import Cooker
+    from hairgraph.graph import load_graph
+    from hairgraph.progress import make_reporter
+
     folder = out / "cases" / case.id
-    params = [x for k, v in case.params(str(database)).items() for x in ("-p", f"{k}={v}")]
+    graph = load_graph(REPO / "pipelines" / "fidelity.yaml", case.params(str(database)))
     start = time.perf_counter()
-    hairgraph(str(REPO / "pipelines" / "fidelity.yaml"), "-o", str(folder), *params,
-              cache=cache)
+    Cooker(graph, cache_dir=cache, reporter=make_reporter("none")).run(folder)
     return folder, time.perf_counter() - start
 
 
@@ -89,7 +94,8 @@ def score_case(case, folder: Path, head: dict) -> list[dict]:
         metrics = score(truth, camera, read_strands(folder / layer), head)
         cost = [report["nodes"][n] for n in nodes]
         rows.append({"case": case.id, "style": case.style, "yaw": case.yaw,
-                     "pitch": case.pitch, "strokes": case.strokes, "variant": variant,
+                     "pitch": case.pitch, "strokes": "auto" if case.auto else case.strokes,
+                     "variant": variant,
                      **metrics, "seconds": sum(n["seconds"] for n in cost),
                      "peak_mb": max(n["peak_memory_mb"] for n in cost)})
     saved.write_text(json.dumps({"key": key, "rows": rows}, indent=1))
@@ -122,39 +128,109 @@ def montage(case, folder: Path, head: dict, path: Path) -> None:
     write_png(path, np.ascontiguousarray(grid[::2, ::2]))
 
 
+#: What a scored case folder keeps without ``--keep-layers``: its reports and pictures (the
+#: layers stay in the cache; a re-run re-scores nothing whose ``metrics.json`` matches).
+KEPT = (".json", ".png", ".svg")
+
+
+def prune(folder: Path) -> None:
+    """Delete a scored case folder's layers, fields and images (100 MB a case)."""
+    for f in folder.iterdir():
+        if f.is_file() and f.suffix not in KEPT:
+            f.unlink()
+
+
+def run_view(cases, database: Path, out: Path, cache: Path, montages: bool,
+             keep_layers: bool = False) -> list[tuple]:
+    """Cook and score the cases of one view (a worker's job: they share its ground truth);
+    returns (case, cook seconds, its rows) per case."""
+    from hairgraph.database import Database
+    from hairgraph.fidelity.cases import STROKE_COUNTS
+
+    head = Database(database).head_mesh()
+    done = []
+    for case in cases:
+        folder, seconds = cook_case(case, database, out, cache)
+        rows = score_case(case, folder, head)
+        if montages and case.strokes == max(STROKE_COUNTS) and not case.auto:  # one a view
+            montage(case, folder, head, out / "montages" / f"{case.id}.png")
+        if not keep_layers:
+            prune(folder)
+        done.append((case, seconds, rows))
+    return done
+
+
+def by_view(cases) -> list[list]:
+    """The cases grouped by (style, yaw, pitch), in order."""
+    groups: dict = {}
+    for case in cases:
+        groups.setdefault((case.style, case.yaw, case.pitch), []).append(case)
+    return list(groups.values())
+
+
+def run_cases(cases, database: Path, out: Path, cache: Path, jobs: int, montages: bool,
+              keep_layers: bool = False):
+    """Every case's rows, the views spread over ``jobs`` worker processes (each cook is a
+    process of its own, mostly on one core); prints a line per case as it lands."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from multiprocessing import get_context
+
+    rows, k = [], 0
+    with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
+        futures = [pool.submit(run_view, view, database, out, cache, montages, keep_layers)
+                   for view in by_view(cases)]
+        for future in as_completed(futures):
+            for case, seconds, case_rows in future.result():
+                k += 1
+                rows += case_rows
+                full = case_rows[-1]
+                print(f"[{k}/{len(cases)}] {case.id}: cook {seconds:.0f} s; full: orientation "
+                      f"{full['orientation_deg']:.1f} deg, IoU {full['silhouette_iou']:.3f}, "
+                      f"3D IoU {full['occupancy_iou']:.3f}", flush=True)
+    order = {case.id: i for i, case in enumerate(cases)}
+    return sorted(rows, key=lambda r: order[r["case"]])
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="3 cases instead of the matrix")
     parser.add_argument("--out", type=Path, default=REPO / "fidelity")
     parser.add_argument("--cache", type=Path, default=None, help="default: OUT/cache")
+    parser.add_argument("--jobs", type=int, default=2,
+                        help="views cooked and scored at once (default 2, one a core)")
     parser.add_argument("--no-montages", action="store_true")
+    parser.add_argument("--keep-layers", action="store_true",
+                        help="keep every case's layers in OUT/cases (100 MB a case)")
+    parser.add_argument("--no-auto", action="store_true",
+                        help="skip the automatic-stroke cases (one per view, after the matrix)")
     args = parser.parse_args()
-    from hairgraph.database import Database
-    from hairgraph.fidelity import report
-    from hairgraph.fidelity.cases import STROKE_COUNTS, all_cases, quick_cases
+    from dataclasses import replace
 
-    out, cache = args.out, args.cache or args.out / "cache"
+    from hairgraph.fidelity import report
+    from hairgraph.fidelity.cases import all_cases, auto_cases, quick_cases
+
+    out, cache = args.out.resolve(), (args.cache or args.out / "cache").resolve()
     out.mkdir(parents=True, exist_ok=True)
+    jobs, montages = max(1, args.jobs), not args.no_montages
     start = time.perf_counter()
     database = build_database(out, cache)
-    head = Database(database).head_mesh()
+    built = time.perf_counter() - start
     cases = quick_cases() if args.quick else all_cases()
-    rows = []
-    for k, case in enumerate(cases):
-        folder, seconds = cook_case(case, database, out, cache)
-        case_rows = score_case(case, folder, head)
-        rows += case_rows
-        if not args.no_montages and case.strokes == max(STROKE_COUNTS):  # one a view
-            montage(case, folder, head, out / "montages" / f"{case.id}.png")
-        full = case_rows[-1]
-        print(f"[{k + 1}/{len(cases)}] {case.id}: cook {seconds:.0f} s; full: orientation "
-              f"{full['orientation_deg']:.1f} deg, IoU {full['silhouette_iou']:.3f}, 3D IoU "
-              f"{full['occupancy_iou']:.3f}", flush=True)
+    rows = run_cases(cases, database, out, cache, jobs, montages, args.keep_layers)
+    matrix = time.perf_counter() - start - built
+    auto = [] if args.no_auto else (
+        [replace(c, auto=True) for c in cases] if args.quick else auto_cases())
+    rows += run_cases(auto, database, out, cache, jobs, False, args.keep_layers) if auto else []
     wall = time.perf_counter() - start
-    (out / "results.json").write_text(json.dumps({"rows": rows, "wall_s": wall}, indent=1))
-    notes = [f"{len(cases)} cases, {wall / 60:.1f} min on this machine "
-             f"({'--quick' if args.quick else 'the full matrix'}); database without the "
-             "held-out styles (hairgraph/fidelity/split.py)."]
+    (out / "results.json").write_text(json.dumps(
+        {"rows": rows, "wall_s": wall, "database_s": built, "matrix_s": matrix, "jobs": jobs},
+        indent=1))
+    notes = [f"{len(cases)} cases with traced strokes in {matrix / 60:.1f} min on this machine "
+             f"({'--quick' if args.quick else 'the full matrix'}, {jobs} at once), "
+             f"{len(auto)} with automatic strokes in {(wall - built - matrix) / 60:.1f} min "
+             f"more, the database {built / 60:.1f} min (a database without the held-out "
+             "styles: hairgraph/fidelity/split.py). Seconds and peak memory per variant are "
+             "the cook's own, per node."]
     (out / "results.md").write_text(report.markdown(rows, "Fidelity benchmark", notes))
     report.plots(rows, out)
     print(f"results: {out / 'results.md'} ({wall / 60:.1f} min)")

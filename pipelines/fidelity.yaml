@@ -17,7 +17,8 @@ params:
   style: {type: string, default: quiff, doc: "the held-out catalogue style"}
   yaw: {type: float, default: 0.0, doc: "head turn (degrees)"}
   pitch: {type: float, default: 0.0, doc: "head tilt (degrees)"}
-  strokes: {type: int, default: 6, doc: "strokes traced from visible strands"}
+  strokes: {type: int, default: 6, doc: "strokes traced from visible strands (at most 12)"}
+  auto: {type: bool, default: false, doc: "automatic strokes from the photo alone instead"}
   seed: {type: int, default: 0, doc: "seed of the photo's shading and the strokes"}
   hair_r: {type: float, default: 0.23, doc: "hair albedo, linear red"}
   hair_g: {type: float, default: 0.14, doc: "hair albedo, linear green"}
@@ -35,24 +36,38 @@ nodes:
     type: ManualCamera
     params: {width: 768, height: 768, yaw: "${yaw}", pitch: "${pitch}", scale: 2.0,
              origin: [383.5, 350.0]}
+  # 12 strokes traced once per photo (spread by farthest-point sampling); a case keeps the
+  # first `strokes` of them, so the 3-, 6- and 12-stroke cases of a view share the photo and its
+  # orientation map, and their stroke sets are nested.
   photo:
     type: RenderPhoto
     inputs: {hair: hair, camera: camera}
-    params: {strokes: "${strokes}", seed: "${seed}", min_stroke_length: 60.0,
+    params: {strokes: 12, seed: "${seed}", min_stroke_length: 60.0,
              hair_color: ["${hair_r}", "${hair_g}", "${hair_b}"],
              light: ["${light_x}", "${light_y}", -0.76]}
+  # The automatic strokes (Strokes method auto) from the photo alone, once per photo; they
+  # reach the reconstruction only with auto=true (ChooseStrokes drops the input otherwise).
+  auto:
+    type: Strokes
+    inputs: {image: photo.image, map: orient.map, mask: photo.mask, camera: camera}
+    params: {method: auto}
+  strokes:
+    type: ChooseStrokes
+    inputs: {strokes: photo.strokes, auto: auto.strokes}
+    params: {count: "${strokes}", auto: "${auto}"}
   orient:
     type: OrientationMap
     inputs: {image: photo.image, mask: photo.mask}
   baseline:
     type: NearestExample
-    inputs: {database: database, camera: camera, strokes: photo.strokes}
+    inputs: {database: database, camera: camera, strokes: strokes}
   retrieve:
     type: Retrieve
-    inputs: {database: database, camera: camera, strokes: photo.strokes, image: photo.image}
+    inputs: {database: database, camera: camera, strokes: strokes, image: photo.image,
+             prefer: baseline.ranking}
   combine:
     type: Combine
-    inputs: {retrieval: retrieve.retrieval, database: database}
+    inputs: {retrieval: retrieve.retrieval, database: database, fallback: baseline.ranking}
   grow:
     type: Grow
     inputs: {field: combine.field, database: database, labels: combine.labels}

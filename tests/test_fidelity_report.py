@@ -6,7 +6,7 @@ from pathlib import Path
 import yaml
 
 from hairgraph.fidelity import report
-from hairgraph.fidelity.cases import all_cases, quick_cases
+from hairgraph.fidelity.cases import all_cases, auto_cases, quick_cases
 from hairgraph.fidelity.split import held_out_names
 
 REPO = Path(__file__).resolve().parents[1]
@@ -20,6 +20,11 @@ def test_the_matrix_covers_every_style_view_and_stroke_count_once():
     assert {c.strokes for c in cases} == {3, 6, 12}
     assert len({c.color for c in cases}) > 1 and len({c.light for c in cases}) > 1
     assert len(quick_cases()) == 3 and set(quick_cases()) <= set(cases)
+    auto = auto_cases()  # every view once more, with automatic strokes
+    assert len(auto) == len(cases) // 3 and all(c.auto for c in auto)
+    assert {(c.style, c.yaw, c.pitch) for c in auto} == {(c.style, c.yaw, c.pitch) for c in cases}
+    assert not {c.id for c in auto} & {c.id for c in cases}
+    assert auto[0].params("/db")["auto"] == "true" and cases[0].params("/db")["auto"] == "false"
 
 
 def test_case_params_are_the_fidelity_graphs_params():
@@ -63,6 +68,17 @@ def test_markdown_has_the_tables_and_the_winners():
     assert "orient. err. °: **full**" in text and "s: **baseline**" in text
     assert "## Full pipeline per strokes" in text and "| a full |" in text
     assert "nan" not in text.lower()
+
+
+def test_automatic_strokes_sit_beside_the_traced_counts_not_in_the_means():
+    rows = _rows()
+    auto = [dict(r, case="c", strokes="auto", orientation_deg=80.0) for r in rows[2:]]
+    text = report.markdown(rows + auto, "Fidelity")
+    assert report.means(report.traced(rows + auto)) == report.means(rows)
+    per_strokes = text.split("## Full pipeline per strokes")[1].split("##")[0]
+    lines = [ln for ln in per_strokes.splitlines() if ln.startswith("| ") and "strokes" not in ln]
+    assert [ln.split("|")[1].strip() for ln in lines] == ["3", "12", "auto"]
+    assert "| 80.0 |" in lines[-1] and "| c full |" in text
 
 
 def test_plots_are_pngs(tmp_path):

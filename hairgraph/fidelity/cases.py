@@ -1,7 +1,8 @@
 """The fidelity benchmark's cases: held-out style x view x stroke count (ALGORITHMS §10.1).
 
 Every held-out style (:mod:`hairgraph.fidelity.split`) is seen at yaw 0°, 30° and 60° and in
-one pitched view, with 3, 6 and 12 strokes traced from its own visible strands; its hair
+one pitched view, with 3, 6 and 12 strokes traced from its own visible strands (the first
+3 and 6 of the 12, see ChooseStrokes), and once with automatic strokes; its hair
 colour and light come from a fixed list cycled over the styles, so the photos vary but a
 case is the same every run. A case is cooked by ``pipelines/fidelity.yaml`` with the
 :meth:`Case.params` as ``-p`` values.
@@ -34,11 +35,17 @@ class Case:
     strokes: int
     color: tuple[float, float, float]
     light: tuple[float, float]
+    auto: bool = False
 
     @property
     def id(self) -> str:
-        """A folder-safe name, e.g. ``quiff_y30_p0_s6``."""
-        return f"{self.style}_y{self.yaw:g}_p{self.pitch:g}_s{self.strokes}"
+        """A folder-safe name, e.g. ``quiff_y30_p0_s6`` (``..._sauto``: automatic strokes)."""
+        return f"{self.style}_y{self.yaw:g}_p{self.pitch:g}_s{self.stroke_label}"
+
+    @property
+    def stroke_label(self) -> str:
+        """The stroke count, or ``auto``."""
+        return "auto" if self.auto else str(self.strokes)
 
     def params(self, database: str) -> dict[str, str]:
         """The ``-p`` values of ``pipelines/fidelity.yaml``."""
@@ -47,7 +54,7 @@ class Case:
         return {"database": database, "style": self.style, "yaw": f"{self.yaw:g}",
                 "pitch": f"{self.pitch:g}", "strokes": str(self.strokes), "seed": "0",
                 "hair_r": f"{r:g}", "hair_g": f"{g:g}", "hair_b": f"{b:g}",
-                "light_x": f"{x:g}", "light_y": f"{y:g}"}
+                "light_x": f"{x:g}", "light_y": f"{y:g}", "auto": str(self.auto).lower()}
 
 
 def all_cases() -> list[Case]:
@@ -58,6 +65,15 @@ def all_cases() -> list[Case]:
         for yaw, pitch in VIEWS:
             out += [Case(style, yaw, pitch, n, color, light) for n in STROKE_COUNTS]
     return out
+
+
+def auto_cases() -> list[Case]:
+    """Every view of :func:`all_cases` once more with automatic strokes (Strokes method auto
+    on the photo alone; issue "editor and automatic strokes")."""
+    from dataclasses import replace
+
+    top = max(STROKE_COUNTS)
+    return [replace(c, auto=True) for c in all_cases() if c.strokes == top]
 
 
 def quick_cases() -> list[Case]:

@@ -2,7 +2,9 @@
 
 A *row* is one variant of one case: ``{"case": id, "style", "yaw", "pitch", "strokes",
 "variant", **metrics}`` with the metrics of :func:`hairgraph.fidelity.evaluate.score` plus
-``seconds`` and ``peak_mb``. Everything here is a pure function of the rows but the plots.
+``seconds`` and ``peak_mb``; ``strokes`` is the traced stroke count, or ``"auto"`` for a case
+with automatic strokes (kept out of the means per variant, shown beside the traced counts).
+Everything here is a pure function of the rows but the plots.
 """
 
 from __future__ import annotations
@@ -84,9 +86,21 @@ def table(rows_by_key: dict, first: str) -> list[str]:
     return lines
 
 
+def traced(rows: list[dict]) -> list[dict]:
+    """The rows of cases with traced strokes (not ``"auto"``)."""
+    return [r for r in rows if r["strokes"] != "auto"]
+
+
+def stroke_order(key) -> tuple:
+    """Sort key of stroke counts: the numbers, then ``"auto"``."""
+    return (isinstance(key, str), key if not isinstance(key, str) else 0)
+
+
 def markdown(rows: list[dict], title: str, notes: Sequence[str] = ()) -> str:
-    """``results.md``: means per variant (and the winner of each metric), per stroke count
-    and per yaw for the full pipeline, then every case."""
+    """``results.md``: means per variant over the traced-stroke cases (and the winner of each
+    metric), the full pipeline per stroke count (automatic strokes beside them) and per yaw,
+    then every case."""
+    all_rows, rows = rows, traced(rows)
     per_variant = {v: m for v, m in means(rows).items()}
     per_variant = {v: per_variant[v] for v in VARIANTS if v in per_variant}
     win = winners(per_variant)
@@ -94,13 +108,13 @@ def markdown(rows: list[dict], title: str, notes: Sequence[str] = ()) -> str:
     lines += table({f"{v} {VARIANT_DOC[v]}": m for v, m in per_variant.items()}, "variant")
     lines += ["", "Best mean per metric: " + ", ".join(
         f"{METRICS[m][0]}: **{v}**" for m, v in win.items()), ""]
-    full = [r for r in rows if r["variant"] == "full"]
-    for by, label in (("strokes", "strokes"), ("yaw", "yaw °")):
-        grouped = means(full, by)
+    for by, label, source in (("strokes", "strokes", all_rows), ("yaw", "yaw °", rows)):
+        grouped = means([r for r in source if r["variant"] == "full"], by)
         lines += [f"## Full pipeline per {label}", ""]
-        lines += table({k: grouped[k] for k in sorted(grouped)}, label) + [""]
+        lines += table({k: grouped[k] for k in sorted(grouped, key=stroke_order)}, label)
+        lines += [""]
     lines += ["## Every case", ""]
-    lines += table({f"{r['case']} {r['variant']}": flat(r) for r in rows}, "case") + [""]
+    lines += table({f"{r['case']} {r['variant']}": flat(r) for r in all_rows}, "case") + [""]
     return "\n".join(lines)
 
 
@@ -115,6 +129,7 @@ def plots(rows: list[dict], folder: Path) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     shown = [m for m in METRICS if m not in ("seconds", "peak_mb")]
     files = []
+    all_rows, rows = rows, traced(rows)
     per_variant = means(rows)
     fig, axes = plt.subplots(2, 4, figsize=(14, 6))
     for ax, metric in zip(axes.flat, shown, strict=True):
@@ -123,13 +138,14 @@ def plots(rows: list[dict], folder: Path) -> list[Path]:
         ax.set_title(METRICS[metric][0], fontsize=10)
         ax.tick_params(axis="x", labelrotation=30, labelsize=8)
     files.append(_save(fig, folder / "per_variant.png"))
-    for by in ("strokes", "yaw"):
+    for by, source in (("strokes", all_rows), ("yaw", rows)):
         fig, axes = plt.subplots(2, 4, figsize=(14, 6))
         for variant in VARIANTS:
-            grouped = means([r for r in rows if r["variant"] == variant], by)
-            keys = sorted(grouped)
+            grouped = means([r for r in source if r["variant"] == variant], by)
+            keys = sorted(grouped, key=stroke_order)
             for ax, metric in zip(axes.flat, shown, strict=True):
-                ax.plot(keys, [grouped[k][metric] for k in keys], marker="o", label=variant)
+                ax.plot([str(k) for k in keys], [grouped[k][metric] for k in keys],
+                        marker="o", label=variant)
                 ax.set_title(METRICS[metric][0], fontsize=10)
                 ax.set_xlabel(by)
         axes.flat[0].legend(fontsize=8)
