@@ -56,12 +56,20 @@ nodes:
   inspect:
     type: Inspect
     inputs: {hair: hair}
+  # The one example nearest all the strokes (summed Eq. 2): Retrieve gives it the strokes'
+  # near-ties and Combine the hair no stroke reaches, the back and sides the photo does not
+  # show (on the fidelity benchmark's held-out styles this beats the paper's per-stroke
+  # labels on 3D occupancy, depth order and orientation; docs/fidelity.md).
+  nearest:
+    type: NearestExample
+    inputs: {database: database, camera: pose.camera, strokes: strokes}
   retrieve:
     type: Retrieve
-    inputs: {database: database, camera: pose.camera, strokes: strokes, image: photo.image}
+    inputs: {database: database, camera: pose.camera, strokes: strokes, image: photo.image,
+             prefer: nearest.ranking}
   combine:
     type: Combine
-    inputs: {retrieval: retrieve.retrieval, database: database}
+    inputs: {retrieval: retrieve.retrieval, database: database, fallback: nearest.ranking}
   grow:
     type: Grow
     inputs: {field: combine.field, database: database, labels: combine.labels}
