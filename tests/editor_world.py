@@ -1,6 +1,7 @@
 """A small graph for the editor tests: the small retrieval database (bob_chin and afro, 400
 roots), a 256 px photo with a hair mask, a manual camera, Strokes -> Retrieve -> Combine ->
-Grow -> Cut (preview sizes, so Cook is quick), and strokes drawn along known strands."""
+Grow -> Cut (preview sizes, so Cook is quick; ``g_prefer.yaml`` adds NearestExample as the
+shipped pipelines do), and strokes drawn along known strands."""
 
 from __future__ import annotations
 
@@ -11,8 +12,10 @@ import numpy as np
 from test_retrieve_node import CAMERA, SIZE, SMALL_DATABASE, pick_strands
 
 
-def graph_nodes() -> dict:
-    return {
+def graph_nodes(prefer: bool = False) -> dict:
+    """The editor test graph; ``prefer`` wires it as the shipped pipelines are: the nearest
+    example takes the strokes' near-ties and the hair no stroke reaches."""
+    nodes = {
         **SMALL_DATABASE,
         "cam": CAMERA,
         "photo": {"type": "Photo", "params": {"path": "photo.png"}},
@@ -31,6 +34,12 @@ def graph_nodes() -> dict:
         "cut": {"type": "Cut", "inputs": {"hair": "grow", "camera": "cam", "mask": "mask.mask",
                                           "database": "db"}},
     }
+    if prefer:
+        nodes["nearest"] = {"type": "NearestExample", "inputs": {
+            "database": "db", "camera": "cam", "strokes": "strokes"}}
+        nodes["ret"]["inputs"]["prefer"] = "nearest.ranking"
+        nodes["combine"]["inputs"]["fallback"] = "nearest.ranking"
+    return nodes
 
 
 _WORLDS: dict[str, dict] = {}
@@ -49,7 +58,7 @@ def fresh_copy(world: dict, folder: Path) -> dict:
     through the cache's own locking), so a test's saves never touch another's files."""
     import shutil
 
-    for name in ("g.yaml", "photo.png", "mask.png"):
+    for name in ("g.yaml", "g_prefer.yaml", "photo.png", "mask.png"):
         shutil.copy(world["folder"] / name, folder / name)
     shutil.copytree(world["folder"] / "strokes", folder / "strokes")
     return {**world, "folder": folder, "graph": folder / "g.yaml",
@@ -91,5 +100,8 @@ def make_world(folder: Path) -> dict:
     (folder / "g.yaml").write_text(json.dumps({"hairgraph": 1, "name": "editor_test",
                                                "nodes": graph_nodes(),
                                                "outputs": {"hair": "cut.hair"}}))
+    (folder / "g_prefer.yaml").write_text(json.dumps({
+        "hairgraph": 1, "name": "editor_test_prefer", "nodes": graph_nodes(prefer=True),
+        "outputs": {"hair": "cut.hair"}}))
     return {"folder": folder, "graph": folder / "g.yaml", "cache": cache, "db": db,
             "cam": cam, "strokes": strokes, "svg": folder / "strokes" / "drawn.svg"}

@@ -91,6 +91,42 @@ def test_a_drawn_stroke_retrieves_what_the_graph_retrieves_from_the_saved_svg(ed
         assert [x["example"] for x in c["candidates"]] == [x.example for x in m.candidates]
 
 
+def test_with_the_nearest_example_wired_the_editor_still_retrieves_what_the_graph_does(
+        world, tmp_path):
+    """On the graph wired as the shipped pipelines are (Retrieve prefer and Combine fallback
+    from NearestExample), the editor applies the same near-tie preference: its picks equal
+    the graph's Retrieve on the saved SVG, its nearest example the graph's NearestExample,
+    and the preview builds with the fallback label."""
+    from starlette.testclient import TestClient
+
+    from hairgraph.cli import main
+    from hairgraph.editor.app import create_app
+    from hairgraph.editor.server import allowed_hosts
+    from hairgraph.editor.session import EditSession
+
+    w = fresh_copy(world, tmp_path)
+    session = EditSession(w["folder"] / "g_prefer.yaml", {}, w["cache"], log=lambda t: None)
+    assert session.parts.prefer and session.parts.fallback
+    client = TestClient(create_app(session, allowed_hosts("127.0.0.1", PORT)), base_url=BASE)
+    for stroke in w["strokes"][1:]:
+        assert post(client, "/api/strokes", {"points": stroke.tolist()}).status_code == 200
+    assert post(client, "/api/save", {}).status_code == 200
+    assert client.get("/api/preview").status_code == 200
+    out = w["folder"] / "out_prefer"
+    assert main(["run", str(w["folder"] / "g_prefer.yaml"), "--node", "ret", "-o", str(out),
+                 "--cache", str(w["cache"]), "--progress", "none"]) == 0
+    cooked = json.loads((out / "ret.retrieval.json").read_text())["strokes"]
+    mine = session.retrieval().matches
+    assert [(c["example"], c["strand"]) for c in cooked] == [(m.example, m.strand)
+                                                              for m in mine]
+    # the same sums, to float32 rounding (the preferred example's search may visit its
+    # strands in another order than the graph's)
+    np.testing.assert_allclose([c["distance_px"] for c in cooked],
+                               [m.distance_px for m in mine], rtol=1e-4)
+    choice = json.loads((out / "nearest.ranking.json").read_text())["value"]["choice"]
+    assert session.matcher.names[session.nearest] == choice
+
+
 def test_undo_redo_delete_and_pin(editor):
     w, session, client = editor
     post(client, "/api/strokes", {"points": w["strokes"][2].tolist()})

@@ -39,6 +39,9 @@ class EditorGraph:
     retrieve, combine, grow : node names (combine and grow None when the graph has none).
     database, camera, image : references feeding Retrieve.
     mask : the hair mask feeding the first node that takes one, or None.
+    prefer, fallback : whether Retrieve reads a ``prefer`` ranking and Combine a ``fallback``
+        one (NearestExample's): the editor then applies the same near-tie preference and
+        fallback label, from the same summed Eq. 2 over the current strokes.
     """
 
     graph: Any
@@ -52,6 +55,8 @@ class EditorGraph:
     camera: Ref
     image: Ref | None
     mask: Ref | None
+    prefer: bool = False
+    fallback: bool = False
 
     @property
     def folder(self) -> Path:
@@ -102,7 +107,9 @@ def find_parts(graph) -> EditorGraph:
         strokes_method=method, retrieve=retrieve.name,
         combine=combine, grow=grow, database=retrieve.inputs["database"],
         camera=retrieve.inputs["camera"], image=retrieve.inputs.get("image")
-        or strokes.inputs.get("image"), mask=_first_mask(graph))
+        or strokes.inputs.get("image"), mask=_first_mask(graph),
+        prefer="prefer" in retrieve.inputs,
+        fallback=bool(combine) and "fallback" in graph.nodes[combine].inputs)
 
 
 def _reader_of(graph, names: list[str], port: str, upstream: str | None) -> str | None:

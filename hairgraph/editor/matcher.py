@@ -58,6 +58,30 @@ class StrokeMatcher:
         self.projected.full_cache = FULL_CACHE
         self.names: list[str] = list(self.db.names)
         self._memo: dict[tuple[bytes, int | None], Match] = {}
+        self._distances: dict[bytes, np.ndarray] = {}
+
+    def nearest(self, prepared: list[np.ndarray]) -> int:
+        """NearestExample's choice for these prepared strokes: the example whose Eq. 2
+        distances summed over them are smallest (each stroke's distances memoised)."""
+        from hairgraph_nodes.nearest_example import example_distances
+
+        total = np.zeros(len(self.names))
+        for stroke in prepared:
+            key = np.ascontiguousarray(stroke, np.float32).tobytes()
+            if key not in self._distances:
+                if len(self._distances) > 2048:
+                    self._distances.clear()
+                self._distances[key] = example_distances(stroke, self.projected)
+            total += self._distances[key]
+        return int(np.argmin(total))
+
+    def prefer(self, match: Match, stroke: np.ndarray, example: int) -> Match:
+        """``match`` with Retrieve's near-tie preference for ``example`` applied."""
+        from hairgraph_nodes.retrieve import prefer_near_tie
+
+        ranked = prefer_near_tie(list(match.ranked), stroke, self.projected, example,
+                                 self.params)
+        return Match(tuple(ranked), match.seconds)
 
     def match(self, stroke: np.ndarray, pin: int | None, number: int) -> Match:
         """Rank one prepared stroke (m, 2) float32 px; ``pin`` an example index or None;

@@ -16,9 +16,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: Combine's params when the graph has no Combine node (the node's defaults).
-COMBINE_DEFAULTS = {"costs": [0, 5, 100], "tau": 0.7, "signed": True, "pair_factor": 1,
-                    "grid_scale": True, "max_cycles": 20}
 #: Growth step (mm) of the editor's preview: Grow's is 1 mm; 2 mm, half the 8 mm voxel (the
 #: most :func:`~hairgraph.hair.grow.grow_strands` advises), halves the growth time.
 PREVIEW_STEP_MM = 2.0
@@ -83,11 +80,13 @@ class PreviewBuilder:
 
         self.db = _FieldCache(db, strands)
         self.head, _, self.sdf = db.standard_geometry(ctx)
-        p = {**COMBINE_DEFAULTS, **{k: combine_params[k] for k in COMBINE_DEFAULTS
-                                    if k in combine_params}}
+        from hairgraph_nodes.combine import Combine
+
+        p = {**{d.name: d.default for d in Combine.params}, **combine_params}
         self.smooth = Smoothness(costs=tuple(float(c) for c in p["costs"]), tau=p["tau"],
                                  signed=p["signed"], pair_factor=float(p["pair_factor"]))
         self.grid_scale, self.max_cycles = bool(p["grid_scale"]), int(p["max_cycles"])
+        self.fallback_mm = float(p["fallback_mm"])
         g = {**GROW_DEFAULTS, **{k: grow_params[k] for k in GROW_DEFAULTS if k in grow_params}}
         self.samples, self.max_length = int(g["samples"]), float(g["max_length_mm"])
         self.step_mm = float(step_mm)
@@ -105,16 +104,19 @@ class PreviewBuilder:
             self._inside[key] = head_inside(self.sdf, grid, self.head.vertices)
         return self._inside[key]
 
-    def build(self, retrieval) -> PreviewStrands:
-        """Combine the retrieval's labels at 8 mm and grow the preview strands."""
+    def build(self, retrieval, fallback: int | None = None) -> PreviewStrands:
+        """Combine the retrieval's labels at 8 mm (and Combine's fallback label of example
+        ``fallback``, at its ``fallback_mm``) and grow the preview strands."""
         from hairgraph.hair.combine import combine_fields
         from hairgraph.hair.field import OrientationField
         from hairgraph.hair.grow import grow_strands
         from hairgraph_nodes.combine import common_fields, label_strands
 
         t0 = time.perf_counter()
-        grid, directions, occupancies = common_fields(self.db, retrieval, True, "editor")
-        strands = label_strands(self.db, retrieval)
+        extra = [] if fallback is None else [fallback]
+        grid, directions, occupancies = common_fields(self.db, retrieval, True, "editor",
+                                                      extra=extra)
+        strands = label_strands(self.db, retrieval) + [self.fallback_mm] * len(extra)
         result = combine_fields(
             directions, occupancies, strands, grid, head_inside=self.head_interior(grid),
             smooth=self.smooth, factor=1, dilate_vox=1.0, grid_scale=self.grid_scale,
@@ -126,18 +128,20 @@ class PreviewBuilder:
         grown = grow_strands(combined, self.roots, self.normals, samples=self.samples,
                              step_mm=self.step_mm, sdf=self.sdf.sample,
                              max_length_mm=self.max_length)
-        example = _root_examples(result.labels, grid, self.roots, retrieval)
+        example = _root_examples(result.labels, grid, self.roots, retrieval, extra)
         return PreviewStrands(grown.points, grown.valid, example,
                               {"combine": t1 - t0, "grow": time.perf_counter() - t1})
 
 
-def _root_examples(labels: np.ndarray, grid, roots: np.ndarray, retrieval) -> np.ndarray:
-    """(R,) int32: the example of the label at the site nearest each root (Grow's rule)."""
+def _root_examples(labels: np.ndarray, grid, roots: np.ndarray, retrieval,
+                   extra=()) -> np.ndarray:
+    """(R,) int32: the example of the label at the site nearest each root (Grow's rule);
+    ``extra`` the examples of the labels after the retrieval's (the fallback)."""
     from hairgraph_nodes.grow import nearest_sites
 
     if not (labels >= 0).any():
         return np.full(len(roots), -1, np.int32)
     site = nearest_sites(labels >= 0, grid.world_to_index(roots))
     label = labels[tuple(site.T)].astype(np.int64)
-    table = np.array([m.example_index for m in retrieval.matches], np.int32)
+    table = np.array([m.example_index for m in retrieval.matches] + list(extra), np.int32)
     return table[label]

@@ -55,7 +55,8 @@ def render_preview(session, retrieval) -> tuple[dict, dict]:
         pictures = strand_pictures(session, empty, np.zeros(0, bool), np.zeros(0, np.int32))
         return {**pictures, "strands": 0, "stages": {}}, strands_3d(
             empty, np.zeros(0, bool), np.zeros(0, np.int32))
-    strands = session.preview_builder.build(retrieval)
+    fallback = getattr(session, "nearest", None) if session.parts.fallback else None
+    strands = session.preview_builder.build(retrieval, fallback)
     start = time.perf_counter()
     pictures = strand_pictures(session, strands.points, strands.valid, strands.example)
     stages = {**strands.seconds, "render": time.perf_counter() - start}

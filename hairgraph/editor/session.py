@@ -82,11 +82,19 @@ class EditSession:
                                source="editor")
 
     def _match_all(self, strokes) -> list[Match]:
+        """Every stroke ranked as the graph's Retrieve ranks it; with its ``prefer`` input
+        the near-ties then go to NearestExample's choice over all the strokes (which is also
+        the preview's fallback label, kept in ``self.nearest``)."""
         names = self.matcher.names
-        out = []
-        for k, (s, prepared) in enumerate(zip(strokes, self._prepared(strokes), strict=True)):
+        out, prepared = [], self._prepared(strokes)
+        for k, (s, p) in enumerate(zip(strokes, prepared, strict=True)):
             pin = names.index(s.pin) if s.pin is not None else None
-            out.append(self.matcher.match(prepared, pin, k + 1))
+            out.append(self.matcher.match(p, pin, k + 1))
+        uses = self.parts.prefer or self.parts.fallback
+        self.nearest = self.matcher.nearest(prepared) if uses and prepared else None
+        if self.parts.prefer and self.nearest is not None:
+            out = [m if s.pin is not None else self.matcher.prefer(m, p, self.nearest)
+                   for s, m, p in zip(strokes, out, prepared, strict=True)]
         return out
 
     def _apply(self, edit) -> None:
