@@ -19,7 +19,7 @@ demo: install
 	$(VENV)/bin/hairgraph run pipelines/demo.yaml -o out
 	@echo "demo: review stage out/hair.usda, cook report out/cook.json"
 
-test: install
+test: install chromium
 	$(PY) -m pytest -q
 
 # The editor's browser tests drive Debian's chromium (Playwright through executable_path:
