@@ -13,10 +13,11 @@
 # face for the detectors, so its pose is given by hand: pose=manual). The database is the
 # built-in procedural one, built through the cache on first use (about 3 min on 2 cores;
 # pipelines/build_database.yaml builds it too, and `-p database=FOLDER` names another).
-# Large-scale structure: Retrieve -> Combine -> Grow -> Cut; strand shapes: Deform2D (the
-# orientation map) -> HelixFit (300 guides with helix depth; override fit.guides in a DCC to
-# restyle a cluster) -> Skin (every cluster skinned to its guide) -> Cut again to the mask
-# (the final hair, trim.hair).
+# Large-scale structure: NearestExample (the one example nearest all the strokes, a prior for
+# the near-ties and the unseen hair) -> Retrieve -> Combine -> Grow -> Cut; strand shapes:
+# Deform2D (the orientation map) -> HelixFit (300 guides with helix depth; override
+# fit.guides in a DCC to restyle a cluster) -> Skin (every cluster skinned to its guide) ->
+# Cut again to the mask (the final hair, trim.hair).
 hairgraph: 1
 name: single_view
 params:
