@@ -1,12 +1,14 @@
 """The fidelity benchmark (ALGORITHMS §10): how close the 3D hair comes to held-out styles.
 
-    python benchmarks/fidelity.py [--quick] [--out fidelity] [--cache DIR]
+    python benchmarks/fidelity.py [--quick [--auto]] [--out fidelity] [--cache DIR] [--jobs 2]
 
 1. Builds the benchmark's database without the held-out styles
    (``pipelines/build_database.yaml -p exclude=...``; cached, about 3 min the first time).
 2. Cooks ``pipelines/fidelity.yaml`` for every case (held-out style x yaw 0/30/60 and a
-   pitched view x 3/6/12 strokes; ``--quick``: 3 cases), all through one cache, so an
-   interrupted run resumes where it stopped (a scored case keeps its ``metrics.json``).
+   pitched view x 3/6/12 strokes, then every view with automatic strokes; ``--quick``: 3
+   cases), ``--jobs`` views at once, all through one cache, so an interrupted run resumes
+   where it stopped (a scored case keeps its ``metrics.json``; its layers stay in the cache,
+   ``--keep-layers`` keeps them in ``OUT/cases`` too).
 3. Scores each variant -- (a) the single nearest example, (b) the structure, (c) + Deform2D,
    (d) the full pipeline -- against the case's ground truth with
    :func:`hairgraph.fidelity.evaluate.score`, and writes ``OUT/results.json``,
@@ -203,6 +205,8 @@ def main() -> int:
                         help="keep every case's layers in OUT/cases (100 MB a case)")
     parser.add_argument("--no-auto", action="store_true",
                         help="skip the automatic-stroke cases (one per view, after the matrix)")
+    parser.add_argument("--auto", action="store_true",
+                        help="with --quick: the 3 cases' automatic-stroke twins too")
     args = parser.parse_args()
     from dataclasses import replace
 
@@ -218,8 +222,10 @@ def main() -> int:
     cases = quick_cases() if args.quick else all_cases()
     rows = run_cases(cases, database, out, cache, jobs, montages, args.keep_layers)
     matrix = time.perf_counter() - start - built
-    auto = [] if args.no_auto else (
-        [replace(c, auto=True) for c in cases] if args.quick else auto_cases())
+    if args.quick:
+        auto = [replace(c, auto=True) for c in cases] if args.auto else []
+    else:
+        auto = [] if args.no_auto else auto_cases()
     rows += run_cases(auto, database, out, cache, jobs, False, args.keep_layers) if auto else []
     wall = time.perf_counter() - start
     (out / "results.json").write_text(json.dumps(
