@@ -32,7 +32,7 @@ def test_a_prefix_in_order_or_all_when_fewer(tmp_path):
     given = _strokes(5)
     first = _choose(tmp_path, {"strokes": given}, count=3)
     assert len(first.strokes) == 3 and first.image_size == (64, 64)
-    assert all(np.array_equal(a, b) for a, b in zip(first.strokes, given.strokes[:3]))
+    assert all(np.array_equal(a, b) for a, b in zip(first.strokes, given.strokes[:3], strict=True))
     assert len(_choose(tmp_path, {"strokes": given}, count=12).strokes) == 5
 
 
