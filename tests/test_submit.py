@@ -271,7 +271,7 @@ def test_demo_steps_follow_the_edges_with_fan_out_and_merge_steps():
     assert steps["styles_pieces"].pieces == 6 and steps["database_pieces"].pieces == 6
     assert steps["styles"].depends == ["styles_pieces"]
     assert steps["database_pieces"].depends == ["styles"]
-    assert steps["retrieve"].depends == ["database", "photo", "pose", "strokes"]
+    assert steps["retrieve"].depends == ["database", "nearest", "photo", "pose", "strokes"]
     assert steps["trim"].depends == ["database", "photo", "pose", "skin"]
     assert steps["publish"].depends == ["inspect", "trim"]  # the sinks
     for name, spec in graph.nodes.items():  # every edge is a dependency of the node's
@@ -351,7 +351,8 @@ def test_demo_bundle_contents(tmp_path, capsys):
                           "{{Task.Param.Piece}}"]
     assert "yaw={{Param.yaw}}" in args
     assert steps["retrieve"]["dependencies"] == [{"dependsOn": d} for d in
-                                                  ["database", "photo", "pose", "strokes"]]
+                                                  ["database", "nearest", "photo", "pose",
+                                                   "strokes"]]
     amounts = {a["name"]: a["min"] for a in pieces["hostRequirements"]["amounts"]}
     assert amounts == {"amount.worker.vcpu": 2, "amount.worker.memory": 3072}
     publish = steps["publish"]["script"]["actions"]["onRun"]["args"]
