@@ -72,6 +72,18 @@ def cook_case(case, database: Path, out: Path, cache: Path) -> tuple[Path, float
 
 #: (style, yaw, pitch) -> its Truth: the stroke counts of a view share one.
 _TRUTHS: dict = {}
+#: Digest of a variant's strands -> its metrics, within the view: a variant often comes out
+#: the same for 3, 6 and 12 strokes (the nearest-example prior), and is then scored once.
+_SCORED: dict = {}
+
+
+def strands_digest(strands) -> str:
+    """SHA-256 of a :class:`~hairgraph.strands.Strands`' points and counts."""
+    import hashlib
+
+    h = hashlib.sha256(strands.points.tobytes())
+    h.update(strands.counts.tobytes())
+    return h.hexdigest()
 
 
 def score_case(case, folder: Path, head: dict) -> list[dict]:
@@ -89,11 +101,16 @@ def score_case(case, folder: Path, head: dict) -> list[dict]:
     view = (case.style, case.yaw, case.pitch)
     if view not in _TRUTHS:
         _TRUTHS.clear()  # cases come view by view: keep one
+        _SCORED.clear()
         _TRUTHS[view] = truth_of(camera, read_strands(folder / "hair.hair.usdc"), head)
     truth = _TRUTHS[view]
     rows = []
     for variant, (layer, nodes) in VARIANT_LAYERS.items():
-        metrics = score(truth, camera, read_strands(folder / layer), head)
+        strands = read_strands(folder / layer)
+        digest = strands_digest(strands)
+        if digest not in _SCORED:
+            _SCORED[digest] = score(truth, camera, strands, head)
+        metrics = _SCORED[digest]
         cost = [report["nodes"][n] for n in nodes]
         rows.append({"case": case.id, "style": case.style, "yaw": case.yaw,
                      "pitch": case.pitch, "strokes": "auto" if case.auto else case.strokes,

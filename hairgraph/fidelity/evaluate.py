@@ -21,7 +21,7 @@ from hairgraph.fidelity.metrics import (
     DepthPairs,
     densify_polylines,
     depth_pairs,
-    occupancy_iou,
+    occupancy,
     orientation_error_deg,
     point_scores,
     point_tree,
@@ -53,6 +53,8 @@ class Truth:
     pairs : the case's depth pairs (:func:`~hairgraph.fidelity.metrics.depth_pairs`).
     tree : :func:`~hairgraph.fidelity.metrics.point_tree` of ``points``, built once for
         every variant.
+    occupied : (128³,) bool, :func:`~hairgraph.fidelity.metrics.occupancy` of ``points``,
+        also built once.
     """
 
     mask: np.ndarray
@@ -61,6 +63,7 @@ class Truth:
     points: np.ndarray
     pairs: DepthPairs
     tree: object
+    occupied: np.ndarray
 
 
 def dense_points(strands) -> np.ndarray:
@@ -83,7 +86,8 @@ def truth_of(camera, strands, head: dict | None, seed: int = 0) -> Truth:
     shot = render_through(camera, strands, head, seed, SCORE_SUPERSAMPLE)
     pairs = depth_pairs(shot.mask, shot.depth, count=DEPTH_PAIRS, seed=seed)
     points = dense_points(strands)
-    return Truth(shot.mask, shot.theta, shot.depth, points, pairs, point_tree(points))
+    return Truth(shot.mask, shot.theta, shot.depth, points, pairs, point_tree(points),
+                 occupancy(points))
 
 
 def score(truth: Truth, camera, strands, head: dict | None, seed: int = 0) -> dict:
@@ -103,7 +107,8 @@ def score(truth: Truth, camera, strands, head: dict | None, seed: int = 0) -> di
         "silhouette_iou": silhouette_iou(shot.mask, truth.mask),
         "depth_accuracy_pct": accuracy,
         "depth_coverage_pct": coverage,
-        "occupancy_iou": occupancy_iou(points, truth.points),
+        # occupancy_iou(points, truth.points), with the target's voxels built once
+        "occupancy_iou": silhouette_iou(occupancy(points), truth.occupied),
         "chamfer_mm": scores["chamfer_mm"],
         **{f"{kind}_pct": {f"{t:g}": v for t, v in scores[kind].items()}
            for kind in ("precision", "recall", "fscore")},
