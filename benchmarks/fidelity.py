@@ -30,6 +30,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from hairgraph.atomic import atomic_write_text  # noqa: E402
+
 #: Variant -> (its layer in a case folder, the nodes whose seconds and memory it costs).
 STRUCTURE = ("retrieve", "combine", "grow", "cut")
 VARIANT_LAYERS = {
@@ -77,6 +79,10 @@ _TRUTHS: dict = {}
 _SCORED: dict = {}
 
 
+#: Bumped when the scoring changes, so that a resumed run scores its cases again.
+SCORING_VERSION = 2
+
+
 def strands_digest(strands) -> str:
     """SHA-256 of a :class:`~hairgraph.strands.Strands`' points and counts."""
     import hashlib
@@ -88,15 +94,21 @@ def strands_digest(strands) -> str:
 
 def score_case(case, folder: Path, head: dict) -> list[dict]:
     """The case's rows (one per variant), from ``metrics.json`` if this cook was scored."""
+    import numpy as np
+
     from hairgraph.artifacts.camera import ARTIFACT as CAMERA
-    from hairgraph.fidelity.evaluate import score, truth_of
+    from hairgraph.fidelity.evaluate import score_with_orders, truth_of
+    from hairgraph.fidelity.metrics import order_accuracy
     from hairgraph.usd_io import read_strands
 
     report = json.loads((folder / "cook.json").read_text())
     key = report["nodes"]["trim"]["key"]
     saved = folder / "metrics.json"
-    if saved.is_file() and json.loads(saved.read_text()).get("key") == key:
-        return json.loads(saved.read_text())["rows"]
+    stamp = {"key": key, "scoring": SCORING_VERSION}
+    if saved.is_file():
+        previous = json.loads(saved.read_text())
+        if {k: previous.get(k) for k in stamp} == stamp:
+            return previous["rows"]
     camera = CAMERA.read(folder / "camera.camera.usda", [])
     view = (case.style, case.yaw, case.pitch)
     if view not in _TRUTHS:
@@ -104,20 +116,26 @@ def score_case(case, folder: Path, head: dict) -> list[dict]:
         _SCORED.clear()
         _TRUTHS[view] = truth_of(camera, read_strands(folder / "hair.hair.usdc"), head)
     truth = _TRUTHS[view]
-    rows = []
+    rows, orders = [], []
     for variant, (layer, nodes) in VARIANT_LAYERS.items():
         strands = read_strands(folder / layer)
         digest = strands_digest(strands)
         if digest not in _SCORED:
-            _SCORED[digest] = score(truth, camera, strands, head)
-        metrics = _SCORED[digest]
+            _SCORED[digest] = score_with_orders(truth, camera, strands, head)
+        metrics, variant_orders = _SCORED[digest]
+        orders.append(variant_orders)
         cost = [report["nodes"][n] for n in nodes]
         rows.append({"case": case.id, "style": case.style, "yaw": case.yaw,
                      "pitch": case.pitch, "strokes": "auto" if case.auto else case.strokes,
                      "variant": variant,
                      **metrics, "seconds": sum(n["seconds"] for n in cost),
                      "peak_mb": max(n["peak_memory_mb"] for n in cost)})
-    saved.write_text(json.dumps({"key": key, "rows": rows}, indent=1))
+    # depth order again on the pairs every variant covers: a variant that covers more of the
+    # photo is otherwise judged on more, and harder, pairs than one that covers less
+    common = np.logical_and.reduce([o >= 0 for o in orders])
+    for row, variant_orders in zip(rows, orders, strict=True):
+        row["depth_common_pct"] = order_accuracy(variant_orders, common)[0]
+    atomic_write_text(saved, json.dumps({**stamp, "rows": rows}, indent=1))
     return rows
 
 
@@ -245,7 +263,7 @@ def main() -> int:
         auto = [] if args.no_auto else auto_cases()
     rows += run_cases(auto, database, out, cache, jobs, False, args.keep_layers) if auto else []
     wall = time.perf_counter() - start
-    (out / "results.json").write_text(json.dumps(
+    atomic_write_text(out / "results.json", json.dumps(
         {"rows": rows, "wall_s": wall, "database_s": built, "matrix_s": matrix, "jobs": jobs},
         indent=1))
     notes = [f"{len(cases)} cases with traced strokes in {matrix / 60:.1f} min on this machine "
@@ -254,7 +272,7 @@ def main() -> int:
              f"more, the database {built / 60:.1f} min (a database without the held-out "
              "styles: hairgraph/fidelity/split.py). Seconds and peak memory per variant are "
              "the cook's own, per node."]
-    (out / "results.md").write_text(report.markdown(rows, "Fidelity benchmark", notes))
+    atomic_write_text(out / "results.md", report.markdown(rows, "Fidelity benchmark", notes))
     report.plots(rows, out)
     print(f"results: {out / 'results.md'} ({wall / 60:.1f} min)")
     return 0

@@ -8,8 +8,10 @@ import pytest
 from hairgraph.fidelity.metrics import (
     OCCUPANCY_BOX_MM,
     densify_polylines,
+    depth_orders,
     depth_pairs,
     occupancy_iou,
+    order_accuracy,
     orientation_error_deg,
     point_scores,
     relative_depth_accuracy,
@@ -94,6 +96,22 @@ def test_relative_depth_accuracy_of_the_truth_its_reverse_and_partial_coverage()
                                                              pairs.second[:, 1]]
     accuracy, coverage = relative_depth_accuracy(pairs, depth + 3.0, left)
     assert accuracy == 100.0 and coverage == pytest.approx(100 * both.mean())
+
+
+def test_depth_orders_compare_two_results_on_the_pairs_both_cover():
+    mask, depth = _ramp()
+    pairs = depth_pairs(mask, depth, count=4000, seed=3)
+    left = np.zeros_like(mask)
+    left[:, :80] = True
+    wide = depth_orders(pairs, depth, mask)  # covers every pair, right on each
+    narrow = depth_orders(pairs, -depth, left)  # covers the left part only, wrong on it
+    assert set(np.unique(wide)) == {1} and set(np.unique(narrow)) == {-1, 0}
+    common = (wide >= 0) & (narrow >= 0)
+    assert order_accuracy(wide, common) == (100.0, 100.0)
+    assert order_accuracy(narrow, common) == (0.0, 100.0)
+    accuracy, coverage = order_accuracy(narrow)
+    assert accuracy == 0.0 and coverage == pytest.approx(100 * common.mean())
+    assert math.isnan(order_accuracy(narrow, np.zeros(len(pairs), bool))[0])
 
 
 def test_depth_pairs_of_a_flat_mask_are_none():

@@ -44,7 +44,7 @@ def _rows():
                          "occupancy_iou": 0.2 + 0.2 * good, "chamfer_mm": 9.0 - 3 * good,
                          "fscore_pct": {"2": 10.0, "5": 30.0 + 20 * good, "10": 60.0},
                          "seconds": 1.0 + 9 * good, "peak_mb": 500.0,
-                         "depth_coverage_pct": 90.0})
+                         "depth_coverage_pct": 90.0, "depth_common_pct": 70.0 + 5 * good})
     rows[0]["depth_accuracy_pct"] = float("nan")  # a case with no covered pair
     return rows
 

@@ -20,12 +20,13 @@ import numpy as np
 from hairgraph.fidelity.metrics import (
     DepthPairs,
     densify_polylines,
+    depth_orders,
     depth_pairs,
     occupancy,
+    order_accuracy,
     orientation_error_deg,
     point_scores,
     point_tree,
-    relative_depth_accuracy,
     silhouette_iou,
 )
 
@@ -95,8 +96,17 @@ def score(truth: Truth, camera, strands, head: dict | None, seed: int = 0) -> di
     ``orientation_deg``, ``silhouette_iou``, ``depth_accuracy_pct`` and
     ``depth_coverage_pct``, ``occupancy_iou``, ``chamfer_mm`` and ``precision_pct`` /
     ``recall_pct`` / ``fscore_pct`` keyed by threshold (mm, as text)."""
+    return score_with_orders(truth, camera, strands, head, seed)[0]
+
+
+def score_with_orders(truth: Truth, camera, strands, head: dict | None,
+                      seed: int = 0) -> tuple[dict, np.ndarray]:
+    """:func:`score`'s dict and the result's :func:`~hairgraph.fidelity.metrics.depth_orders`
+    (N,) int8 on ``truth.pairs``, so that results can be compared on the pairs they all
+    cover."""
     shot = render_through(camera, strands, head, seed, SCORE_SUPERSAMPLE)
-    accuracy, coverage = relative_depth_accuracy(truth.pairs, shot.depth, shot.mask)
+    orders = depth_orders(truth.pairs, shot.depth, shot.mask)
+    accuracy, coverage = order_accuracy(orders)
     points = dense_points(strands)
     rng = np.random.default_rng(seed)
     scores = point_scores(points, truth.points, result_queries=_subset(points, rng),
@@ -112,7 +122,7 @@ def score(truth: Truth, camera, strands, head: dict | None, seed: int = 0) -> di
         "chamfer_mm": scores["chamfer_mm"],
         **{f"{kind}_pct": {f"{t:g}": v for t, v in scores[kind].items()}
            for kind in ("precision", "recall", "fscore")},
-    }
+    }, orders
 
 
 def _subset(points: np.ndarray, rng) -> np.ndarray:

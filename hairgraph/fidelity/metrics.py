@@ -8,7 +8,8 @@ depths in mm along the camera's viewing direction (larger is farther); 3D points
   (undirected, so at most 90°);
 - :func:`silhouette_iou`: IoU of two masks;
 - :func:`depth_pairs` and :func:`relative_depth_accuracy`: HairRida-style ordering accuracy of
-  random pixel pairs (half local, half global) whose ground-truth depths differ by > 10 mm;
+  random pixel pairs (half local, half global) whose ground-truth depths differ by > 10 mm
+  (:func:`depth_orders` and :func:`order_accuracy` for comparing results on the same pairs);
 - :func:`occupancy_iou`: IoU of the voxels two point sets occupy on a fixed 128³ box;
 - :func:`point_scores`: precision, recall and F-score at distance thresholds, and the chamfer
   distance, of two point sets (strands densified first with :func:`densify_polylines`).
@@ -139,6 +140,41 @@ def _interleave(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.concatenate([both, a[n:], b[n:]])
 
 
+def depth_orders(pairs: DepthPairs, depth: np.ndarray, covered: np.ndarray) -> np.ndarray:
+    """(N,) int8, one per pair of ``pairs``: 1 when the result covers both pixels and orders
+    their depths as the ground truth does, 0 when it covers both and does not (a tie counts
+    as wrong), -1 when it misses either pixel.
+
+    Parameters
+    ----------
+    pairs : from :func:`depth_pairs` on the ground truth.
+    depth : (H, W) float, mm, the result's depth.
+    covered : (H, W) bool, pixels the result covers.
+    """
+    a, b = pairs.first, pairs.second
+    covered = np.asarray(covered, bool)
+    both = covered[a[:, 0], a[:, 1]] & covered[b[:, 0], b[:, 1]]
+    depth = np.asarray(depth, np.float64)
+    da, db = depth[a[:, 0], a[:, 1]], depth[b[:, 0], b[:, 1]]
+    right = np.where(pairs.farther, db > da, db < da)
+    return np.where(both, right.astype(np.int8), np.int8(-1))
+
+
+def order_accuracy(orders: np.ndarray, among: np.ndarray | None = None) -> tuple[float, float]:
+    """(accuracy %, coverage %) of :func:`depth_orders`' ``orders`` (N,), over the pairs
+    ``among`` (N,) bool (default all): accuracy over the covered ones (NaN when none is)."""
+    orders = np.asarray(orders)
+    if among is not None:
+        orders = orders[np.asarray(among, bool)]
+    if orders.size == 0:
+        return float("nan"), 0.0
+    covered = orders >= 0
+    coverage = 100.0 * float(covered.mean())
+    if not covered.any():
+        return float("nan"), coverage
+    return 100.0 * float((orders[covered] == 1).mean()), coverage
+
+
 def relative_depth_accuracy(pairs: DepthPairs, depth: np.ndarray,
                             covered: np.ndarray) -> tuple[float, float]:
     """(accuracy %, coverage %) of a result's depth on ground-truth ``pairs``.
@@ -157,16 +193,7 @@ def relative_depth_accuracy(pairs: DepthPairs, depth: np.ndarray,
     """
     if len(pairs) == 0:
         return float("nan"), 0.0
-    a, b = pairs.first, pairs.second
-    covered = np.asarray(covered, bool)
-    both = covered[a[:, 0], a[:, 1]] & covered[b[:, 0], b[:, 1]]
-    coverage = 100.0 * both.mean()
-    if not both.any():
-        return float("nan"), coverage
-    depth = np.asarray(depth, np.float64)
-    da, db = depth[a[both, 0], a[both, 1]], depth[b[both, 0], b[both, 1]]
-    right = np.where(pairs.farther[both], db > da, db < da)
-    return 100.0 * float(right.mean()), coverage
+    return order_accuracy(depth_orders(pairs, depth, covered))
 
 
 def occupancy(points: np.ndarray, box=OCCUPANCY_BOX_MM,

@@ -26,6 +26,7 @@ METRICS = {
     "orientation_deg": ("orient. err. °", False),
     "silhouette_iou": ("sil. IoU", True),
     "depth_accuracy_pct": ("depth acc. %", True),
+    "depth_common_pct": ("depth acc. on common pairs %", True),
     "occupancy_iou": ("3D occ. IoU", True),
     "fscore_2": ("F@2 mm %", True),
     "fscore_5": ("F@5 mm %", True),
@@ -131,27 +132,36 @@ def plots(rows: list[dict], folder: Path) -> list[Path]:
     files = []
     all_rows, rows = rows, traced(rows)
     per_variant = means(rows)
-    fig, axes = plt.subplots(2, 4, figsize=(14, 6))
-    for ax, metric in zip(axes.flat, shown, strict=True):
+    fig, axes = _grid(plt, len(shown))
+    for ax, metric in zip(axes, shown, strict=True):
         names = [v for v in VARIANTS if v in per_variant]
         ax.bar(names, [per_variant[v][metric] for v in names], color="#8a5a3c")
         ax.set_title(METRICS[metric][0], fontsize=10)
         ax.tick_params(axis="x", labelrotation=30, labelsize=8)
     files.append(_save(fig, folder / "per_variant.png"))
     for by, source in (("strokes", all_rows), ("yaw", rows)):
-        fig, axes = plt.subplots(2, 4, figsize=(14, 6))
+        fig, axes = _grid(plt, len(shown))
         for variant in VARIANTS:
             grouped = means([r for r in source if r["variant"] == variant], by)
             keys = sorted(grouped, key=stroke_order)
-            for ax, metric in zip(axes.flat, shown, strict=True):
+            for ax, metric in zip(axes, shown, strict=True):
                 ax.plot([str(k) for k in keys], [grouped[k][metric] for k in keys],
                         marker="o", label=variant)
                 ax.set_title(METRICS[metric][0], fontsize=10)
                 ax.set_xlabel(by)
-        axes.flat[0].legend(fontsize=8)
+        axes[0].legend(fontsize=8)
         files.append(_save(fig, folder / f"per_{by}.png"))
     plt.close("all")
     return files
+
+
+def _grid(plt, count: int, columns: int = 5):
+    """A figure with ``count`` subplots in rows of ``columns`` (the spare cells hidden)."""
+    rows = -(-count // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(3.4 * columns, 3 * rows))
+    for ax in axes.flat[count:]:
+        ax.set_visible(False)
+    return fig, list(axes.flat[:count])
 
 
 def _save(fig, path: Path) -> Path:
