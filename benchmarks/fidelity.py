@@ -58,6 +58,20 @@ def build_database(out: Path, cache: Path) -> Path:
     return (out / "db" / "database.database").resolve()
 
 
+def held_out_database(folder: Path) -> Path:
+    """``folder``, a database whose build excluded every held-out style (else an error)."""
+    from hairgraph.fidelity.split import held_out_names
+
+    meta = folder / "database.json"
+    if not meta.is_file():
+        sys.exit(f"fidelity: --database {folder}: not a database folder (no database.json)")
+    excluded = set(json.loads(meta.read_text()).get("build", {}).get("exclude", []))
+    missing = sorted(set(held_out_names()) - excluded)
+    if missing:
+        sys.exit(f"fidelity: --database {folder}: holds held-out styles: {', '.join(missing)}")
+    return folder.resolve()
+
+
 def cook_case(case, database: Path, out: Path, cache: Path) -> tuple[Path, float]:
     """Cook ``pipelines/fidelity.yaml`` for ``case`` into ``OUT/cases/<id>`` (in this process:
     a worker cooks its view's cases one after the other through the shared cache)."""
@@ -233,6 +247,9 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="3 cases instead of the matrix")
     parser.add_argument("--out", type=Path, default=REPO / "fidelity")
     parser.add_argument("--cache", type=Path, default=None, help="default: OUT/cache")
+    parser.add_argument("--database", type=Path, default=None,
+                        help="a database built without the held-out styles (default: build "
+                             "it through the cache); its build params must exclude them")
     parser.add_argument("--jobs", type=int, default=2,
                         help="views cooked and scored at once (default 2, one a core)")
     parser.add_argument("--no-montages", action="store_true")
@@ -252,7 +269,8 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     jobs, montages = max(1, args.jobs), not args.no_montages
     start = time.perf_counter()
-    database = build_database(out, cache)
+    database = (held_out_database(args.database) if args.database
+                else build_database(out, cache))
     built = time.perf_counter() - start
     cases = quick_cases() if args.quick else all_cases()
     rows = run_cases(cases, database, out, cache, jobs, montages, args.keep_layers)
