@@ -106,7 +106,18 @@ def strands_digest(strands) -> str:
     return h.hexdigest()
 
 
-def score_case(case, folder: Path, head: dict) -> list[dict]:
+def node_cost(node: dict, cache: Path) -> tuple[float, float]:
+    """(seconds, peak MB) a node of a cook report cost; for one taken from the cache, what
+    its cache entry records of the cook that made it (so a resumed run reports real costs)."""
+    from hairgraph.cache import Cache
+
+    if node["status"] == "cached":
+        entry = Cache(cache).lookup(node["key"]) or {}
+        return float(entry.get("seconds", 0.0)), float(entry.get("peak_memory_mb", 0.0))
+    return float(node["seconds"]), float(node["peak_memory_mb"])
+
+
+def score_case(case, folder: Path, head: dict, cache: Path) -> list[dict]:
     """The case's rows (one per variant), from ``metrics.json`` if this cook was scored."""
     import numpy as np
 
@@ -138,12 +149,12 @@ def score_case(case, folder: Path, head: dict) -> list[dict]:
             _SCORED[digest] = score_with_orders(truth, camera, strands, head)
         metrics, variant_orders = _SCORED[digest]
         orders.append(variant_orders)
-        cost = [report["nodes"][n] for n in nodes]
+        cost = [node_cost(report["nodes"][n], cache) for n in nodes]
         rows.append({"case": case.id, "style": case.style, "yaw": case.yaw,
                      "pitch": case.pitch, "strokes": "auto" if case.auto else case.strokes,
                      "variant": variant,
-                     **metrics, "seconds": sum(n["seconds"] for n in cost),
-                     "peak_mb": max(n["peak_memory_mb"] for n in cost)})
+                     **metrics, "seconds": sum(c[0] for c in cost),
+                     "peak_mb": max(c[1] for c in cost)})
     # depth order again on the pairs every variant covers: a variant that covers more of the
     # photo is otherwise judged on more, and harder, pairs than one that covers less
     common = np.logical_and.reduce([o >= 0 for o in orders])
@@ -202,7 +213,7 @@ def run_view(cases, database: Path, out: Path, cache: Path, montages: bool,
     done = []
     for case in cases:
         folder, seconds = cook_case(case, database, out, cache)
-        rows = score_case(case, folder, head)
+        rows = score_case(case, folder, head, cache)
         if montages and case.strokes == max(STROKE_COUNTS) and not case.auto:  # one a view
             montage(case, folder, head, out / "montages" / f"{case.id}.png")
         if not keep_layers:
