@@ -261,7 +261,7 @@ def load_projection(ctx: Context, parts: dict, db, camera, full_strands):
 def rank_stroke(stroke: np.ndarray, projected, pin: int | None, p: dict) -> list:
     """The examples for one stroke, best first: ``retrieval.Candidate`` (example, strand, D at
     the stroke's own m, level); at most ``keep``; the first is the pick."""
-    from hairgraph.hair.retrieval import Candidate, retrieve
+    from hairgraph.hair.retrieval import Candidate, refine_examples, retrieve
     from hairgraph.hair.strokes import resample_stroke
 
     direction, refine = p["direction"], p["refine"]
@@ -275,9 +275,16 @@ def rank_stroke(stroke: np.ndarray, projected, pin: int | None, p: dict) -> list
     scale = len(stroke) / len(coarse_uv)
     ranked = [replace(c, distance=c.distance * scale)
               for c in (Candidate(r.example, r.strand, r.distance, r.level), *r.candidates)]
+    # Each refined example's search is seeded with its coarse pass's best strand (the result
+    # is the exact best full-resolution strand whatever the seed: the same as a pinned
+    # retrieve, without its own pinned coarse pass).
+    full = (refine_examples(stroke, projected, [(c.example, c.strand) for c in ranked[:refine]],
+                            direction=direction)
+            if projected.full_strands is not None else [None] * len(ranked[:refine]))
     refined = []
-    for c in ranked[:refine]:
-        f = retrieve(stroke, projected, keep=1, refine=1, pin=c.example, direction=direction)
+    for c, f in zip(ranked[:refine], full, strict=True):
+        if f is None:
+            f = retrieve(stroke, projected, keep=1, refine=1, pin=c.example, direction=direction)
         refined.append(Candidate(f.example, f.strand, f.distance, f.level))
     refined.sort(key=lambda c: (c.distance, c.example))
     return (refined + ranked[refine:])[:p["keep"]]
@@ -295,12 +302,14 @@ def ranking_choice(ranking, db, field: str) -> int | None:
     return db.names.index(choice)
 
 
-def prefer_near_tie(ranked: list, stroke: np.ndarray, projected, prefer: int, p: dict) -> list:
+def prefer_near_tie(ranked: list, stroke: np.ndarray, projected, prefer: int, p: dict,
+                    rank=None) -> list:
     """``ranked`` with the example ``prefer`` first when its own D (full resolution) is within
-    ``prefer_within`` px per stroke point of the best's; the others keep their order."""
+    ``prefer_within`` px per stroke point of the best's; the others keep their order.
+    ``rank`` (default :func:`rank_stroke`): the same function memoised, e.g. by the editor."""
     if ranked[0].example == prefer:
         return ranked
-    own = rank_stroke(stroke, projected, prefer, p)[0]
+    own = (rank or rank_stroke)(stroke, projected, prefer, p)[0]
     if not own.distance <= ranked[0].distance + p["prefer_within"] * len(stroke):
         return ranked
     return [own, *(c for c in ranked if c.example != prefer)][:p["keep"]]

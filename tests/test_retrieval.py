@@ -458,3 +458,82 @@ def test_from_arrays_rejects_incomplete_arrays(db):
     del arrays["lo"]
     with pytest.raises(RetrievalError, match="lacks lo"):
         ProjectedDatabase.from_arrays(arrays, CAMERAS[0])
+
+
+# ----------------------------------------------------------------------------------------------
+# Per-stroke speed-ups (the editor): same results by other routes
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("budget", [20_000, 1_000])
+def test_shrunk_sample_bound_and_all_examples_equal_brute_force(budget, monkeypatch):
+    """A sample bound over its pair budget shrinks its radius and leaves the groups it does not
+    cover to the box bound; keep = every example (NearestExample) gives each one's exact best."""
+    from hairgraph.hair import retrieval as rt
+
+    sdb = SynthDB(30, invalid_fraction=0.1)
+    proj = sdb.project(CAMERAS[1], full=False)
+    monkeypatch.setattr(rt, "_GRID_BUDGET", budget)
+    shrunk = []
+    real = rt._sample_bound
+    monkeypatch.setattr(rt, "_sample_bound", lambda st, *a, **k: shrunk.append(a[2]) or real(
+        st, *a, **k))
+    rng = np.random.default_rng(7)
+    for k in range(4):
+        stroke = _random_stroke(rng, proj, m=int(rng.integers(10, 50)))
+        direction = k == 3
+        best, arg = _brute_coarse(sdb, proj, stroke, direction=direction)
+        for keep in (3, 12):
+            res = retrieve(stroke, proj, keep=keep, refine=0, direction=direction)
+            got = [(res.example, res.strand, res.distance)]
+            got += [(c.example, c.strand, c.distance) for c in res.candidates]
+            want = [(int(e), int(sdb.root_index[arg[e]]), float(best[e]))
+                    for e in np.lexsort((np.arange(12), best))[:keep]]
+            assert got == want, (k, keep)
+    assert shrunk  # the sample bound ran (with a radius shrunk to the budget)
+
+
+def test_refine_examples_equals_a_pinned_retrieve(db):
+    from hairgraph.hair.retrieval import refine_examples
+
+    camera = CAMERAS[2]
+    proj = db.project(camera)
+    rng = np.random.default_rng(11)
+    for k in range(4):
+        stroke = _random_stroke(rng, proj, m=int(rng.integers(10, 40)))
+        direction = k == 3
+        examples = [int(e) for e in rng.choice(12, 3, replace=False)]
+        # seeds: any strand (here a random one, or an out-of-range index) gives the same
+        seeds = [(e, int(rng.integers(0, 450))) for e in examples]
+        got = refine_examples(stroke, proj, seeds, direction=direction)
+        for e, c in zip(examples, got, strict=True):
+            r = retrieve(stroke, proj, keep=1, refine=1, pin=e, direction=direction)
+            assert c is not None and (c.example, c.strand, c.distance, c.level) == (
+                r.example, r.strand, r.distance, r.level)
+            assert (c.distance, c.strand) == _brute_full(db, camera, stroke, e,
+                                                          direction=direction)
+
+
+def test_store_full_stores_without_keeping_in_memory(db):
+    from hairgraph.hair.retrieval import ProjectedDatabase
+
+    camera = CAMERAS[0]
+    proj = db.project(camera)
+    store, made = {}, []
+
+    def full_store(e, make):
+        if e not in store:
+            made.append(e)
+            store[e] = make()
+        return store[e]
+
+    back = ProjectedDatabase.from_arrays(proj.to_arrays(), camera, full_strands=db.strands,
+                                         full_store=full_store)
+    assert [back.store_full(e) for e in (2, 2, 5)] == [True, False, True]
+    assert made == [2, 5] and not back._full  # stored, not kept
+    stroke = _random_stroke(np.random.default_rng(5), proj)
+    r = retrieve(stroke, back, pin=2)
+    assert r.level == "full" and made == [2, 5]  # read from the store, not projected again
+    assert (r.distance, r.strand) == _brute_full(db, camera, stroke, 2)
+    no_store = ProjectedDatabase.from_arrays(proj.to_arrays(), camera, full_strands=db.strands)
+    assert not no_store.store_full(2)

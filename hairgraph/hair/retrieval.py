@@ -19,14 +19,17 @@ Search (§3.4), exact on the data searched:
 2. per stroke, :func:`retrieve` seeds the per-example best distances with the 200 strands whose
    projected root is nearest u_1 plus each example's nearest-root strand, bounds every strand
    from below by its box (``LB = sum_{i in I} dist(u_i, box)`` on |I| = 12 evenly spaced stroke
-   points, computed on 3 of them first to drop the hopeless strands), evaluates Eq. 1 best-first
-   in chunks of 4096 sorted by LB (a strand whose exact partial sum over the 12 bound points
-   already exceeds the threshold is not finished), and stops when the next LB exceeds the
-   K-th best example distance, so the K best examples and each one's best strand are exactly
-   those of brute force over the coarse copy (ties go to the lowest example, then strand index);
+   points, computed on 3 of them first to drop the hopeless strands, then each example's
+   strand of smallest LB evaluated to tighten that example's own best), evaluates Eq. 1
+   best-first in chunks of 4096 sorted by LB (a strand whose exact partial sum, from the 12
+   bound points on, exceeds its threshold is not finished; a strand whose LB exceeds its own
+   example's best so far is skipped), and stops when the next LB exceeds the K-th best example
+   distance, so the K best examples and each one's best strand are exactly those of brute
+   force over the coarse copy (ties go to the lowest example, then strand index);
 3. the best ``refine`` examples are searched again over all their full-resolution strands
    (projected once per example and memoised in the :class:`ProjectedDatabase`) with the same
-   bounds, one example at a time.
+   bounds, one example at a time (:func:`refine_examples` seeds each with the coarse pass's
+   best strand of the example instead of a pinned coarse pass: same result).
 
 Dropping strands in the coarse copy has no bound (neighbouring roots carry near-identical
 strands, §3.4 step 5); dropping samples does: :func:`subsample_bound` gives the exact h_S with
@@ -36,16 +39,24 @@ Sample bound (default for the coarse pass): per photo the coarse samples are als
 into 2 px grid cells (:class:`_Grid`, a counting sort); per stroke, ``LB(S) = sum_i
 min(d_i(S), R)`` over all m stroke points with R = 1.2 thr / m, d_i found among the samples
 within R of u_i (exact there); a strand with no sample within R of any point has
-D >= m R > thr. A pilot (every 4th point, R / 2.4) first evaluates the strands nearest the
-stroke to lower thr. The refinement uses it too (each projected full-resolution example gets
-its own grid); over 4M (point, sample) pairs
-and for ``pin``, the box bound above is used.
+D >= m R > thr. A pilot (every 4th point, R / 2.4, at most 2M pairs) first evaluates the
+strands nearest the stroke to lower thr. Over 4M (point, sample) pairs (long strokes far from
+the hair; keep = every example), R is shrunk to about 4M pairs: the examples whose best is
+below m R are then exact, the others are searched with the box bound. The refinement uses it
+too (each projected full-resolution example gets its own grid); for ``pin``, the box bound
+above is used.
 
 Stored projections: :meth:`ProjectedDatabase.to_arrays` gives every array the search needs
 (samples, boxes, roots, validity, indices, the sample grid, h_S where computed) and
 :meth:`ProjectedDatabase.from_arrays` reuses them as they are (memory-mapped ``.npy`` files
 stay memory-mapped), so a later session pays no per-photo work; ``full_store`` does the same
 for the projected full-resolution examples.
+
+Measured on the built-in database (benchmarks/editor_retrieve.py: 164 x 2,500 x 26 coarse,
+10,000 x 100 full; 29 strokes, a loaded 2-core machine): per stroke with 4 refined examples,
+before / after the shrunk radius, per-example caps, seeded refinement and the sample-bound
+kernel reading one float per strand: median 55 / 41 ms, max 791 / 483 ms (a 138-point
+stroke 12 px from any strand); NearestExample's keep = all examples median 490 / 365 ms.
 
 Measured (benchmarks/retrieve.py, 128 x 2,500 x 26 coarse, a shared 2-core machine, noisy):
 1.6 s per photo; per stroke 35 ms median for the coarse pass (130 ms with the box bound
@@ -104,8 +115,13 @@ _GRID_SLACK = 1.2
 _PILOT_STEP = 4
 _PILOT = 256
 _PILOT_RAD = 0.5
-#: Most (stroke point, sample) pairs of one sample bound; beyond, the box bound is used.
+#: Most (stroke point, sample) pairs of one sample bound (~20 ns a pair on 2 threads on the
+#: built-in database); beyond, its radius is shrunk to about this many and the examples it
+#: then does not cover are left to the box bound (see :func:`_grid_candidates`).
 _GRID_BUDGET = 4_000_000
+#: Most pairs of the pilot (it only lowers the threshold; skipped beyond, e.g. for keep = all
+#: examples, where its radius comes from the worst example's seed).
+_PILOT_BUDGET = 2_000_000
 
 #: Pairs above which the sample bound runs on two threads.
 _SPLIT_PAIRS = 200_000
@@ -194,19 +210,21 @@ def _root_term(st: _Stroke, g: np.ndarray) -> np.ndarray:
 _NO_TANGENTS = np.zeros((0, 2), dtype=np.float32), np.zeros((0, 1, 2), dtype=np.float32)
 
 
-def _evaluate(st: _Stroke, uv: np.ndarray, sel: np.ndarray, thr: float = np.inf) -> np.ndarray:
+def _evaluate(st: _Stroke, uv: np.ndarray, sel: np.ndarray, thr=np.inf) -> np.ndarray:
     """Exact distances of the strands ``uv[sel]`` (uv (N, n, 2) float32 px): (C,) float64 px.
 
-    With a finite ``thr``, the 12 bound points are summed first (``_Stroke.order``) and a
-    strand whose partial sum already exceeds ``thr`` gets inf (its distance is > thr); the
-    others get their exact distance, summed in the same order as without ``thr``."""
+    ``thr`` (a float, or (C,) float64 per strand): the 12 bound points are summed first
+    (``_Stroke.order``), and from then on a strand whose partial sum exceeds its threshold
+    gets inf (its distance is > thr); the others get their exact distance, summed in the same
+    order whatever ``thr``."""
     sel = np.asarray(sel, dtype=np.int64)
+    thr = np.ascontiguousarray(np.broadcast_to(np.asarray(thr, np.float64), sel.shape))
     if st.direction:
         g = uv[sel]
         base, tg, tu = _root_term(st, g), directed_tangents(g), st.tangent
     else:
         base, (tu, tg) = np.zeros(len(sel)), _NO_TANGENTS
-    return strand_distances(st.uv, uv, sel, st.order, len(_lb_points(st.m)), base, float(thr),
+    return strand_distances(st.uv, uv, sel, st.order, len(_lb_points(st.m)), base, thr,
                             tu, tg, np.float32(st.w_orient))
 
 
@@ -576,8 +594,8 @@ class ProjectedDatabase:
             pd._h = {e: h[e] for e in range(e_count) if not np.isnan(h[e]).all()}
         return pd
 
-    def _project_full(self, e: int) -> _Set:
-        x, valid = self.full_strands(e)
+    def _project_full(self, e: int, full_strands: FullStrands | None = None) -> _Set:
+        x, valid = (full_strands or self.full_strands)(e)
         x = np.asarray(x, dtype=np.float32)
         if x.ndim != 3 or x.shape[2] != 3 or np.shape(valid) != (len(x),):
             raise RetrievalError(f"example {e}: full strands {x.shape} / valid "
@@ -604,6 +622,24 @@ class ProjectedDatabase:
         while len(self._full) > max(1, self.full_cache):
             self._full.popitem(last=False)
         return sset
+
+    def store_full(self, e: int, full_strands: FullStrands | None = None) -> bool:
+        """Make sure example ``e``'s projected full-resolution strands are in ``full_store``
+        (projected from ``full_strands``, default the object's own, and stored if they are
+        not), without keeping them in memory: a warm-up, so that a later :meth:`full_set`
+        only reads them. Returns whether it projected them (False: stored already, or no
+        ``full_store``). Safe beside :meth:`full_set` in another thread when ``full_store``
+        is (a memo store's pieces are built under a lock)."""
+        if self.full_store is None or self.full_strands is None:
+            return False
+        projected = []
+
+        def make() -> dict:
+            projected.append(e)
+            return self._project_full(e, full_strands).to_arrays()
+
+        self.full_store(e, make)
+        return bool(projected)
 
     def subsample_bound(self, e: int) -> np.ndarray:
         """(S',) float64 px: h_S of example ``e``'s coarse strands against their full-resolution
@@ -712,9 +748,16 @@ def _seeds(st: _Stroke, sset: _Set, extra) -> np.ndarray:
     return idx[sset.valid[idx]]
 
 
-def _candidates(st: _Stroke, sset: _Set, thr: float, done: np.ndarray):
+def _candidates(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndarray,
+                only: np.ndarray | None = None):
     """§3.4 step 2: box bounds, in two rounds (3 stroke points on every strand, the other 9 on
-    the survivors); returns the strands with LB <= thr, sorted by LB, and their LBs."""
+    the survivors); returns the strands whose LB is at most their group's cap (the smaller of
+    the group's best and the ``keep``-th best), sorted by LB, and their LBs.
+
+    Between the rounds, each group's strand of smallest first-round LB is evaluated exactly
+    (into ``bests`` and ``done``): a strand near the stroke that tightens its group's cap
+    before the second round (with keep = all groups, the seeds alone leave most caps loose).
+    ``only`` (G,) bool: search these groups alone (None: all)."""
     pts = st.uv[_lb_points(st.m)]
     mask = np.zeros(len(pts), dtype=bool)
     mask[:: max(1, len(pts) // _LB_FIRST)] = True
@@ -724,28 +767,42 @@ def _candidates(st: _Stroke, sset: _Set, thr: float, done: np.ndarray):
         r = sset.roots - st.uv[0]
         lb += st.lambda_r * np.sqrt(np.sum(r * r, axis=1, dtype=np.float32))
     lb *= _LB_SHRINK
-    idx = np.flatnonzero(sset.valid & ~done & (lb <= thr))
+    def group_caps() -> np.ndarray:
+        caps = np.minimum(bests.d, bests.threshold(keep))
+        return caps if only is None else np.where(only, caps, -np.inf)
+
+    caps = group_caps()
+    idx = np.flatnonzero(sset.valid & ~done & (lb <= np.repeat(caps, sset.block)))
+    if len(idx):
+        near = idx[_group_argmin(idx // sset.block, lb[idx])]
+        bests.update(near, _evaluate(st, sset.uv, near, caps[near // sset.block]), sset.block)
+        done[near] = True
+        caps = group_caps()
+        idx = idx[~done[idx] & (lb[idx] <= caps[idx // sset.block])]
     if len(rest) and len(idx):
         cols = tuple(c[idx] for c in sset.cols)
         lb_idx = lb[idx] + _LB_SHRINK * _lb_sum(rest, *cols)
-        keep = lb_idx <= thr
-        idx, lb_sorted = idx[keep], lb_idx[keep]
+        ok = lb_idx <= caps[idx // sset.block]
+        idx, lb_sorted = idx[ok], lb_idx[ok]
     else:
         lb_sorted = lb[idx]
     order = np.argsort(lb_sorted, kind="stable")
     return idx[order], lb_sorted[order]
 
 
-def _sample_bound(st: _Stroke, grid: _Grid, count: int, rad: float, pts=None):
+def _sample_bound(st: _Stroke, grid: _Grid, count: int, rad: float, pts=None,
+                  budget: int = None):
     """The sample bound ``LB(S) = sum_{i in pts} min(d_i(S), R)`` (all m stroke points by
     default), with ``d_i(S) = min_j ||u_i - s_j||`` found among the samples within R of u_i
     (exact there): (touched strands, their LB before the shrink); the others have
-    ``D >= |pts| R``. None when more than _GRID_BUDGET pairs would be needed."""
+    ``D >= |pts| R``. None when more than ``budget`` (default _GRID_BUDGET) pairs would be
+    needed."""
     pts = np.arange(st.m) if pts is None else pts
+    budget = _GRID_BUDGET if budget is None else budget
     rad32 = np.float32(rad)
     a, length, pt = grid.runs(st.uv[pts].astype(np.float64), float(rad32) * (1 + 1e-4) + 1e-3)
     total = int(length.sum())
-    if total > _GRID_BUDGET:
+    if total > budget:
         return None
     u = np.ascontiguousarray(st.uv[pts], dtype=np.float32)
     a, length, pt = a.astype(np.int64), length.astype(np.int64), pt.astype(np.int64)
@@ -767,9 +824,24 @@ def _sample_bound(st: _Stroke, grid: _Grid, count: int, rad: float, pts=None):
     return idx, lb
 
 
-def _grid_candidates(st: _Stroke, sset: _Set, thr: float, done: np.ndarray):
-    """§3.4 step 2 with the sample bound instead of the box bound (None: over budget)."""
+def _grid_candidates(st: _Stroke, sset: _Set, thr: float, caps: np.ndarray,
+                     done: np.ndarray):
+    """§3.4 step 2 with the sample bound instead of the box bound: (strands, their LBs) sorted
+    by LB, kept where LB <= their group's cap (``caps`` (G,) <= thr), and ``reach`` px: every
+    strand not returned and not ``done`` has D >= its LB > its cap, or D >= reach.
+
+    The radius is R = 1.2 thr / m (so reach > thr: the result covers every group), shrunk to
+    about _GRID_BUDGET (stroke point, sample) pairs when it needs more (reach is then
+    m R (1 - 1e-5) for the smaller R, and groups whose cap is >= reach need another bound).
+    None when even a small radius is over budget."""
     rad = max(_GRID_SLACK * thr / st.m, 1e-3)
+    for _ in range(3):
+        total = _pair_count(st, sset.grid, rad)
+        if total <= _GRID_BUDGET:
+            break
+        rad *= 0.95 * np.sqrt(_GRID_BUDGET / total)
+    else:
+        return None
     found = _sample_bound(st, sset.grid, len(sset.valid), rad)
     if found is None:
         return None
@@ -778,10 +850,17 @@ def _grid_candidates(st: _Stroke, sset: _Set, thr: float, done: np.ndarray):
         r = sset.roots[idx] - st.uv[0]
         lb = lb + st.lambda_r * np.sqrt(np.sum(r * r, axis=1, dtype=np.float32))
     lb = lb * _LB_SHRINK - 1e-6 * st.m * rad
-    keep = ~done[idx] & (lb <= thr)
+    keep = ~done[idx] & (lb <= caps[idx // sset.block])
     idx, lb = idx[keep], lb[keep]
     order = np.argsort(lb, kind="stable")
-    return idx[order], lb[order]
+    reach = st.m * float(np.float32(rad)) * _LB_SHRINK * (1 - 1e-5)
+    return idx[order], lb[order], reach
+
+
+def _pair_count(st: _Stroke, grid: _Grid, rad: float) -> int:
+    """(stroke point, sample) pairs of the sample bound on all stroke points at radius rad."""
+    rad32 = np.float32(rad)
+    return int(grid.runs(st.uv.astype(np.float64), float(rad32) * (1 + 1e-4) + 1e-3)[1].sum())
 
 
 def _group_argmin(g: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -799,7 +878,8 @@ def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray)
     with half the radius ranks the strands near the stroke; the best _PILOT of them and each
     group's best are evaluated exactly (heuristic choice, exact values)."""
     pts = np.arange(0, st.m, _PILOT_STEP)
-    found = _sample_bound(st, sset.grid, len(sset.valid), _PILOT_RAD * thr / st.m, pts)
+    found = _sample_bound(st, sset.grid, len(sset.valid), _PILOT_RAD * thr / st.m, pts,
+                          _PILOT_BUDGET)
     if found is None:
         return
     idx, lb = found[0][~done[found[0]]], found[1][~done[found[0]]]
@@ -825,20 +905,43 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True) -> 
     done = np.zeros(len(sset.valid), dtype=bool)
     done[seeds] = True
     thr = bests.threshold(keep)
-    found = None
+    groups_left = None  # groups the sample bound does not cover (None: all)
     if grid and sset.grid is not None:
         _pilot(st, sset, thr, bests, done)
         thr = bests.threshold(keep)
-        found = _grid_candidates(st, sset, thr, done)
-    order, lb = _candidates(st, sset, thr, done) if found is None else found
+        found = _grid_candidates(st, sset, thr, np.minimum(bests.d, thr), done)
+        if found is not None:
+            order, lb, reach = found
+            _best_first(st, sset, keep, order, lb, bests, done)
+            # A group is exact once its cap is below reach (strands the bound did not reach
+            # have D >= reach); the others are searched with the box bound.
+            groups_left = np.minimum(bests.d, bests.threshold(keep)) >= reach
+            if not groups_left.any():
+                return bests
+    order, lb = _candidates(st, sset, keep, bests, done, groups_left)
+    _best_first(st, sset, keep, order, lb, bests, done)
+    return bests
+
+
+def _best_first(st: _Stroke, sset: _Set, keep: int, order: np.ndarray, lb: np.ndarray,
+                bests: _Bests, done: np.ndarray) -> None:
+    """§3.4 step 3: evaluate the strands ``order`` (sorted by their LBs ``lb``) in chunks,
+    until the next LB exceeds the ``keep``-th best; a strand is evaluated only if its LB is
+    at most its own group's best too (with keep = all groups the keep-th best is the worst
+    group's, far above most groups' own). Evaluated strands are marked ``done``."""
+    thr = bests.threshold(keep)
     pos = 0
     while pos < len(order) and lb[pos] <= thr:
         end = min(pos + CHUNK, int(np.searchsorted(lb, thr, side="right")))
         sel = order[pos:end]
-        bests.update(sel, _evaluate(st, sset.uv, sel, thr), sset.block)
+        own = np.minimum(bests.d[sel // sset.block], thr)
+        useful = lb[pos:end] <= own
+        sel, own = sel[useful], own[useful]
+        if len(sel):
+            bests.update(sel, _evaluate(st, sset.uv, sel, own), sset.block)
+            done[sel] = True
         thr = bests.threshold(keep)
         pos = end
-    return bests
 
 
 # ----------------------------------------------------------------------------------------------
@@ -971,3 +1074,44 @@ def retrieve(
     coarse_strand = next(s for e, s, _ in ranked if e == best.example)
     return RetrievalResult(best.example, best.strand, best.distance, best.distance / st.m,
                            best.level, coarse_strand, tuple(picks[1:]), evaluated)
+
+
+def refine_examples(
+    stroke: np.ndarray,
+    projected: ProjectedDatabase,
+    seeds: list[tuple[int, int]],
+    *,
+    direction: bool = False,
+    lambda_o: float = LAMBDA_O,
+    lambda_r: float = LAMBDA_R,
+) -> list[Candidate | None]:
+    """The full-resolution pass alone: per ``(example, strand)`` of ``seeds``, the example's
+    exact best full-resolution strand for the stroke, searched as ``retrieve(stroke,
+    projected, keep=1, refine=1, pin=example)`` searches it, with ``strand`` (a
+    full-resolution root index, e.g. the coarse pass's best strand of the example) as the
+    seed instead of a pinned coarse pass of its own. Seeds only lower the search's starting
+    threshold, so the result is the same strand and distance, without the pinned pass.
+
+    Parameters
+    ----------
+    stroke : (m, 2) float, px, prepared (§3.2), root -> tip.
+    projected : the photo's :class:`ProjectedDatabase`, with ``full_strands``.
+    seeds : [(example index, full-resolution root index)].
+    direction, lambda_o, lambda_r : as in :func:`retrieve`.
+
+    Returns
+    -------
+    One :class:`Candidate` (level "full") per seed, in the order given; None where the
+    example has no usable full-resolution strand (``retrieve`` then falls back to the coarse
+    copy: call it for those).
+    """
+    st = _as_stroke(stroke, direction, lambda_o, lambda_r)
+    out: list[Candidate | None] = []
+    for e, root in seeds:
+        sset = projected.full_set(int(e))
+        extra = [int(root)] if 0 <= int(root) < len(sset.valid) else []
+        bests = _search(st, sset, 1, extra)
+        found = np.isfinite(bests.d[0])
+        out.append(Candidate(int(e), int(bests.arg[0]), float(bests.d[0]), "full")
+                   if found else None)
+    return out

@@ -31,16 +31,19 @@ def sample_bound_sums(gx, gy, gs, start, length, point, u, rad, count):  # pragm
 
     Returns
     -------
-    touched : (count,) bool, strands with a sample in some run.
-    lb : (count,) float64, the sum minus ``P R`` (0 where not touched): each touching point
-        adds ``min(d_i, R) - R``.
+    touched : (count,) bool, strands with a sample in some run closer than R to its point
+        (``d^2 < R^2`` in float32; a strand without one has every d_i >= R).
+    lb : (count,) float64, the sum minus ``P R`` (0 where not touched): each point within R
+        of the strand adds ``d_i - R`` (the others add min(d_i, R) - R = 0).
+
+    One float32 per strand (its best d^2 for the current point, R^2 when it has none) is all
+    the per-pair work reads: a pair farther than R touches no per-strand memory.
     """
     rad2 = rad * rad
     best = np.full(count, rad2, dtype=np.float32)
-    seen = np.full(count, -1, dtype=np.int64)
     touched = np.zeros(count, dtype=np.bool_)
     lb = np.zeros(count)
-    written = np.empty(count, dtype=np.int64)
+    written = np.empty(count, dtype=np.int32)
     j = 0
     while j < len(start):
         p = point[j]
@@ -48,16 +51,17 @@ def sample_bound_sums(gx, gy, gs, start, length, point, u, rad, count):  # pragm
         n_written = 0
         while j < len(start) and point[j] == p:
             for k in range(start[j], start[j] + length[j]):
-                s = gs[k]
                 dx = gx[k] - ux
                 dy = gy[k] - uy
                 d2 = dx * dx + dy * dy
-                if seen[s] != p:
-                    seen[s] = p
-                    written[n_written] = s
-                    n_written += 1
-                if d2 < best[s]:
-                    best[s] = d2
+                if d2 < rad2:
+                    s = gs[k]
+                    b = best[s]
+                    if d2 < b:
+                        if b == rad2:  # first sample within R of this point
+                            written[n_written] = s
+                            n_written += 1
+                        best[s] = d2
             j += 1
         for w in range(n_written):
             s = written[w]
@@ -91,10 +95,11 @@ def strand_distances(u, uv, sel, order, n_first, base, thr, tu, tg, w):  # pragm
     ----------
     u : (m, 2) float32 px, the stroke.  uv : (N, n, 2) float32 px, projected strands.
     sel : (C,) int64 strands of ``uv`` to evaluate.
-    order : (m,) int64, the stroke points in evaluation order; after the first ``n_first`` of
-        them a strand whose ``base + partial sum`` (times 1 - 1e-5) exceeds ``thr`` stops.
+    order : (m,) int64, the stroke points in evaluation order; from the first ``n_first`` of
+        them on, a strand whose ``base + partial sum`` (times 1 - 1e-5) exceeds ``thr`` stops
+        (checked before each further point: its distance is > thr[c]).
     base : (C,) float64, added to each distance (the §3.3 root term, else 0).
-    thr : float64 threshold (inf: every strand is finished).
+    thr : (C,) float64, each strand's threshold (inf: the strand is finished).
     tu : (m, 2) float32 stroke tangents and tg : (C, n, 2) float32 strand tangents, for the
         §3.3 variant (both (0, 2) / (0, n, 2) for Eq. 1).  w : float32 the tangent weight.
 
@@ -111,14 +116,13 @@ def strand_distances(u, uv, sel, order, n_first, base, thr, tu, tg, w):  # pragm
         partial = base[c]
         stopped = False
         for q in range(m):
-            if q == n_first and partial * (1.0 - 1e-5) > thr:
+            if q >= n_first and partial * (1.0 - 1e-5) > thr[c]:
                 stopped = True
                 break
             i = order[q]
             best = _point_term(u, tu, i, uv, s, tg, c, w, direction)
             terms[i] = best
-            if q < n_first:
-                partial += best
+            partial += best
         if stopped:
             out[c] = np.inf
         else:
