@@ -302,3 +302,38 @@ def test_cli_edit_errors_are_one_line(tmp_path, capsys):
         assert main(["edit", str(graph), "--port", str(busy.getsockname()[1])]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--port" in err[0] and "in use" in err[0]
+
+
+def test_retrieval_time_is_reported_and_the_warm_up_stores_every_example(editor):
+    w, session, client = editor
+    lines = []
+    session.log = lines.append
+    st = post(client, "/api/strokes", {"points": w["strokes"][1].tolist()}).json()
+    assert st["retrieval_ms"] > 0 and st["strokes"][-1]["retrieve_ms"] > 0
+    assert len(lines) == 1 and "2 strokes retrieved in" in lines[0]
+    m = session.matcher
+    m.warm_up_thread.join(timeout=300)
+    assert not m.warm_up_thread.is_alive() and m.warmed == len(m.names) == 4
+    # every example's projection is stored: none needs projecting any more
+    assert not any(m.projected.store_full(e) for e in range(len(m.names)))
+
+
+def test_the_preferred_examples_ranking_is_memoised(world, monkeypatch):
+    import hairgraph_nodes.retrieve as node
+    from hairgraph.editor.session import EditSession
+    from hairgraph.hair.strokes import prepare_stroke
+
+    session = EditSession(world["graph"], {}, world["cache"], log=lambda t: None)
+    m = session.matcher
+    stroke = prepare_stroke(world["strokes"][2], session.spacing)
+    match = m.match(stroke, None, 1)
+    other = next(c.example for c in match.ranked[1:])
+    calls = []
+    real = node.rank_stroke
+    monkeypatch.setattr(node, "rank_stroke", lambda s, p, pin, params: calls.append(pin) or real(
+        s, p, pin, params))
+    m.params = {**m.params, "prefer_within": 100.0}  # a near tie whatever the distances
+    first, again = m.prefer(match, stroke, other), m.prefer(match, stroke, other)
+    assert first == again and first.ranked[0].example == other
+    assert calls == [other]  # ranked against the preferred example once
+    assert first.ranked[0] == real(stroke, m.projected, other, m.params)[0]

@@ -4,12 +4,25 @@ The photo's projected database (:class:`hairgraph.hair.retrieval.ProjectedDataba
 loaded once, from the memo piece the graph's Retrieve node builds and reads, and kept in
 memory; each stroke is then ranked by Retrieve's own :func:`rank_stroke` with the node's
 params, so a stroke gives the result the graph gives for the same SVG. Results are memoised
-per (prepared stroke points, pin): undo, redo and pins on other strokes cost nothing.
+per (prepared stroke points, pin): undo, redo and pins on other strokes cost nothing; so is
+the ranking against the preferred example that Retrieve's near-tie preference needs
+(:meth:`StrokeMatcher.prefer`, asked for every stroke after every edit).
+
+Warm-up (:meth:`StrokeMatcher.start_warm_up`): a background thread stores the projected
+full-resolution strands of every example (Retrieve's memo pieces, ~21 MB on disk each at
+10,000 x 100: 3.4 GB for the 164 examples of the built-in database, per photo) while no
+stroke is being ranked, so a stroke never pays the first projection of the examples it
+refines (~0.3-0.5 s each on the built-in database); it keeps nothing in memory beyond one
+example's strands at a time (~25 MB), and a later session on the same photo finds them all
+stored.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import os
+import threading
 import time
 from dataclasses import dataclass
 
@@ -17,8 +30,10 @@ import numpy as np
 
 from ..errors import DataError
 
-#: Projected full-resolution examples kept in memory (memory-mapped memo pieces, ~10 MB each
-#: at 10,000 x 100).
+#: Projected full-resolution examples kept open without a store to map them from (in memory,
+#: ~21 MB each at 10,000 x 100). With Retrieve's memo pieces (as the editor has) every example
+#: is kept open: memory-mapped, so only the pages read take (reclaimable) memory, and a stroke
+#: never re-opens an example's ten arrays.
 FULL_CACHE = 32
 
 
@@ -55,10 +70,55 @@ class StrokeMatcher:
                                          self.db, self.camera, full)
         # Strokes come back to the same examples (undo, redo, small changes): keep more of
         # the projected full-resolution examples than a one-shot cook does.
-        self.projected.full_cache = FULL_CACHE
+        self.projected.full_cache = (len(self.db) if self.projected.full_store is not None
+                                     else FULL_CACHE)
         self.names: list[str] = list(self.db.names)
         self._memo: dict[tuple[bytes, int | None], Match] = {}
+        self._pinned: dict[tuple[bytes, int], list] = {}
         self._distances: dict[bytes, np.ndarray] = {}
+        self._idle = threading.Event()  # set while no stroke is being ranked
+        self._idle.set()
+        self._busy_lock, self._busy_count = threading.Lock(), 0
+        self.warm_up_thread: threading.Thread | None = None
+        self.warmed = 0  # examples the warm-up has made sure are stored
+
+    @contextlib.contextmanager
+    def _busy(self):
+        """Retrieval running: the warm-up waits (several may nest across threads)."""
+        with self._busy_lock:
+            self._busy_count += 1
+            self._idle.clear()
+        try:
+            yield
+        finally:
+            with self._busy_lock:
+                self._busy_count -= 1
+                if self._busy_count == 0:
+                    self._idle.set()
+
+    def start_warm_up(self, log=None) -> threading.Thread:
+        """Store every example's projected full-resolution strands in a background thread
+        (daemon, lowest priority, pausing while a stroke is ranked); ``log(text)`` gets one
+        line when it is done."""
+        self.warm_up_thread = threading.Thread(target=self._warm_up, args=(log,), daemon=True,
+                                               name="retrieval-warm-up")
+        self.warm_up_thread.start()
+        return self.warm_up_thread
+
+    def _warm_up(self, log) -> None:
+        try:  # the thread's own nice value (Linux: a thread is a task)
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+        except (AttributeError, OSError):
+            pass
+        start, projected = time.perf_counter(), 0
+        for e in range(len(self.names)):
+            self._idle.wait()
+            projected += self.projected.store_full(e, self.db.strands)
+            self.warmed = e + 1
+        if log is not None:
+            log(f"hairgraph edit: the full-resolution projections of all {len(self.names)} "
+                f"examples are stored ({projected} projected now, in "
+                f"{time.perf_counter() - start:.0f} s)")
 
     def nearest(self, prepared: list[np.ndarray]) -> int:
         """NearestExample's choice for these prepared strokes: the example whose Eq. 2
@@ -71,7 +131,8 @@ class StrokeMatcher:
             if key not in self._distances:
                 if len(self._distances) > 2048:
                     self._distances.clear()
-                self._distances[key] = example_distances(stroke, self.projected)
+                with self._busy():
+                    self._distances[key] = example_distances(stroke, self.projected)
             total += self._distances[key]
         return int(np.argmin(total))
 
@@ -80,8 +141,20 @@ class StrokeMatcher:
         from hairgraph_nodes.retrieve import prefer_near_tie
 
         ranked = prefer_near_tie(list(match.ranked), stroke, self.projected, example,
-                                 self.params)
+                                 self.params, rank=self._rank_pinned)
         return Match(tuple(ranked), match.seconds)
+
+    def _rank_pinned(self, stroke: np.ndarray, projected, pin: int, params: dict) -> list:
+        """Retrieve's ``rank_stroke`` for a pinned stroke, memoised per (stroke, pin)."""
+        from hairgraph_nodes.retrieve import rank_stroke
+
+        key = (np.ascontiguousarray(stroke, np.float32).tobytes(), int(pin))
+        if key not in self._pinned:
+            if len(self._pinned) > 2048:
+                self._pinned.clear()
+            with self._busy():
+                self._pinned[key] = rank_stroke(stroke, projected, pin, params)
+        return self._pinned[key]
 
     def match(self, stroke: np.ndarray, pin: int | None, number: int) -> Match:
         """Rank one prepared stroke (m, 2) float32 px; ``pin`` an example index or None;
@@ -96,7 +169,8 @@ class StrokeMatcher:
             return Match(hit.ranked, 0.0)
         start = time.perf_counter()
         try:
-            ranked = tuple(rank_stroke(stroke, self.projected, pin, self.params))
+            with self._busy():
+                ranked = tuple(rank_stroke(stroke, self.projected, pin, self.params))
         except RetrievalError as exc:
             raise StrokeRejected(f"stroke {number}: {exc}") from None
         mean, limit = ranked[0].distance / len(stroke), self.params["max_mean_distance"]

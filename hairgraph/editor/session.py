@@ -47,6 +47,7 @@ class EditSession:
         from .startup import load_session_inputs
 
         self.graph_path, self.params, self.cache_dir = Path(graph_path), params or {}, cache_dir
+        self.log = log
         inputs = load_session_inputs(self.graph_path, self.params, cache_dir, log)
         self.parts, self.matcher, self.preview_builder = (inputs.parts, inputs.matcher,
                                                           inputs.preview)
@@ -58,6 +59,9 @@ class EditSession:
         self._preview: tuple[int, dict] | None = None
         self.preview_3d: dict = {}  # the last preview's strands for the WebGL view
         self.cook = None
+        #: Seconds the last edit's retrieval took: the new stroke's ranking, NearestExample's
+        #: distances and the near-tie preference of every stroke (memoised parts are free).
+        self.retrieval_seconds = 0.0
         self.history, self._matches = self._start_with(inputs.initial)
         from_file = bool(inputs.initial) and self.parts.strokes_method == "file"
         self.saved_version: int | None = self.history.version if from_file else None
@@ -102,11 +106,18 @@ class EditSession:
         with self._lock:
             before = self.history.checkpoint()
             edit()
+            start = time.perf_counter()
             try:
                 self._matches = self._match_all(self.history.current)
             except DataError:
                 self.history.restore(before)
                 raise
+            self.retrieval_seconds = time.perf_counter() - start
+            ranked = [m.seconds for m in self._matches if m.seconds > 0]
+            self.log(f"hairgraph edit: {len(self._matches)} strokes retrieved in "
+                     f"{1000 * self.retrieval_seconds:.0f} ms"
+                     + (f" (ranking the new stroke {1000 * ranked[-1]:.0f} ms)" if ranked
+                        else ""))
 
     def add_stroke(self, points) -> dict:
         """Add a stroke (raw (m, 2) px, root first, already validated by the web layer)."""
@@ -167,6 +178,7 @@ class EditSession:
             return {"version": self.history.version, "strokes": items,
                     "can_undo": self.history.can_undo, "can_redo": self.history.can_redo,
                     "saved": self.saved_version == self.history.version,
+                    "retrieval_ms": round(1000 * self.retrieval_seconds, 1),
                     "save_path": self._save_default(), "image_size": list(self.image_size),
                     "notes": self.notes, "examples": names}
 

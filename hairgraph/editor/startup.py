@@ -54,6 +54,7 @@ def load_session_inputs(graph_path: Path, params: dict, cache_dir: Path | None,
     ret = node_context(cooker, parts.retrieve, {"database": db, "camera": camera},
                        ("database", "camera"))
     matcher = StrokeMatcher(ret)
+    matcher.start_warm_up(log)  # every example's full-resolution projection, in the background
     spec = graph.nodes
     combine = dict(spec[parts.combine].params) if parts.combine else {}
     grow = dict(spec[parts.grow].params) if parts.grow else {}

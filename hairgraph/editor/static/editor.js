@@ -126,7 +126,8 @@ function showState(doc) {
   const last = doc.strokes[doc.strokes.length - 1];
   const ms = !last ? "" : last.retrieve_ms ? `; retrieve ${last.retrieve_ms.toFixed(1)} ms`
                                            : "; retrieve: known stroke";
-  setStatus(`${doc.strokes.length} strokes${ms}`);
+  const all = doc.retrieval_ms ? ` (all strokes: ${doc.retrieval_ms.toFixed(1)} ms)` : "";
+  setStatus(`${doc.strokes.length} strokes${ms}${all}`);
   $("notes").replaceChildren(...doc.notes.map((n) => {
     const li = document.createElement("li");
     li.textContent = n;
