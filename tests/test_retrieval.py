@@ -474,6 +474,7 @@ def test_shrunk_sample_bound_and_all_examples_equal_brute_force(budget, monkeypa
     sdb = SynthDB(30, invalid_fraction=0.1)
     proj = sdb.project(CAMERAS[1], full=False)
     monkeypatch.setattr(rt, "_GRID_BUDGET", budget)
+    monkeypatch.setattr(rt, "_GRID_FULL_BUDGET", budget)
     shrunk = []
     real = rt._sample_bound
     monkeypatch.setattr(rt, "_sample_bound", lambda st, *a, **k: shrunk.append(a[2]) or real(

@@ -40,8 +40,8 @@ into 2 px grid cells (:class:`_Grid`, a counting sort); per stroke, ``LB(S) = su
 min(d_i(S), R)`` over all m stroke points with R = 1.2 thr / m, d_i found among the samples
 within R of u_i (exact there); a strand with no sample within R of any point has
 D >= m R > thr. A pilot (every 4th point, R / 2.4, at most 2M pairs) first evaluates the
-strands nearest the stroke to lower thr. Over 4M (point, sample) pairs (long strokes far from
-the hair; keep = every example), R is shrunk to about 4M pairs: the examples whose best is
+strands nearest the stroke to lower thr. Over 24M (point, sample) pairs (keep = every
+example; long strokes far from the hair), R is shrunk to about 4M pairs: the examples whose best is
 below m R are then exact, the others are searched with the box bound. The refinement uses it
 too (each projected full-resolution example gets its own grid); for ``pin``, the box bound
 above is used.
@@ -115,12 +115,14 @@ _GRID_SLACK = 1.2
 _PILOT_STEP = 4
 _PILOT = 256
 _PILOT_RAD = 0.5
-#: Most (stroke point, sample) pairs of one sample bound (~20 ns a pair on 2 threads on the
-#: built-in database); beyond, its radius is shrunk to about this many and the examples it
-#: then does not cover are left to the box bound (see :func:`_grid_candidates`).
+#: (stroke point, sample) pairs of the sample bound (~20 ns a pair on 2 threads on the
+#: built-in database): up to _GRID_FULL_BUDGET its radius covers every example; beyond, it is
+#: shrunk to about _GRID_BUDGET pairs and the examples it then does not cover are left to the
+#: box bound (see :func:`_grid_candidates`; keep = all examples, NearestExample's, needs the
+#: worst example's radius).
+_GRID_FULL_BUDGET = 24_000_000
 _GRID_BUDGET = 4_000_000
-#: Most pairs of the pilot (it only lowers the threshold; skipped beyond, e.g. for keep = all
-#: examples, where its radius comes from the worst example's seed).
+#: Most pairs of the pilot (it only lowers the threshold; its radius is shrunk beyond).
 _PILOT_BUDGET = 2_000_000
 
 #: Pairs above which the sample bound runs on two threads.
@@ -831,18 +833,17 @@ def _grid_candidates(st: _Stroke, sset: _Set, thr: float, caps: np.ndarray,
     strand not returned and not ``done`` has D >= its LB > its cap, or D >= reach.
 
     The radius is R = 1.2 thr / m (so reach > thr: the result covers every group), shrunk to
-    about _GRID_BUDGET (stroke point, sample) pairs when it needs more (reach is then
+    about _GRID_BUDGET (stroke point, sample) pairs when it needs more than _GRID_FULL_BUDGET
+    (reach is then
     m R (1 - 1e-5) for the smaller R, and groups whose cap is >= reach need another bound).
     None when even a small radius is over budget."""
     rad = max(_GRID_SLACK * thr / st.m, 1e-3)
-    for _ in range(3):
-        total = _pair_count(st, sset.grid, rad)
-        if total <= _GRID_BUDGET:
-            break
-        rad *= 0.95 * np.sqrt(_GRID_BUDGET / total)
-    else:
-        return None
-    found = _sample_bound(st, sset.grid, len(sset.valid), rad)
+    if _pair_count(st, sset.grid, rad) > max(_GRID_FULL_BUDGET, _GRID_BUDGET):
+        rad = _fit_radius(st, sset.grid, rad, _GRID_BUDGET)
+        if rad is None:
+            return None
+    found = _sample_bound(st, sset.grid, len(sset.valid), rad, budget=max(_GRID_FULL_BUDGET,
+                                                                         _GRID_BUDGET))
     if found is None:
         return None
     idx, lb = found
@@ -857,10 +858,23 @@ def _grid_candidates(st: _Stroke, sset: _Set, thr: float, caps: np.ndarray,
     return idx[order], lb[order], reach
 
 
-def _pair_count(st: _Stroke, grid: _Grid, rad: float) -> int:
-    """(stroke point, sample) pairs of the sample bound on all stroke points at radius rad."""
+def _pair_count(st: _Stroke, grid: _Grid, rad: float, pts=None) -> int:
+    """(stroke point, sample) pairs of the sample bound on the stroke points ``pts`` (default
+    all) at radius rad."""
+    u = st.uv if pts is None else st.uv[pts]
     rad32 = np.float32(rad)
-    return int(grid.runs(st.uv.astype(np.float64), float(rad32) * (1 + 1e-4) + 1e-3)[1].sum())
+    return int(grid.runs(u.astype(np.float64), float(rad32) * (1 + 1e-4) + 1e-3)[1].sum())
+
+
+def _fit_radius(st: _Stroke, grid: _Grid, rad: float, budget: int, pts=None) -> float | None:
+    """``rad``, or a smaller radius whose sample bound needs at most ``budget`` pairs (pairs
+    grow about as the radius squared); None if three tries do not get there."""
+    for _ in range(4):
+        total = _pair_count(st, grid, rad, pts)
+        if total <= budget:
+            return rad
+        rad *= 0.95 * np.sqrt(budget / total)
+    return None
 
 
 def _group_argmin(g: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -878,8 +892,9 @@ def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray)
     with half the radius ranks the strands near the stroke; the best _PILOT of them and each
     group's best are evaluated exactly (heuristic choice, exact values)."""
     pts = np.arange(0, st.m, _PILOT_STEP)
-    found = _sample_bound(st, sset.grid, len(sset.valid), _PILOT_RAD * thr / st.m, pts,
-                          _PILOT_BUDGET)
+    rad = _fit_radius(st, sset.grid, _PILOT_RAD * thr / st.m, _PILOT_BUDGET, pts)
+    found = None if rad is None else _sample_bound(st, sset.grid, len(sset.valid), rad, pts,
+                                                   _PILOT_BUDGET)
     if found is None:
         return
     idx, lb = found[0][~done[found[0]]], found[1][~done[found[0]]]
