@@ -295,12 +295,15 @@ def main() -> int:
     atomic_write_text(out / "results.json", json.dumps(
         {"rows": rows, "wall_s": wall, "database_s": built, "matrix_s": matrix, "jobs": jobs},
         indent=1))
+    database_note = (f"on the database {args.database} built before" if args.database else
+                     f"the database {built / 60:.1f} min")
+    database_note += (" (without the held-out styles: hairgraph/fidelity/split.py; the "
+                      "scores are of the cooks and cache entries of this run's cache)")
     notes = [f"{len(cases)} cases with traced strokes in {matrix / 60:.1f} min on this machine "
              f"({'--quick' if args.quick else 'the full matrix'}, {jobs} at once), "
              f"{len(auto)} with automatic strokes in {(wall - built - matrix) / 60:.1f} min "
-             f"more, the database {built / 60:.1f} min (a database without the held-out "
-             "styles: hairgraph/fidelity/split.py). Seconds and peak memory per variant are "
-             "the cook's own, per node."]
+             f"more, {database_note}. Seconds and peak memory per variant are the cook's own, "
+             "per node (for a node taken from the cache, what its cache entry recorded)."]
     atomic_write_text(out / "results.md", report.markdown(rows, "Fidelity benchmark", notes))
     report.plots(rows, out)
     print(f"results: {out / 'results.md'} ({wall / 60:.1f} min)")
