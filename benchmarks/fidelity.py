@@ -297,8 +297,7 @@ def main() -> int:
         indent=1))
     database_note = (f"on the database {args.database} built before" if args.database else
                      f"the database {built / 60:.1f} min")
-    database_note += (" (without the held-out styles: hairgraph/fidelity/split.py; the "
-                      "scores are of the cooks and cache entries of this run's cache)")
+    database_note += " (without the held-out styles: hairgraph/fidelity/split.py)"
     notes = [f"{len(cases)} cases with traced strokes in {matrix / 60:.1f} min on this machine "
              f"({'--quick' if args.quick else 'the full matrix'}, {jobs} at once), "
              f"{len(auto)} with automatic strokes in {(wall - built - matrix) / 60:.1f} min "
