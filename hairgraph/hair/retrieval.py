@@ -39,7 +39,7 @@ Sample bound (default for the coarse pass): per photo the coarse samples are als
 into 2 px grid cells (:class:`_Grid`, a counting sort); per stroke, ``LB(S) = sum_i
 min(d_i(S), R)`` over all m stroke points with R = 1.2 thr / m, d_i found among the samples
 within R of u_i (exact there); a strand with no sample within R of any point has
-D >= m R > thr. A pilot (every 4th point, R / 2.4, at most 2M pairs) first evaluates the
+D >= m R > thr. A pilot (every 4th point, R / 2.4, at most 0.5M pairs) first evaluates the
 strands nearest the stroke to lower thr. Over 24M (point, sample) pairs (keep = every
 example; long strokes far from the hair), R is shrunk to about 4M pairs: the examples whose best is
 below m R are then exact, the others are searched with the box bound. The refinement uses it
@@ -53,10 +53,11 @@ stay memory-mapped), so a later session pays no per-photo work; ``full_store`` d
 for the projected full-resolution examples.
 
 Measured on the built-in database (benchmarks/editor_retrieve.py: 164 x 2,500 x 26 coarse,
-10,000 x 100 full; 29 strokes, a loaded 2-core machine): per stroke with 4 refined examples,
-before / after the shrunk radius, per-example caps, seeded refinement and the sample-bound
-kernel reading one float per strand: median 55 / 41 ms, max 791 / 483 ms (a 138-point
-stroke 12 px from any strand); NearestExample's keep = all examples median 490 / 365 ms.
+10,000 x 100 full; 29 strokes of 4-138 points, a shared 2-core machine at load ~1.3), before /
+after the shrunk radius, per-example caps, seeded refinement and the sample-bound kernel
+reading one float per strand: ranking with 4 refined examples, median 54 / 40 ms, max 701 /
+226 ms (a 138-point stroke 12 px from any strand); NearestExample's keep = all examples,
+median 446 / 160 ms, max 1,588 / 808 ms. Results identical (examples, strands, D).
 
 Measured (benchmarks/retrieve.py, 128 x 2,500 x 26 coarse, a shared 2-core machine, noisy):
 1.6 s per photo; per stroke 35 ms median for the coarse pass (130 ms with the box bound
@@ -123,7 +124,7 @@ _PILOT_RAD = 0.5
 _GRID_FULL_BUDGET = 24_000_000
 _GRID_BUDGET = 4_000_000
 #: Most pairs of the pilot (it only lowers the threshold; its radius is shrunk beyond).
-_PILOT_BUDGET = 2_000_000
+_PILOT_BUDGET = 500_000
 
 #: Pairs above which the sample bound runs on two threads.
 _SPLIT_PAIRS = 200_000
