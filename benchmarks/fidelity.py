@@ -117,8 +117,9 @@ def node_cost(node: dict, cache: Path) -> tuple[float, float]:
     return float(node["seconds"]), float(node["peak_memory_mb"])
 
 
-def score_case(case, folder: Path, head: dict, cache: Path) -> list[dict]:
-    """The case's rows (one per variant), from ``metrics.json`` if this cook was scored."""
+def score_case(case, folder: Path, head: dict, cache: Path) -> tuple[list[dict], bool]:
+    """The case's rows (one per variant), and whether they come from the ``metrics.json`` of
+    an earlier run that scored this very cook."""
     import numpy as np
 
     from hairgraph.artifacts.camera import ARTIFACT as CAMERA
@@ -133,7 +134,7 @@ def score_case(case, folder: Path, head: dict, cache: Path) -> list[dict]:
     if saved.is_file():
         previous = json.loads(saved.read_text())
         if {k: previous.get(k) for k in stamp} == stamp:
-            return previous["rows"]
+            return previous["rows"], True
     camera = CAMERA.read(folder / "camera.camera.usda", [])
     view = (case.style, case.yaw, case.pitch)
     if view not in _TRUTHS:
@@ -161,7 +162,7 @@ def score_case(case, folder: Path, head: dict, cache: Path) -> list[dict]:
     for row, variant_orders in zip(rows, orders, strict=True):
         row["depth_common_pct"] = order_accuracy(variant_orders, common)[0]
     atomic_write_text(saved, json.dumps({**stamp, "rows": rows}, indent=1))
-    return rows
+    return rows, False
 
 
 def montage(case, folder: Path, head: dict, path: Path) -> None:
@@ -205,20 +206,27 @@ def prune(folder: Path) -> None:
 def run_view(cases, database: Path, out: Path, cache: Path, montages: bool,
              keep_layers: bool = False) -> list[tuple]:
     """Cook and score the cases of one view (a worker's job: they share its ground truth);
-    returns (case, cook seconds, its rows) per case."""
+    returns (case, cook seconds, its rows, scored by an earlier run) per case, or (case, 0,
+    the error's one line, False) for a case whose cook failed (the automatic strokes may
+    propose a stroke no example explains)."""
     from hairgraph.database import Database
+    from hairgraph.errors import DataError
     from hairgraph.fidelity.cases import STROKE_COUNTS
 
     head = Database(database).head_mesh()
     done = []
     for case in cases:
-        folder, seconds = cook_case(case, database, out, cache)
-        rows = score_case(case, folder, head, cache)
+        try:
+            folder, seconds = cook_case(case, database, out, cache)
+        except DataError as exc:  # a result of the benchmark, not the end of the run
+            done.append((case, 0.0, str(exc), False))
+            continue
+        rows, resumed = score_case(case, folder, head, cache)
         if montages and case.strokes == max(STROKE_COUNTS) and not case.auto:  # one a view
             montage(case, folder, head, out / "montages" / f"{case.id}.png")
         if not keep_layers:
             prune(folder)
-        done.append((case, seconds, rows))
+        done.append((case, seconds, rows, resumed))
     return done
 
 
@@ -232,25 +240,30 @@ def by_view(cases) -> list[list]:
 
 def run_cases(cases, database: Path, out: Path, cache: Path, jobs: int, montages: bool,
               keep_layers: bool = False):
-    """Every case's rows, the views spread over ``jobs`` worker processes (each cook is a
-    process of its own, mostly on one core); prints a line per case as it lands."""
+    """(every case's rows, {case id: error} of the cases whose cook failed, how many were
+    scored by an earlier run), the views spread over ``jobs`` worker processes (each cook is
+    a process of its own, mostly on one core); prints a line per case as it lands."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from multiprocessing import get_context
 
-    rows, k = [], 0
+    rows, failed, k, resumed = [], {}, 0, 0
     with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
         futures = [pool.submit(run_view, view, database, out, cache, montages, keep_layers)
                    for view in by_view(cases)]
         for future in as_completed(futures):
-            for case, seconds, case_rows in future.result():
-                k += 1
+            for case, seconds, case_rows, earlier in future.result():
+                k, resumed = k + 1, resumed + earlier
+                if isinstance(case_rows, str):
+                    failed[case.id] = case_rows
+                    print(f"[{k}/{len(cases)}] {case.id}: FAILED: {case_rows}", flush=True)
+                    continue
                 rows += case_rows
                 full = case_rows[-1]
                 print(f"[{k}/{len(cases)}] {case.id}: cook {seconds:.0f} s; full: orientation "
                       f"{full['orientation_deg']:.1f} deg, IoU {full['silhouette_iou']:.3f}, "
                       f"3D IoU {full['occupancy_iou']:.3f}", flush=True)
     order = {case.id: i for i, case in enumerate(cases)}
-    return sorted(rows, key=lambda r: order[r["case"]])
+    return sorted(rows, key=lambda r: order[r["case"]]), failed, resumed
 
 
 def main() -> int:
@@ -284,17 +297,22 @@ def main() -> int:
                 else build_database(out, cache))
     built = time.perf_counter() - start
     cases = quick_cases() if args.quick else all_cases()
-    rows = run_cases(cases, database, out, cache, jobs, montages, args.keep_layers)
+    rows, failed, resumed = run_cases(cases, database, out, cache, jobs, montages,
+                                      args.keep_layers)
     matrix = time.perf_counter() - start - built
     if args.quick:
         auto = [replace(c, auto=True) for c in cases] if args.auto else []
     else:
         auto = [] if args.no_auto else auto_cases()
-    rows += run_cases(auto, database, out, cache, jobs, False, args.keep_layers) if auto else []
+    if auto:
+        auto_rows, auto_failed, auto_resumed = run_cases(auto, database, out, cache, jobs,
+                                                         False, args.keep_layers)
+        rows, failed = rows + auto_rows, {**failed, **auto_failed}
+        resumed += auto_resumed
     wall = time.perf_counter() - start
     atomic_write_text(out / "results.json", json.dumps(
-        {"rows": rows, "wall_s": wall, "database_s": built, "matrix_s": matrix, "jobs": jobs},
-        indent=1))
+        {"rows": rows, "failed": failed, "wall_s": wall, "database_s": built,
+         "matrix_s": matrix, "jobs": jobs}, indent=1))
     database_note = (f"on the database {args.database} built before" if args.database else
                      f"the database {built / 60:.1f} min")
     database_note += " (without the held-out styles: hairgraph/fidelity/split.py)"
@@ -303,9 +321,17 @@ def main() -> int:
              f"{len(auto)} with automatic strokes in {(wall - built - matrix) / 60:.1f} min "
              f"more, {database_note}. Seconds and peak memory per variant are the cook's own, "
              "per node (for a node taken from the cache, what its cache entry recorded)."]
+    if resumed:
+        notes[0] += (f" {resumed} of the cases were scored by an earlier run on the same "
+                     "cache (their metrics.json matched the cook): the times above are this "
+                     "run's, not theirs.")
+    if failed:
+        notes += ["", f"{len(failed)} case(s) failed to cook and are in no mean:", "",
+                  *(f"* `{case}`: {error}" for case, error in failed.items())]
     atomic_write_text(out / "results.md", report.markdown(rows, "Fidelity benchmark", notes))
     report.plots(rows, out)
-    print(f"results: {out / 'results.md'} ({wall / 60:.1f} min)")
+    print(f"results: {out / 'results.md'} ({wall / 60:.1f} min"
+          + (f"; {len(failed)} case(s) failed, listed there)" if failed else ")"))
     return 0
 
 
