@@ -429,11 +429,9 @@ def test_round_tripped_projection_retrieves_the_same(db, tmp_path, how):
                                                                                **kw)), (k, kw)
 
 
-def test_full_store_is_used_for_the_refinement(db):
-    from hairgraph.hair.retrieval import ProjectedDatabase
-
-    camera = CAMERAS[0]
-    proj = db.project(camera)
+def _recording_store():
+    """A ``full_store`` for ``ProjectedDatabase.from_arrays`` backed by a dict: (the examples
+    it made, in order; the store function)."""
     store, made = {}, []
 
     def full_store(e, make):
@@ -442,6 +440,15 @@ def test_full_store_is_used_for_the_refinement(db):
             store[e] = make()
         return store[e]
 
+    return made, full_store
+
+
+def test_full_store_is_used_for_the_refinement(db):
+    from hairgraph.hair.retrieval import ProjectedDatabase
+
+    camera = CAMERAS[0]
+    proj = db.project(camera)
+    made, full_store = _recording_store()
     stroke = _random_stroke(np.random.default_rng(3), proj)
     want = _summary(retrieve(stroke, proj))
     for _ in range(2):  # a fresh object each time: the second reads the stored sets only
@@ -520,14 +527,7 @@ def test_store_full_stores_without_keeping_in_memory(db):
 
     camera = CAMERAS[0]
     proj = db.project(camera)
-    store, made = {}, []
-
-    def full_store(e, make):
-        if e not in store:
-            made.append(e)
-            store[e] = make()
-        return store[e]
-
+    made, full_store = _recording_store()
     back = ProjectedDatabase.from_arrays(proj.to_arrays(), camera, full_strands=db.strands,
                                          full_store=full_store)
     assert [back.store_full(e) for e in (2, 2, 5)] == [True, False, True]
