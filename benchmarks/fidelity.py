@@ -25,6 +25,7 @@ import json
 import subprocess
 import sys
 import time
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -203,12 +204,22 @@ def prune(folder: Path) -> None:
             f.unlink()
 
 
+@dataclass(frozen=True)
+class CaseResult:
+    """One case as its worker leaves it: its rows (one per variant) and whether an earlier
+    run scored them (``resumed``), or the one-line ``error`` of a cook that failed (the
+    automatic strokes may propose a stroke no example explains) and no rows."""
+
+    case: object
+    seconds: float
+    rows: list = field(default_factory=list)
+    resumed: bool = False
+    error: str | None = None
+
+
 def run_view(cases, database: Path, out: Path, cache: Path, montages: bool,
-             keep_layers: bool = False) -> list[tuple]:
-    """Cook and score the cases of one view (a worker's job: they share its ground truth);
-    returns (case, cook seconds, its rows, scored by an earlier run) per case, or (case, 0,
-    the error's one line, False) for a case whose cook failed (the automatic strokes may
-    propose a stroke no example explains)."""
+             keep_layers: bool = False) -> list[CaseResult]:
+    """Cook and score the cases of one view (a worker's job: they share its ground truth)."""
     from hairgraph.database import Database
     from hairgraph.errors import DataError
     from hairgraph.fidelity.cases import STROKE_COUNTS
@@ -219,14 +230,14 @@ def run_view(cases, database: Path, out: Path, cache: Path, montages: bool,
         try:
             folder, seconds = cook_case(case, database, out, cache)
         except DataError as exc:  # a result of the benchmark, not the end of the run
-            done.append((case, 0.0, str(exc), False))
+            done.append(CaseResult(case, 0.0, error=str(exc)))  # it wrote no case folder
             continue
         rows, resumed = score_case(case, folder, head, cache)
         if montages and case.strokes == max(STROKE_COUNTS) and not case.auto:  # one a view
             montage(case, folder, head, out / "montages" / f"{case.id}.png")
         if not keep_layers:
             prune(folder)
-        done.append((case, seconds, rows, resumed))
+        done.append(CaseResult(case, seconds, rows, resumed))
     return done
 
 
@@ -251,15 +262,16 @@ def run_cases(cases, database: Path, out: Path, cache: Path, jobs: int, montages
         futures = [pool.submit(run_view, view, database, out, cache, montages, keep_layers)
                    for view in by_view(cases)]
         for future in as_completed(futures):
-            for case, seconds, case_rows, earlier in future.result():
-                k, resumed = k + 1, resumed + earlier
-                if isinstance(case_rows, str):
-                    failed[case.id] = case_rows
-                    print(f"[{k}/{len(cases)}] {case.id}: FAILED: {case_rows}", flush=True)
+            for result in future.result():
+                k, resumed, case = k + 1, resumed + result.resumed, result.case
+                if result.error is not None:
+                    failed[case.id] = result.error
+                    print(f"[{k}/{len(cases)}] {case.id}: FAILED: {result.error}", flush=True)
                     continue
-                rows += case_rows
-                full = case_rows[-1]
-                print(f"[{k}/{len(cases)}] {case.id}: cook {seconds:.0f} s; full: orientation "
+                rows += result.rows
+                full = result.rows[-1]
+                print(f"[{k}/{len(cases)}] {case.id}: cook {result.seconds:.0f} s; full: "
+                      "orientation "
                       f"{full['orientation_deg']:.1f} deg, IoU {full['silhouette_iou']:.3f}, "
                       f"3D IoU {full['occupancy_iou']:.3f}", flush=True)
     order = {case.id: i for i, case in enumerate(cases)}
@@ -284,7 +296,6 @@ def main() -> int:
     parser.add_argument("--auto", action="store_true",
                         help="with --quick: the 3 cases' automatic-stroke twins too")
     args = parser.parse_args()
-    from dataclasses import replace
 
     from hairgraph.fidelity import report
     from hairgraph.fidelity.cases import all_cases, auto_cases, quick_cases
