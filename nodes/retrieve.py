@@ -28,6 +28,11 @@ The work is :mod:`hairgraph.hair.retrieval`; this node adds what a graph needs a
   explains the whole photo, so the combination is not cut into patches of examples (or of
   an example and its mirror image) that fit one stroke by a fraction of a pixel. Pinned
   strokes keep their pin.
+* **Far strokes.** A stroke whose best D/m is over ``max_mean_distance`` is an error when a
+  person drew it (the camera or the stroke is wrong); one the Strokes node proposed
+  (``Strokes.proposed``, method auto) is dropped, said in ``warnings.txt``, and the cook
+  goes on with the others (an error only when none is left). The retrieval then skips its
+  stroke number.
 * **Outputs.** ``retrieval`` (per stroke: example, strand, D, D/m, runners-up) and
   ``matched``, the chosen full-resolution strand of every stroke (``exampleId`` = the example,
   ``displayColor`` = the stroke's colour), plus ``overlay.png``: strokes and matched strands
@@ -96,7 +101,8 @@ class Retrieve(Node):
                   "stroke's best (0: only exact ties)"),
         Param("max_mean_distance", "float", default=40.0, minimum=0.0, unit="px",
               doc="a stroke whose best D/m (mean distance per stroke point) exceeds this "
-                  "is an error: no strand of the database comes near it"),
+                  "is an error: no strand of the database comes near it (a proposed "
+                  "stroke, Strokes method auto, is dropped instead, with a warning)"),
     ]
 
     @classmethod
@@ -113,23 +119,34 @@ class Retrieve(Node):
         ctx.progress(0.0, "projecting the coarse copy")
         parts = projection_parts(ctx, db, camera)
         projected = load_projection(ctx, parts, db, camera, full)
-        results = []
+        results, far = {}, []
         for k, stroke in enumerate(strokes.strokes):
             ctx.progress(0.1 + 0.8 * k / len(strokes), f"stroke {k + 1} of {len(strokes)}")
             try:
                 ranked = rank_stroke(stroke, projected, pins.get(k), ctx.params)
             except RetrievalError as exc:
                 raise NodeFailure(f"stroke {k + 1}: {exc}", field="inputs.strokes") from None
-            _check_near(k, ranked[0], len(stroke), db.names, ctx.params["max_mean_distance"])
-            results.append(ranked)
+            problem = _far(k, ranked[0], len(stroke), db.names, ctx.params["max_mean_distance"])
+            if problem is None:
+                results[k] = ranked
+            elif strokes.proposed:  # no person drew it: a poor proposal, not a user error
+                far.append(problem + "; dropped (a proposed stroke)")
+            else:
+                raise NodeFailure(problem + " (is the camera right?)", field="inputs.strokes")
+        if not results:
+            raise NodeFailure(f"no proposed stroke comes near the database: {far[0]}",
+                              field="inputs.strokes")
         prefer = ranking_choice(ctx.inputs.get("prefer"), db, "inputs.prefer")
         if prefer is not None:
-            results = [r if k in pins else prefer_near_tie(r, s, projected, prefer, ctx.params)
-                       for k, (r, s) in enumerate(zip(results, strokes.strokes, strict=True))]
+            results = {k: r if k in pins else prefer_near_tie(r, strokes.strokes[k], projected,
+                                                              prefer, ctx.params)
+                       for k, r in results.items()}
         retrieval = _retrieval(results, strokes, db, pins)
         matched, strands_uv = _matched(results, lambda e, s: full(e)[0][s], camera)
         ctx.progress(0.95, "overlay")
         _write_overlay(ctx, strokes, strands_uv, retrieval)
+        if far:
+            ctx.extra_file("warnings.txt").write_text("\n".join(far) + "\n")
         return {"retrieval": retrieval, "matched": matched}
 
 
@@ -186,13 +203,15 @@ def resolve_pins(pins: dict[int, str], names: list[str], strokes: int) -> dict[i
     return out
 
 
-def _check_near(k: int, best, m: int, names: list[str], limit: float) -> None:
+def _far(k: int, best, m: int, names: list[str], limit: float) -> str | None:
+    """What is wrong with stroke ``k`` (0-based) when its ``best`` candidate's D/m (``m``
+    points) is over ``limit`` px; None when it is near enough."""
     mean = best.distance / m
-    if not mean <= limit:
-        raise NodeFailure(f"stroke {k + 1}: no strand of the database comes near it: the best "
-                          f"({names[best.example]}) has D/m = {mean:.1f} px, over "
-                          f"params.max_mean_distance = {limit:g} px (is the camera right?)",
-                          field="inputs.strokes")
+    if mean <= limit:
+        return None
+    return (f"stroke {k + 1}: no strand of the database comes near it: the best "
+            f"({names[best.example]}) has D/m = {mean:.1f} px, over "
+            f"params.max_mean_distance = {limit:g} px")
 
 
 # ------------------------------------------------------------------------------- projection
@@ -315,12 +334,13 @@ def prefer_near_tie(ranked: list, stroke: np.ndarray, projected, prefer: int, p:
     return [own, *(c for c in ranked if c.example != prefer)][:p["keep"]]
 
 
-def _retrieval(results: list, strokes, db, pins: dict):
+def _retrieval(results: dict, strokes, db, pins: dict):
+    """The Retrieval of ``results`` {0-based stroke: its ranking} (a dropped stroke has none)."""
     from hairgraph.artifacts.retrieval import Candidate, Retrieval, StrokeMatch
 
     names = db.names
     matches = []
-    for k, ranked in enumerate(results):
+    for k, ranked in results.items():
         best, m = ranked[0], len(strokes.strokes[k])
         matches.append(StrokeMatch(
             stroke=k, example=names[best.example], example_index=best.example,
@@ -332,18 +352,19 @@ def _retrieval(results: list, strokes, db, pins: dict):
     return Retrieval(matches)
 
 
-def _matched(results: list, points, camera):
-    """The chosen strand of every stroke as Strands (``points(e, s) -> (n, 3)`` mm), and their
-    projections (K, n, 2) px."""
+def _matched(results: dict, points, camera):
+    """The chosen strand of every retrieved stroke ({stroke: ranking}) as Strands
+    (``points(e, s) -> (n, 3)`` mm, coloured by stroke number), and their projections
+    (K, n, 2) px."""
     from hairgraph.palette import label_colors
     from hairgraph.strands import Strands
 
-    x = np.stack([points(r[0].example, r[0].strand) for r in results])
-    k = len(results)
+    best = [r[0] for r in results.values()]
+    x = np.stack([points(b.example, b.strand) for b in best])
     hair = Strands.from_fixed(x, primvars={
-        "exampleId": np.array([r[0].example for r in results], np.int32),
-        "rootIndex": np.array([r[0].strand for r in results], np.int32),
-        "displayColor": label_colors(np.arange(k))})
+        "exampleId": np.array([b.example for b in best], np.int32),
+        "rootIndex": np.array([b.strand for b in best], np.int32),
+        "displayColor": label_colors(np.fromiter(results, np.int64, len(results)))})
     return hair, camera.project(x)[0]
 
 
@@ -362,9 +383,9 @@ def _write_overlay(ctx: Context, strokes, strands_uv: np.ndarray, retrieval) -> 
            else np.full((h, w, 3), CANVAS_GRAY, np.uint8))
     colors = np.round(255 * label_colors(np.arange(len(strokes)))).astype(int).tolist()
     shift, placed = 4, []
-    for k, (stroke, uv, match) in enumerate(zip(strokes.strokes, strands_uv, retrieval.matches,
-                                                strict=True)):
-        color = tuple(colors[k])
+    for uv, match in zip(strands_uv, retrieval.matches, strict=True):
+        k = match.stroke
+        stroke, color = strokes.strokes[k], tuple(colors[k])
         light = tuple(int(c + (255 - c) * 0.55) for c in color)  # the stroke, under ...
         dark = tuple(int(c * 0.6) for c in color)  # ... the matched strand
         strand = uv[np.all(np.isfinite(uv), axis=1) & (np.abs(uv) < 1e6).all(axis=1)]

@@ -29,7 +29,7 @@ class Strokes(Node):
     Method file reads SVG paths or JSON in photo pixels, drawn root to tip; method auto
     (``path: auto``) traces them through the map (:mod:`hairgraph.hair.auto_strokes`)."""
 
-    version = 2
+    version = 3  # 3: automatic strokes are marked proposed
     resources = Resources(cheap=True)
     inputs = [
         Input("image", "Image", "the photo: strokes are checked against its size and drawn "
@@ -123,7 +123,8 @@ class Strokes(Node):
         write_png(ctx.extra_file("overlay.png"), strokes_overlay(canvas, strokes))
         if warnings:
             (ctx.extra_file("warnings.txt")).write_text("\n".join(warnings) + "\n")
-        return {"strokes": StrokesValue(strokes=strokes, image_size=size)}
+        return {"strokes": StrokesValue(strokes=strokes, image_size=size,
+                                        proposed=stroke_method(ctx.params) == "auto")}
 
 
 def _from_file(ctx: Context):

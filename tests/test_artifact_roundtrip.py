@@ -3,6 +3,8 @@ and Retrieval, and the Strokes and Image of the photo stage)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -66,7 +68,9 @@ def test_strokes(tmp_path):
     value = Strokes([np.array([[1.0, 2.0], [30.5, 40.25]]), np.array([[5, 5], [6, 9], [7, 20]])],
                     (640, 480))
     back = roundtrip("Strokes", value, tmp_path)
-    assert back.image_size == (640, 480) and len(back) == 2
+    assert back.image_size == (640, 480) and len(back) == 2 and not back.proposed
+    (tmp_path / "p").mkdir()
+    assert roundtrip("Strokes", replace(value, proposed=True), tmp_path / "p").proposed
     for a, b in zip(back.strokes, value.strokes, strict=True):
         np.testing.assert_allclose(a, b, atol=1e-3)
     with pytest.raises(DataError, match="2 finite points"):

@@ -231,6 +231,7 @@ def test_node_proposes_vertical_strokes_rooted_at_the_top(photo_dir, tmp_path, c
     assert code == 0, err
     doc = json.loads((out / "strokes.strokes.json").read_text())
     assert doc["image"] == {"width": 256, "height": 256} and len(doc["strokes"]) == 4
+    assert doc["proposed"] is True  # so Retrieve drops a proposed stroke no example explains
     for s in (np.array(s["points"]) for s in doc["strokes"]):
         assert np.ptp(s[:, 0]) < 4  # vertical
         assert s[0, 1] < s[-1, 1] and s[-1, 1] - s[0, 1] > 120  # root at the top, long

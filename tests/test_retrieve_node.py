@@ -308,6 +308,43 @@ def test_errors_exit_2_with_one_line(world, tmp_path, case, needle):
     assert err.count("\n") == 1 and "Traceback" not in err
 
 
+def proposed(world, name: str) -> dict:
+    return {"type": "ProposedStrokes", "params": {"path": str(world["files"] / name)}}
+
+
+def test_a_far_proposed_stroke_is_dropped_with_a_warning(world, tmp_path):
+    """far.json: stroke 1 along a strand, stroke 2 a line in the image's corner no strand
+    comes near. Drawn, it is an error (above); proposed, it is dropped and the rest is the
+    same retrieval as stroke 1 alone (the fixture reads the points as they are: no
+    resampling)."""
+    code, err, out = run(tmp_path / "far", graph(world, strokes_node=proposed(world,
+                                                                              "far.json")),
+                         world["cache"])
+    assert code == 0, err
+    matches, matched = read_outputs(out)
+    one_code, one_err, one_out = run(tmp_path / "one", graph(
+        world, strokes_node=proposed(world, "one.json")), world["cache"])
+    assert one_code == 0, one_err
+    alone, _ = read_outputs(one_out)
+    assert [m["stroke"] for m in matches] == [0] and len(matched.counts) == 1
+    assert [(m["example_index"], m["strand"]) for m in matches] == world["picks"][:1]
+    assert matches[0]["distance_px"] == alone[0]["distance_px"]
+    warning = (out / "ret.warnings.txt").read_text()
+    assert warning.startswith("stroke 2: no strand of the database comes near it")
+    assert "dropped (a proposed stroke)" in warning
+
+
+def test_when_every_proposed_stroke_is_far_the_cook_fails(world, tmp_path):
+    files = world["files"]
+    strokes_file(files / "all_far.json", [[[3, 252], [20, 252], [40, 252]]])
+    code, err, _ = run(tmp_path, graph(world, strokes_node=proposed(world, "all_far.json")),
+                       world["cache"])
+    assert code == 2, err
+    assert ("inputs.strokes: no proposed stroke comes near the database: stroke 1: no strand "
+            "of the database comes near it") in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
 # ------------------------------------------------------------------ one head for both inputs
 
 

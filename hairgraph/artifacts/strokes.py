@@ -1,7 +1,7 @@
 """The ``Strokes`` artifact: the user's strokes over the photo, root to tip, in pixels.
 
 On disk: JSON ``{"image": {"width", "height"}, "strokes": [{"points": [[u, v], ...]}]}``,
-the same form the Strokes node reads.
+the same form the Strokes node reads, with ``"proposed": true`` when no person drew them.
 """
 
 from __future__ import annotations
@@ -29,10 +29,14 @@ class Strokes:
     strokes : list of (N_k, 2) float32 arrays, photo pixels (u right, v down), root first;
         every stroke has at least 2 points, all finite.
     image_size : (width, height) of the photo they were drawn on, px.
+    proposed : True when the strokes were proposed from the photo (``Strokes {method: auto}``)
+        rather than drawn or traced: Retrieve then drops a stroke no example comes near
+        instead of refusing the cook.
     """
 
     strokes: list[np.ndarray]
     image_size: tuple[int, int]
+    proposed: bool = False
 
     def __post_init__(self) -> None:
         width, height = (int(v) for v in self.image_size)
@@ -57,7 +61,8 @@ def _write(value: Strokes, path: Path, provenance: dict) -> None:
         '  {"points": ' + json.dumps(np.round(s.astype(np.float64), 3).tolist(),
                                      separators=(",", ":")) + "}"
         for s in value.strokes)
-    head = json.dumps({"image": {"width": width, "height": height}})[:-1]
+    head = json.dumps({"image": {"width": width, "height": height},
+                       **({"proposed": True} if value.proposed else {})})[:-1]
     tail = json.dumps({"hairgraph": provenance}, default=str)[1:]
     atomic_write_text(path, f'{head},\n "strokes": [\n{strokes}\n ],\n {tail}\n')
 
@@ -65,7 +70,8 @@ def _write(value: Strokes, path: Path, provenance: dict) -> None:
 def _read(path: Path, overrides: list[Path]) -> Strokes:
     doc = read_json_document(path)
     return Strokes(strokes=[np.asarray(s["points"], dtype=np.float32) for s in doc["strokes"]],
-                   image_size=(doc["image"]["width"], doc["image"]["height"]))
+                   image_size=(doc["image"]["width"], doc["image"]["height"]),
+                   proposed=bool(doc.get("proposed", False)))
 
 
 ARTIFACT = ArtifactType(
