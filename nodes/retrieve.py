@@ -126,7 +126,8 @@ class Retrieve(Node):
                 ranked = rank_stroke(stroke, projected, pins.get(k), ctx.params)
             except RetrievalError as exc:
                 raise NodeFailure(f"stroke {k + 1}: {exc}", field="inputs.strokes") from None
-            problem = _far(k, ranked[0], len(stroke), db.names, ctx.params["max_mean_distance"])
+            problem = far_stroke_problem(k, ranked[0], len(stroke), db.names,
+                                         ctx.params["max_mean_distance"])
             if problem is None:
                 results[k] = ranked
             elif strokes.proposed:  # no person drew it: a poor proposal, not a user error
@@ -203,9 +204,10 @@ def resolve_pins(pins: dict[int, str], names: list[str], strokes: int) -> dict[i
     return out
 
 
-def _far(k: int, best, m: int, names: list[str], limit: float) -> str | None:
+def far_stroke_problem(k: int, best, m: int, names: list[str], limit: float) -> str | None:
     """What is wrong with stroke ``k`` (0-based) when its ``best`` candidate's D/m (``m``
-    points) is over ``limit`` px; None when it is near enough."""
+    points) is over ``limit`` px; None when it is near enough. The editor's matcher asks the
+    same, so a drawn stroke is refused on the page exactly when the graph would refuse it."""
     mean = best.distance / m
     if mean <= limit:
         return None

@@ -161,7 +161,7 @@ class StrokeMatcher:
         ``number`` the 1-based stroke number for messages. :class:`StrokeRejected` when
         its best D/m is over Retrieve's ``max_mean_distance``."""
         from hairgraph.hair.retrieval import RetrievalError
-        from hairgraph_nodes.retrieve import rank_stroke
+        from hairgraph_nodes.retrieve import far_stroke_problem, rank_stroke
 
         key = (np.ascontiguousarray(stroke, np.float32).tobytes(), pin)
         hit = self._memo.get(key)
@@ -173,12 +173,10 @@ class StrokeMatcher:
                 ranked = tuple(rank_stroke(stroke, self.projected, pin, self.params))
         except RetrievalError as exc:
             raise StrokeRejected(f"stroke {number}: {exc}") from None
-        mean, limit = ranked[0].distance / len(stroke), self.params["max_mean_distance"]
-        if not mean <= limit:  # as Retrieve checks it, pinned or not
-            raise StrokeRejected(
-                f"stroke {number}: no strand of the database comes near it (best: "
-                f"{self.names[ranked[0].example]}, D/m = {mean:.1f} px, over Retrieve's "
-                f"max_mean_distance = {limit:g} px); draw it over the hair, root to tip")
+        problem = far_stroke_problem(number - 1, ranked[0], len(stroke), self.names,
+                                     self.params["max_mean_distance"])
+        if problem is not None:  # Retrieve's own check, pinned or not (a drawn stroke)
+            raise StrokeRejected(problem + "; draw it over the hair, root to tip")
         found = Match(ranked, time.perf_counter() - start)
         if len(self._memo) > 2048:
             self._memo.clear()
