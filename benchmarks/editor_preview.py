@@ -64,13 +64,14 @@ def main(argv: list[str] | None = None) -> None:
         t0 = time.perf_counter()
         session.add_stroke(points.tolist())
         t1 = time.perf_counter()
-        session.preview()
+        stages = session.preview()["stages"]
         t2 = time.perf_counter()
         retrieval.append(1000 * (t1 - t0))
         preview.append(1000 * (t2 - t1))
         total.append(1000 * (t2 - t0))
         print(f"stroke {k + 1} ({len(points)} points): retrieval {retrieval[-1]:.0f} ms, "
-              f"preview {preview[-1]:.0f} ms, stroke -> preview {total[-1]:.0f} ms", flush=True)
+              f"preview {preview[-1]:.0f} ms, stroke -> preview {total[-1]:.0f} ms ("
+              + ", ".join(f"{k} {1000 * v:.0f}" for k, v in stages.items()) + ")", flush=True)
     for name, ms in (("retrieve", retrieval), ("preview", preview), ("total", total)):
         print(summary(name, ms))
     print(f"strokes at the end: {len(session.history.current)}; "

@@ -66,18 +66,29 @@ class NearestExample(Node):
         return {"hair": hair, "ranking": ranking}
 
 
+def coarse_stroke(stroke: np.ndarray) -> tuple[np.ndarray, float]:
+    """The stroke (m, 2) px resampled for the coarse pass (m', 2), and m / m' (the factor
+    from a coarse distance to one at the stroke's own point count)."""
+    from hairgraph.hair.strokes import resample_stroke
+
+    coarse_uv = resample_stroke(stroke, COARSE_SPACING_PX)
+    return coarse_uv, len(stroke) / len(coarse_uv)
+
+
 def example_distances(stroke: np.ndarray, projected) -> np.ndarray:
     """(E,) float: Eq. 2 distance (px, at the stroke's own point count) from ``stroke`` (m, 2)
     to every example of ``projected``, exact on the coarse copy; inf for an example with no
     valid strand."""
-    from hairgraph.hair.retrieval import retrieve
-    from hairgraph.hair.strokes import resample_stroke
+    from hairgraph.hair.retrieval import coarse_distances
 
-    coarse_uv = resample_stroke(stroke, COARSE_SPACING_PX)
-    r = retrieve(coarse_uv, projected, keep=projected.examples, refine=0)
-    out = np.full(projected.examples, np.inf)
-    scale = len(stroke) / len(coarse_uv)
-    out[r.example] = r.distance * scale
-    for c in r.candidates:
-        out[c.example] = c.distance * scale
-    return out
+    coarse_uv, scale = coarse_stroke(stroke)
+    return coarse_distances(coarse_uv, projected) * scale
+
+
+def stroke_bounds(stroke: np.ndarray, projected):
+    """The :class:`~hairgraph.hair.nearest.StrokeBounds` of ``stroke`` (m, 2) px: what
+    :func:`~hairgraph.hair.nearest.nearest_choice` needs to give this node's choice without
+    every example's distance."""
+    from hairgraph.hair.nearest import StrokeBounds
+
+    return StrokeBounds(*coarse_stroke(stroke), projected)

@@ -538,3 +538,85 @@ def test_store_full_stores_without_keeping_in_memory(db):
     assert (r.distance, r.strand) == _brute_full(db, camera, stroke, 2)
     no_store = ProjectedDatabase.from_arrays(proj.to_arrays(), camera, full_strands=db.strands)
     assert not no_store.store_full(2)
+
+
+# ----------------------------------------------------------------------------------------------
+# Distances up to a limit, and the nearest example by branch and bound (the editor)
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("one_by_one", [True, False])
+def test_coarse_distances_are_exact_up_to_each_limit(one_by_one, monkeypatch):
+    """Without a limit every example's exact coarse best (as brute force); with per-example
+    limits exact where D <= limit, inf above it and for -inf (whether the few examples are
+    searched one by one or all in one pass)."""
+    from hairgraph.hair import retrieval as rt
+
+    monkeypatch.setattr(rt, "_FEW_EXAMPLES", 16 if one_by_one else 0)
+    sdb = SynthDB(40, invalid_fraction=0.1)
+    proj = sdb.project(CAMERAS[4], full=False)
+    rng = np.random.default_rng(3)
+    for k in range(4):
+        stroke = _random_stroke(rng, proj, m=int(rng.integers(8, 40)))
+        direction = k == 3
+        best, _ = _brute_coarse(sdb, proj, stroke, direction=direction)
+        assert np.array_equal(rt.coarse_distances(stroke, proj, direction=direction), best)
+        limit = best * rng.choice([0.5, 0.999, 1.0, 1.001, 2.0], size=12)
+        limit[[1, 5]] = -np.inf
+        limit[2] = np.inf
+        got = rt.coarse_distances(stroke, proj, limit, direction=direction)
+        want = np.where(best <= limit, best, np.inf)
+        assert np.array_equal(got, want), k
+        assert np.isfinite(got).sum() >= 2 and np.isinf(got).sum() >= 3
+
+
+def _brute_totals(sdb, proj, strokes):
+    totals = np.zeros(12)
+    for stroke in strokes:
+        totals += _brute_coarse(sdb, proj, stroke)[0]
+    return totals
+
+
+def test_nearest_choice_is_the_argmin_of_the_summed_distances():
+    """Branch and bound gives NearestExample's argmin over every prefix and subset of a set
+    of strokes, and the bounds it leaves are true bounds (exact where it says so)."""
+    from hairgraph.hair.nearest import StrokeBounds, nearest_choice
+
+    sdb = SynthDB(41, invalid_fraction=0.1)
+    proj = sdb.project(CAMERAS[1], full=False)
+    rng = np.random.default_rng(5)
+    strokes = [_random_stroke(rng, proj, m=int(rng.integers(8, 40))) for _ in range(7)]
+    bounds = [StrokeBounds(s, 1.0, proj) for s in strokes]
+    choices = []
+    for k in range(1, len(strokes) + 1):
+        choice = nearest_choice(bounds[:k])
+        assert choice == int(np.argmin(_brute_totals(sdb, proj, strokes[:k])))
+        choices.append(choice)
+    assert len(set(choices)) >= 2  # the strokes disagree: the sum decides
+    for _ in range(5):
+        sub = sorted(rng.choice(len(strokes), int(rng.integers(2, 6)), replace=False))
+        choice = nearest_choice([bounds[i] for i in sub])
+        assert choice == int(np.argmin(_brute_totals(sdb, proj, [strokes[i] for i in sub])))
+    for stroke, b in zip(strokes, bounds, strict=True):
+        best = _brute_coarse(sdb, proj, stroke)[0]
+        assert np.all(b.lower <= best)
+        assert np.array_equal(b.lower[b.exact], best[b.exact])
+    # The bounds ruled some examples out without their distance.
+    assert sum(int((~b.exact).sum()) for b in bounds) >= 10
+
+
+def test_nearest_choice_breaks_a_tie_by_the_lowest_index():
+    """Example 9 a copy of example 3: strokes along example 3 tie them, and the lower index
+    wins, as np.argmin gives NearestExample's choice; scaled bounds sum as scaled."""
+    from hairgraph.hair.nearest import StrokeBounds, nearest_choice
+
+    sdb = SynthDB(42)
+    sdb.coarse[9], sdb.coarse_valid[9] = sdb.coarse[3], sdb.coarse_valid[3]
+    proj = sdb.project(CAMERAS[0], full=False)
+    uv = proj.uv[3, np.flatnonzero(proj.valid[3])[:3]]
+    strokes = [p[2:].astype(np.float32) for p in uv]
+    bounds = [StrokeBounds(s, 2.5, proj) for s in strokes]
+    assert nearest_choice(bounds) == 3
+    assert bounds[0].exact[[3, 9]].all() and bounds[0].lower[3] == bounds[0].lower[9] == 0.0
+    with pytest.raises(RetrievalError):
+        nearest_choice([])

@@ -75,7 +75,7 @@ class StrokeMatcher:
         self.names: list[str] = list(self.db.names)
         self._memo: dict[tuple[bytes, int | None], Match] = {}
         self._pinned: dict[tuple[bytes, int], list] = {}
-        self._distances: dict[bytes, np.ndarray] = {}
+        self._bounds: dict = {}  # prepared stroke -> its StrokeBounds
         self._idle = threading.Event()  # set while no stroke is being ranked
         self._idle.set()
         self._busy_lock, self._busy_count = threading.Lock(), 0
@@ -122,19 +122,22 @@ class StrokeMatcher:
 
     def nearest(self, prepared: list[np.ndarray]) -> int:
         """NearestExample's choice for these prepared strokes: the example whose Eq. 2
-        distances summed over them are smallest (each stroke's distances memoised)."""
-        from hairgraph_nodes.nearest_example import example_distances
+        distances summed over them are smallest, by branch and bound
+        (:func:`hairgraph.hair.nearest.nearest_choice`) on per-stroke distance bounds kept
+        between edits."""
+        from hairgraph.hair.nearest import nearest_choice
+        from hairgraph_nodes.nearest_example import stroke_bounds
 
-        total = np.zeros(len(self.names))
-        for stroke in prepared:
-            key = np.ascontiguousarray(stroke, np.float32).tobytes()
-            if key not in self._distances:
-                if len(self._distances) > 2048:
-                    self._distances.clear()
-                with self._busy():
-                    self._distances[key] = example_distances(stroke, self.projected)
-            total += self._distances[key]
-        return int(np.argmin(total))
+        bounds = []
+        with self._busy():
+            for stroke in prepared:
+                key = np.ascontiguousarray(stroke, np.float32).tobytes()
+                if key not in self._bounds:
+                    if len(self._bounds) > 2048:
+                        self._bounds.clear()
+                    self._bounds[key] = stroke_bounds(stroke, self.projected)
+                bounds.append(self._bounds[key])
+            return nearest_choice(bounds)
 
     def prefer(self, match: Match, stroke: np.ndarray, example: int) -> Match:
         """``match`` with Retrieve's near-tie preference for ``example`` applied."""

@@ -4,7 +4,8 @@ every 5th standard root (about 2,000 strands), in process.
 This is the graph's ``Combine {preview: true}`` -> ``Grow {preview: true}`` with the graph's
 own Combine and Grow params, on the same inputs: :func:`hairgraph_nodes.combine.common_fields`
 and :func:`~hairgraph_nodes.combine.label_strands` gather the labels, the solver is
-:func:`hairgraph.hair.combine.combine_fields`, growth :func:`hairgraph.hair.grow.grow_strands`.
+:func:`hairgraph.hair.combine.combine_fields`, growth :func:`hairgraph.hair.grow.grow_strands`
+(with a half-voxel step, 4 mm, instead of Grow's 1 mm: :data:`PREVIEW_STEP_VOXELS`).
 What is slow to load stays in memory between strokes: the examples' 8 mm fields, the head's
 signed distance field and its interior per common grid.
 """
@@ -16,9 +17,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: Growth step (mm) of the editor's preview: Grow's is 1 mm; 2 mm, half the 8 mm voxel (the
-#: most :func:`~hairgraph.hair.grow.grow_strands` advises), halves the growth time.
-PREVIEW_STEP_MM = 2.0
+#: Growth step of the editor's preview, in voxels of its combined field: half a voxel (4 mm
+#: on the 8 mm fields), the most :func:`~hairgraph.hair.grow.grow_strands` advises. Grow's
+#: step is 1 mm. On the built-in database's 13-stroke preview, the 4 mm strands lie 1.6 mm
+#: (2 mm step: 1.4 mm) from the 1 mm ones (symmetric mean closest-point distance over all
+#: samples) and grow in 0.26 s (2 mm: 0.43-0.56 s; 1 mm: 1.6 s).
+PREVIEW_STEP_VOXELS = 0.5
 #: Grow's params when the graph has no Grow node.
 GROW_DEFAULTS = {"samples": 100, "max_length_mm": 1000.0}
 
@@ -69,13 +73,13 @@ class PreviewBuilder:
     db : the database.
     combine_params, grow_params : the graph's Combine and Grow params (or the defaults).
     stride : grow every ``stride``-th standard root (Grow's preview stride, 5).
-    step_mm : the growth step.
+    step_mm : the growth step (default: PREVIEW_STEP_VOXELS of the combined field's voxel).
     strands : ``i -> (X, valid)``, example ``i``'s strands (default ``db.strands``; pass a
         memoised one: a label's strand is read from its example's full strands).
     """
 
     def __init__(self, ctx, db, combine_params: dict, grow_params: dict, stride: int,
-                 step_mm: float = PREVIEW_STEP_MM, strands=None) -> None:
+                 step_mm: float | None = None, strands=None) -> None:
         from hairgraph.hair.mrf import Smoothness
 
         self.db = _FieldCache(db, strands)
@@ -89,7 +93,7 @@ class PreviewBuilder:
         self.fallback_mm = float(p["fallback_mm"])
         g = {**GROW_DEFAULTS, **{k: grow_params[k] for k in GROW_DEFAULTS if k in grow_params}}
         self.samples, self.max_length = int(g["samples"]), float(g["max_length_mm"])
-        self.step_mm = float(step_mm)
+        self.step_mm = None if step_mm is None else float(step_mm)
         roots = db.roots()
         self.index = np.arange(len(roots.positions))[::stride]
         self.roots, self.normals = roots.positions[self.index], roots.normals[self.index]
@@ -126,7 +130,8 @@ class PreviewBuilder:
                                     occ.astype(np.float32))
         t1 = time.perf_counter()
         grown = grow_strands(combined, self.roots, self.normals, samples=self.samples,
-                             step_mm=self.step_mm, sdf=self.sdf.sample,
+                             step_mm=self.step_mm or PREVIEW_STEP_VOXELS * grid.spacing,
+                             sdf=self.sdf.sample,
                              max_length_mm=self.max_length)
         example = _root_examples(result.labels, grid, self.roots, retrieval, extra)
         return PreviewStrands(grown.points, grown.valid, example,

@@ -123,6 +123,9 @@ _PILOT_RAD = 0.5
 #: worst example's radius).
 _GRID_FULL_BUDGET = 24_000_000
 _GRID_BUDGET = 4_000_000
+#: :func:`coarse_distances` searches at most this many examples one by one (each alone is
+#: cheaper than a pass over every example's samples).
+_FEW_EXAMPLES = 16
 #: Most pairs of the pilot (it only lowers the threshold; its radius is shrunk beyond).
 _PILOT_BUDGET = 500_000
 
@@ -714,11 +717,17 @@ def project_coarse(
 
 @dataclass(eq=False)
 class _Bests:
-    """Per-group best distance and flat strand index (ties: lowest index)."""
+    """Per-group best distance and flat strand index (ties: lowest index).
+
+    ``limit`` (G,) float64 or None: a group's strands are searched only up to its limit (a
+    strand with D > limit is never needed): after the search a group whose best is at most its
+    limit has its exact best, any other has every strand's D > its limit. -inf: not searched.
+    """
 
     d: np.ndarray  # (G,) float64
     arg: np.ndarray  # (G,) int64 flat index, N where unknown
     evaluated: int = 0
+    limit: np.ndarray | None = None
 
     def update(self, idx: np.ndarray, d: np.ndarray, block: int) -> None:
         g = idx // block
@@ -732,8 +741,18 @@ class _Bests:
         self.evaluated += len(idx)
 
     def threshold(self, keep: int) -> float:
-        """The keep-th smallest group best (inf while fewer are known)."""
-        return float(np.partition(self.d, keep - 1)[keep - 1])
+        """The keep-th smallest group best (inf while fewer are known), at most the largest
+        cap a group with a limit has (the smaller of its best and its limit)."""
+        kth = float(np.partition(self.d, keep - 1)[keep - 1])
+        if self.limit is None:
+            return kth
+        return min(kth, float(np.minimum(self.d, self.limit).max()))
+
+    def caps(self, keep: int) -> np.ndarray:
+        """(G,) the D a group's strand must not exceed to matter: the smaller of the group's
+        best, the keep-th best and the group's limit."""
+        caps = np.minimum(self.d, self.threshold(keep))
+        return caps if self.limit is None else np.minimum(caps, self.limit)
 
 
 def _seeds(st: _Stroke, sset: _Set, extra) -> np.ndarray:
@@ -765,32 +784,34 @@ def _candidates(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndar
     mask = np.zeros(len(pts), dtype=bool)
     mask[:: max(1, len(pts) // _LB_FIRST)] = True
     first, rest = pts[mask], pts[~mask]
-    lb = _lb_sum(first, *sset.cols).astype(np.float64)
-    if st.direction:
-        r = sset.roots - st.uv[0]
-        lb += st.lambda_r * np.sqrt(np.sum(r * r, axis=1, dtype=np.float32))
-    lb *= _LB_SHRINK
+
     def group_caps() -> np.ndarray:
-        caps = np.minimum(bests.d, bests.threshold(keep))
+        caps = bests.caps(keep)
         return caps if only is None else np.where(only, caps, -np.inf)
 
     caps = group_caps()
-    idx = np.flatnonzero(sset.valid & ~done & (lb <= np.repeat(caps, sset.block)))
+    idx = np.flatnonzero(sset.valid & ~done & np.repeat(caps >= 0, sset.block))
+    lb = _lb_sum(first, *(c[idx] for c in sset.cols)).astype(np.float64)
+    if st.direction:
+        r = sset.roots[idx] - st.uv[0]
+        lb += st.lambda_r * np.sqrt(np.sum(r * r, axis=1, dtype=np.float32))
+    lb *= _LB_SHRINK
+    ok = lb <= caps[idx // sset.block]
+    idx, lb = idx[ok], lb[ok]
     if len(idx):
-        near = idx[_group_argmin(idx // sset.block, lb[idx])]
-        bests.update(near, _evaluate(st, sset.uv, near, caps[near // sset.block]), sset.block)
-        done[near] = True
+        near = _group_argmin(idx // sset.block, lb)
+        sel = idx[near]
+        bests.update(sel, _evaluate(st, sset.uv, sel, caps[sel // sset.block]), sset.block)
+        done[sel] = True
         caps = group_caps()
-        idx = idx[~done[idx] & (lb[idx] <= caps[idx // sset.block])]
+        ok = ~done[idx] & (lb <= caps[idx // sset.block])
+        idx, lb = idx[ok], lb[ok]
     if len(rest) and len(idx):
-        cols = tuple(c[idx] for c in sset.cols)
-        lb_idx = lb[idx] + _LB_SHRINK * _lb_sum(rest, *cols)
-        ok = lb_idx <= caps[idx // sset.block]
-        idx, lb_sorted = idx[ok], lb_idx[ok]
-    else:
-        lb_sorted = lb[idx]
-    order = np.argsort(lb_sorted, kind="stable")
-    return idx[order], lb_sorted[order]
+        lb = lb + _LB_SHRINK * _lb_sum(rest, *(c[idx] for c in sset.cols))
+        ok = lb <= caps[idx // sset.block]
+        idx, lb = idx[ok], lb[ok]
+    order = np.argsort(lb, kind="stable")
+    return idx[order], lb[order]
 
 
 def _sample_bound(st: _Stroke, grid: _Grid, count: int, rad: float, pts=None,
@@ -899,6 +920,9 @@ def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray)
     if found is None:
         return
     idx, lb = found[0][~done[found[0]]], found[1][~done[found[0]]]
+    if bests.limit is not None:  # not the strands of groups searched only up to a lower D
+        near_enough = lb * _LB_SHRINK <= bests.limit[idx // sset.block]
+        idx, lb = idx[near_enough], lb[near_enough]
     if not len(idx):
         return
     first = _group_argmin(idx // sset.block, lb)
@@ -908,10 +932,14 @@ def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray)
     done[sel] = True
 
 
-def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True) -> _Bests:
-    """§3.4 steps 1-3 on one strand set: the exact best strand of the ``keep`` best groups."""
+def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
+            limit: np.ndarray | None = None) -> _Bests:
+    """§3.4 steps 1-3 on one strand set: the exact best strand of the ``keep`` best groups;
+    with ``limit`` (G,) float64 only of the groups whose best is at most their limit (see
+    :class:`_Bests`)."""
     groups = len(sset.valid) // sset.block
-    bests = _Bests(np.full(groups, np.inf), np.full(groups, len(sset.valid), dtype=np.int64))
+    bests = _Bests(np.full(groups, np.inf), np.full(groups, len(sset.valid), dtype=np.int64),
+                   limit=None if limit is None else np.asarray(limit, np.float64))
     live = int(np.count_nonzero(sset.valid.reshape(groups, -1).any(axis=1)))
     keep = min(keep, live)
     if keep == 0:
@@ -925,13 +953,13 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True) -> 
     if grid and sset.grid is not None:
         _pilot(st, sset, thr, bests, done)
         thr = bests.threshold(keep)
-        found = _grid_candidates(st, sset, thr, np.minimum(bests.d, thr), done)
+        found = _grid_candidates(st, sset, thr, bests.caps(keep), done)
         if found is not None:
             order, lb, reach = found
             _best_first(st, sset, keep, order, lb, bests, done)
             # A group is exact once its cap is below reach (strands the bound did not reach
             # have D >= reach); the others are searched with the box bound.
-            groups_left = np.minimum(bests.d, bests.threshold(keep)) >= reach
+            groups_left = bests.caps(keep) >= reach
             if not groups_left.any():
                 return bests
     order, lb = _candidates(st, sset, keep, bests, done, groups_left)
@@ -950,7 +978,7 @@ def _best_first(st: _Stroke, sset: _Set, keep: int, order: np.ndarray, lb: np.nd
     while pos < len(order) and lb[pos] <= thr:
         end = min(pos + CHUNK, int(np.searchsorted(lb, thr, side="right")))
         sel = order[pos:end]
-        own = np.minimum(bests.d[sel // sset.block], thr)
+        own = bests.caps(keep)[sel // sset.block]
         useful = lb[pos:end] <= own
         sel, own = sel[useful], own[useful]
         if len(sel):
@@ -1090,6 +1118,50 @@ def retrieve(
     coarse_strand = next(s for e, s, _ in ranked if e == best.example)
     return RetrievalResult(best.example, best.strand, best.distance, best.distance / st.m,
                            best.level, coarse_strand, tuple(picks[1:]), evaluated)
+
+
+def coarse_distances(
+    stroke: np.ndarray,
+    projected: ProjectedDatabase,
+    limit: np.ndarray | None = None,
+    *,
+    direction: bool = False,
+    lambda_o: float = LAMBDA_O,
+    lambda_r: float = LAMBDA_R,
+) -> np.ndarray:
+    """Every example's D on the coarse copy: the exact distance (Eq. 1, or the §3.3 variant)
+    of its best coarse strand, as :func:`retrieve` with ``keep`` = every example ranks them.
+
+    Parameters
+    ----------
+    stroke : (m, 2) float, px, prepared (§3.2) and resampled as the coarse pass takes it.
+    projected : the photo's :class:`ProjectedDatabase`.
+    limit : (E,) float64 px or None. Given, an example is searched only up to its limit
+        (-inf: not at all), which is much faster when most limits are low: its D is exact
+        where D <= limit, and inf where D > limit.
+    direction, lambda_o, lambda_r : as in :func:`retrieve`.
+
+    Returns
+    -------
+    (E,) float64 px (inf for an example without a valid strand, or over its limit).
+    """
+    st = _as_stroke(stroke, direction, lambda_o, lambda_r)
+    if limit is not None:
+        limit = np.asarray(limit, np.float64)
+        if limit.shape != (projected.examples,):
+            raise RetrievalError(f"limit must be ({projected.examples},), got {limit.shape}")
+    sset = projected.coarse_set()
+    searched = None if limit is None else np.flatnonzero(limit >= 0)
+    if searched is not None and len(searched) <= _FEW_EXAMPLES:
+        # One example's strands alone: no pass over the other examples' samples.
+        out = np.full(projected.examples, np.inf)
+        for e in searched:
+            out[e] = _search(st, sset.part(int(e)), 1, limit=limit[e:e + 1]).d[0]
+    else:
+        out = _search(st, sset, projected.examples, limit=limit).d.copy()
+    if limit is not None:
+        out[~(out <= limit)] = np.inf
+    return out
 
 
 def refine_examples(
