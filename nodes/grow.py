@@ -6,6 +6,8 @@ from hairgraph.params import Param
 
 #: Preview mode grows every PREVIEW_STRIDE-th standard root (about 2,000 of 10,000).
 PREVIEW_STRIDE = 5
+#: ALGORITHMS §1.5: a strand grows at most 5 % longer than its example's (L_max).
+LENGTH_SLACK = 1.05
 
 
 class Grow(Node):
@@ -18,9 +20,16 @@ class Grow(Node):
     example of the label at its root (the nearest site voxel of the label volume), its
     ``labelId`` that label, and ``displayColor`` the example's colour; without, ``exampleId``
     is -1 and every strand gets the plain hair colour.
+
+    Length (``length_limit: examples``, with labels): every example holds a strand on the same
+    standard roots, so a strand grows at most 5 % longer than the strand its label's example
+    has at its root. A combined field's hair volume is the examples' volumes diffused and
+    blended, so without this limit a short cut's strands follow the field on along the
+    shell, past the example's tips (on the fidelity benchmark's held-out crew cut, 29 mm
+    strands against the example's 19.5 mm, and a 3D occupancy IoU of 0.73 instead of 0.82).
     """
 
-    version = 2
+    version = 3
     resources = Resources(memory_mb=2048)
     inputs = [
         Input("field", "Field3D", "the orientation field and hair volume to grow through "
@@ -36,6 +45,12 @@ class Grow(Node):
               doc="points per strand, uniform in arc length (the paper's n = 100)"),
         Param("max_length_mm", "float", default=1000.0, minimum=1.0, maximum=1000.0, unit="mm",
               doc="longest strand grown (L_max of ALGORITHMS §1.5, capped at 1000 mm)"),
+        Param("length_limit", "enum", default="examples", choices=("examples", "fixed"),
+              doc="examples: with labels, each strand at most 5 % longer than the strand its "
+                  "label's example has at the same standard root, or than that example's "
+                  "longest strand where it has none there (ALGORITHMS §1.5 L_max), and never "
+                  "over max_length_mm; fixed: max_length_mm for every strand (also what "
+                  "examples means without labels)"),
         Param("preview", "bool", default=False,
               doc=f"grow every {PREVIEW_STRIDE}th standard root only (about 2,000 strands of "
                   "10,000), for the interactive mode"),
@@ -58,23 +73,68 @@ class Grow(Node):
             index = index[::PREVIEW_STRIDE]
         ctx.progress(0.05, "head distance field")
         _, _, sdf = db.standard_geometry(ctx)  # the SDF the database's own regrowth used
+        labels = ctx.inputs.get("labels")
+        primvars = _strand_labels(labels, roots.positions[index])
+        limit = p["max_length_mm"]
+        if p["length_limit"] == "examples" and labels is not None:
+            _check_examples(labels, db)
+            limit = example_length_limits(db.strand_lengths, primvars["exampleId"], index,
+                                          p["max_length_mm"])
         ctx.progress(0.1, f"growing {index.size:,} strands")
         grown = grow_strands(ctx.inputs["field"], roots.positions[index], roots.normals[index],
-                             samples=p["samples"], sdf=sdf.sample,
-                             max_length_mm=p["max_length_mm"])
+                             samples=p["samples"], sdf=sdf.sample, max_length_mm=limit)
         if not grown.valid.any():
             from hairgraph.errors import NodeFailure
 
             raise NodeFailure(f"no strand grew from the {index.size:,} roots: the field's hair "
                               "volume does not reach the scalp", field="inputs.field")
-        ctx.progress(0.9, "labels")
-        labels = ctx.inputs.get("labels")
-        primvars = _strand_labels(labels, roots.positions[index])
+        ctx.progress(0.9, "writing")
         primvars["rootIndex"] = index.astype(np.int32)
         hair = Strands.from_fixed(grown.points, grown.valid, primvars=primvars,
                                   metadata={"grow": {"preview": bool(p["preview"])}})
         _write_report(ctx, grown, index.size, labels is not None, time.time() - t0)
         return {"hair": hair}
+
+
+def _check_examples(labels, db) -> None:
+    """A NodeFailure on ``inputs.labels`` when a label names an example ``db`` lacks."""
+    from hairgraph.errors import NodeFailure
+
+    for t in labels.table:
+        if not 0 <= t.example_index < len(db):
+            raise NodeFailure(f"label {t.example!r} names example {t.example_index}, and the "
+                              f"database {db.path} has {len(db)} (labels combined against "
+                              "another database?)", field="inputs.labels")
+
+
+def example_length_limits(lengths_of, example, index, cap_mm: float):
+    """(R',) float64 mm: the longest each strand may grow (``length_limit: examples``).
+
+    Parameters
+    ----------
+    lengths_of : ``e -> (R,) float64 mm``, example ``e``'s strand length at every standard
+        root, 0 where it has none (:meth:`hairgraph.database.Database.strand_lengths`).
+    example : (R',) int, the example of each strand's label (-1: none).
+    index : (R',) int, each strand's standard root.
+    cap_mm : the limit of every strand (Grow's ``max_length_mm``).
+
+    Returns
+    -------
+    ``LENGTH_SLACK`` times the example's strand at the root, or times the example's longest
+    strand where it has none at the root; ``cap_mm`` where there is no label; never above
+    ``cap_mm``, and at least 1 um (grow_strands needs a positive limit; a strand that short
+    is dropped as too short).
+    """
+    import numpy as np
+
+    out = np.full(len(example), float(cap_mm))
+    for e in np.unique(example[example >= 0]):
+        own = example == e
+        lengths = lengths_of(int(e))
+        at_root = lengths[index[own]]
+        longest = lengths.max() if lengths.size else 0.0
+        out[own] = LENGTH_SLACK * np.where(at_root > 0, at_root, longest)
+    return np.clip(out, 1e-3, float(cap_mm))
 
 
 def _strand_labels(labels, positions) -> dict:

@@ -93,10 +93,10 @@ nodes:
   field: {{type: GcExampleField, inputs: {{database: database}}}}
   labels: {{type: GcSplitLabels, inputs: {{field: field}}}}
   grow: {{type: Grow, inputs: {{field: field, database: database}}, params: {{samples: {SAMPLES}}}}}
-  grow_labelled:
+  grow_labelled:  # the labels' example 3 is not in the database: no example lengths
     type: Grow
     inputs: {{field: field, database: database, labels: labels}}
-    params: {{samples: {SAMPLES}}}
+    params: {{samples: {SAMPLES}, length_limit: fixed}}
   camera: {{type: ManualCamera, params: {{width: {SIZE}, height: {SIZE}}}}}
   mask: {{type: GcUpperMask, inputs: {{camera: camera}}, params: {{y: {EDGE_Y}}}}}
   cut:
@@ -214,6 +214,59 @@ def test_grow_preview_takes_every_fifth_root(run):
     full = read(run, "grow")
     x, valid = full.to_fixed(ROOTS)
     np.testing.assert_allclose(out["hair"].fixed_points(), x[index], atol=1e-4)
+
+
+def test_example_length_limits_known_answer():
+    from hairgraph_nodes.grow import example_length_limits
+
+    lengths = {0: np.array([10.0, 0.0, 30.0]), 1: np.array([5.0, 6.0, 0.0])}
+    limit = example_length_limits(lengths.__getitem__, np.array([0, 0, 1, 1, -1]),
+                                  np.array([0, 1, 1, 2, 0]), 25.0)
+    # own strand x 1.05; bald root: the example's longest x 1.05 (capped); no label: the cap
+    np.testing.assert_allclose(limit, [10.5, 25.0, 6.3, 6.3, 25.0])
+
+
+def test_labelled_strands_grow_no_longer_than_their_examples(run):
+    """length_limit examples (the default): a strand grows at most 5 % longer than its
+    label's example's strand at the same root. In a hair volume wider than the example's (as
+    a combined field's is), fixed lets them grow on."""
+    from scipy.ndimage import binary_dilation
+
+    from hairgraph.artifacts.labels import Label, Labels
+    from hairgraph.hair.field import OrientationField
+
+    grow, _ = node_types(run)
+    f = artifact_type("Field3D").read(run.files["field"]["field"], [])
+    wide = binary_dilation(f.occupancy, iterations=3) & (np.linalg.norm(f.direction, axis=-1)
+                                                         > 0.5)
+    field = OrientationField(f.grid, f.direction, wide, f.known, f.coherence)
+    labels = Labels(grid=f.grid, volume=np.zeros(f.grid.shape, np.int16),
+                    table=[Label("a", 0, 10, 0)])
+    inputs = {"field": field, "database": run.db, "labels": labels}
+    limited, _ = compute(run, grow, inputs, like="grow_labelled", samples=SAMPLES,
+                         length_limit="examples")
+    fixed, _ = compute(run, grow, inputs, like="grow_labelled", samples=SAMPLES,
+                       length_limit="fixed")
+    own = run.db.strand_lengths(0)
+    root = limited["hair"].primvars["rootIndex"]
+    assert (limited["hair"].primvars["exampleId"] == 0).all() and (own[root] > 0).all()
+    grown = arc_lengths(limited["hair"].fixed_points())[:, -1]
+    assert np.all(grown <= 1.05 * own[root] + 1e-3)
+    x, valid = fixed["hair"].to_fixed(ROOTS)
+    free = arc_lengths(x)[:, -1]
+    assert np.mean(free[valid] > 1.05 * own[valid] + 1.0) > 0.2  # the limit bites
+
+
+def test_labels_naming_an_example_the_database_lacks_are_a_node_failure(run):
+    from hairgraph.errors import NodeFailure
+
+    grow, _ = node_types(run)
+    field = artifact_type("Field3D").read(run.files["field"]["field"], [])
+    labels = artifact_type("Labels").read(run.files["labels"]["labels"], [])
+    with pytest.raises(NodeFailure, match="example 3") as info:
+        compute(run, grow, {"field": field, "database": run.db, "labels": labels},
+                like="grow_labelled", samples=SAMPLES)
+    assert info.value.field == "inputs.labels"
 
 
 def test_grow_without_any_strand_is_a_data_error(run):

@@ -23,8 +23,6 @@ import numpy as np
 #: (2 mm step: 1.4 mm) from the 1 mm ones (symmetric mean closest-point distance over all
 #: samples) and grow in 0.26 s (2 mm: 0.43-0.56 s; 1 mm: 1.6 s).
 PREVIEW_STEP_VOXELS = 0.5
-#: Grow's params when the graph has no Grow node.
-GROW_DEFAULTS = {"samples": 100, "max_length_mm": 1000.0}
 
 
 @dataclass(eq=False)
@@ -91,14 +89,26 @@ class PreviewBuilder:
                                  signed=p["signed"], pair_factor=float(p["pair_factor"]))
         self.grid_scale, self.max_cycles = bool(p["grid_scale"]), int(p["max_cycles"])
         self.fallback_mm = float(p["fallback_mm"])
-        g = {**GROW_DEFAULTS, **{k: grow_params[k] for k in GROW_DEFAULTS if k in grow_params}}
+        from hairgraph_nodes.grow import Grow
+
+        g = {**{d.name: d.default for d in Grow.params}, **grow_params}
         self.samples, self.max_length = int(g["samples"]), float(g["max_length_mm"])
+        self.length_limit = str(g["length_limit"])
+        self._lengths: dict[int, np.ndarray] = {}
         self.step_mm = None if step_mm is None else float(step_mm)
         roots = db.roots()
         self.index = np.arange(len(roots.positions))[::stride]
         self.roots, self.normals = roots.positions[self.index], roots.normals[self.index]
         self.reference_mm = float(db.manifest["build"]["grid_mm"])
         self._inside: dict[tuple, np.ndarray] = {}
+
+    def strand_lengths(self, e: int) -> np.ndarray:
+        """Example ``e``'s strand length at every standard root (mm; read once)."""
+        from hairgraph.hair.resample import fixed_strand_lengths
+
+        if e not in self._lengths:
+            self._lengths[e] = fixed_strand_lengths(*self.db.strands(e))
+        return self._lengths[e]
 
     def head_interior(self, grid) -> np.ndarray:
         from hairgraph.database import head_inside
@@ -115,6 +125,7 @@ class PreviewBuilder:
         from hairgraph.hair.field import OrientationField
         from hairgraph.hair.grow import grow_strands
         from hairgraph_nodes.combine import common_fields, label_strands
+        from hairgraph_nodes.grow import example_length_limits
 
         t0 = time.perf_counter()
         extra = [] if fallback is None else [fallback]
@@ -128,12 +139,15 @@ class PreviewBuilder:
         occ = result.occupancy
         combined = OrientationField(grid, result.direction, occ, occ.copy(),
                                     occ.astype(np.float32))
+        example = _root_examples(result.labels, grid, self.roots, retrieval, extra)
+        limit = self.max_length
+        if self.length_limit == "examples":
+            limit = example_length_limits(self.strand_lengths, example, self.index,
+                                          self.max_length)
         t1 = time.perf_counter()
         grown = grow_strands(combined, self.roots, self.normals, samples=self.samples,
                              step_mm=self.step_mm or PREVIEW_STEP_VOXELS * grid.spacing,
-                             sdf=self.sdf.sample,
-                             max_length_mm=self.max_length)
-        example = _root_examples(result.labels, grid, self.roots, retrieval, extra)
+                             sdf=self.sdf.sample, max_length_mm=limit)
         return PreviewStrands(grown.points, grown.valid, example,
                               {"combine": t1 - t0, "grow": time.perf_counter() - t1})
 

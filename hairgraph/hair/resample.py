@@ -37,6 +37,13 @@ def arc_lengths(points: np.ndarray) -> np.ndarray:
     return out
 
 
+def fixed_strand_lengths(points: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(S,) float64 mm: the length of each strand of ``points (S, n, 3)`` mm, 0 where
+    ``valid (S,)`` is False."""
+    d = np.diff(np.asarray(points, dtype=np.float64), axis=1)
+    return np.where(valid, np.sqrt(np.einsum("snc,snc->sn", d, d)).sum(axis=1), 0.0)
+
+
 def strand_lengths(points: np.ndarray, counts: np.ndarray) -> np.ndarray:
     """(S,) float64 arc length of each strand of ``points (P, 3)`` in CSR layout ``counts``."""
     counts = np.asarray(counts, np.int64)
