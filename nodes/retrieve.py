@@ -142,7 +142,7 @@ class Retrieve(Node):
             results = {k: r if k in pins else prefer_near_tie(r, strokes.strokes[k], projected,
                                                               prefer, ctx.params)
                        for k, r in results.items()}
-        retrieval = _retrieval(results, strokes, db, pins)
+        retrieval = retrieval_of(results, strokes.strokes, db, pins)
         matched, strands_uv = _matched(results, lambda e, s: full(e)[0][s], camera)
         ctx.progress(0.95, "overlay")
         _write_overlay(ctx, strokes, strands_uv, retrieval)
@@ -336,14 +336,16 @@ def prefer_near_tie(ranked: list, stroke: np.ndarray, projected, prefer: int, p:
     return [own, *(c for c in ranked if c.example != prefer)][:p["keep"]]
 
 
-def _retrieval(results: dict, strokes, db, pins: dict):
-    """The Retrieval of ``results`` {0-based stroke: its ranking} (a dropped stroke has none)."""
+def retrieval_of(results: dict, strokes: list, db, pins):
+    """The Retrieval of ``results`` {0-based stroke: its ranking} (a dropped stroke has none):
+    ``strokes`` the prepared strokes (m_k, 2) px, ``pins`` the pinned strokes' numbers (any
+    container of 0-based stroke numbers)."""
     from hairgraph.artifacts.retrieval import Candidate, Retrieval, StrokeMatch
 
     names = db.names
     matches = []
     for k, ranked in results.items():
-        best, m = ranked[0], len(strokes.strokes[k])
+        best, m = ranked[0], len(strokes[k])
         matches.append(StrokeMatch(
             stroke=k, example=names[best.example], example_index=best.example,
             mirrored=db.source_index(best.example)[1], strand=best.strand,

@@ -199,24 +199,16 @@ class EditSession:
 
     def retrieval(self, strokes=None, matches=None):
         """The :class:`~hairgraph.artifacts.retrieval.Retrieval` of the current strokes, as
-        Retrieve would write it."""
-        from hairgraph.artifacts.retrieval import Candidate, Retrieval, StrokeMatch
+        Retrieve writes it (its own :func:`~hairgraph_nodes.retrieve.retrieval_of`)."""
+        from hairgraph_nodes.retrieve import retrieval_of
 
         with self._lock:
             strokes = self.history.current if strokes is None else strokes
             matches = self._matches if matches is None else matches
             prepared = self._prepared(strokes)
-        db, names, out = self.matcher.db, self.matcher.names, []
-        for k, (s, m, p) in enumerate(zip(strokes, matches, prepared, strict=True)):
-            best = m.ranked[0]
-            out.append(StrokeMatch(
-                stroke=k, example=names[best.example], example_index=best.example,
-                mirrored=db.source_index(best.example)[1], strand=best.strand,
-                distance_px=round(best.distance, 4),
-                mean_distance_px=round(best.distance / len(p), 4), pinned=s.pin is not None,
-                candidates=[Candidate(names[c.example], c.example, c.strand,
-                                      round(c.distance, 4)) for c in m.ranked[1:]]))
-        return Retrieval(out)
+        pins = {k for k, s in enumerate(strokes) if s.pin is not None}
+        return retrieval_of({k: m.ranked for k, m in enumerate(matches)}, prepared,
+                            self.matcher.db, pins)
 
     # -- preview, save, cook ---------------------------------------------------------------
     def preview(self) -> dict:
