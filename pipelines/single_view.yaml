@@ -76,8 +76,9 @@ nodes:
     type: Cut
     inputs: {hair: grow, camera: pose.camera, mask: mask.mask, database: database}
   # tether 0.3: the strands follow the map's local orientations but do not drift off the
-  # silhouette (demo: IoU with the mask 0.815 as after Cut, orientation error 28.6° -> 26.4°;
-  # without it 0.768 and 22.1°, 9,000 more px of the mask left uncovered).
+  # silhouette (demo, when 0.3 was chosen: IoU with the mask 0.815 as after Cut, orientation
+  # error 28.6° -> 26.4°; without it 0.768 and 22.1°, 9,000 more px of the mask left
+  # uncovered; the demo now gives 32.0° -> 27.2°).
   deform:
     type: Deform2D
     inputs: {hair: cut, map: orient.map, camera: pose.camera, database: database}
