@@ -583,6 +583,7 @@ def test_nearest_choice_is_the_argmin_of_the_summed_distances():
     from hairgraph.hair.nearest import StrokeBounds, nearest_choice
 
     sdb = SynthDB(41, invalid_fraction=0.1)
+    sdb.coarse_valid[4] = False  # an example without a strand: inf everywhere, never chosen
     proj = sdb.project(CAMERAS[1], full=False)
     rng = np.random.default_rng(5)
     strokes = [_random_stroke(rng, proj, m=int(rng.integers(8, 40))) for _ in range(7)]
@@ -599,6 +600,7 @@ def test_nearest_choice_is_the_argmin_of_the_summed_distances():
         assert choice == int(np.argmin(_brute_totals(sdb, proj, [strokes[i] for i in sub])))
     for stroke, b in zip(strokes, bounds, strict=True):
         best = _brute_coarse(sdb, proj, stroke)[0]
+        assert np.isinf(best[4]) and not b.exact[4]
         assert np.all(b.lower <= best)
         assert np.array_equal(b.lower[b.exact], best[b.exact])
     # The bounds ruled some examples out without their distance.

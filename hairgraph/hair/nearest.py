@@ -96,8 +96,11 @@ def nearest_choice(bounds: list[StrokeBounds]) -> int:
         for k in np.argsort([-np.sum(~b.exact & state.open) for b in bounds], kind="stable"):
             b = bounds[k]
             slack = _SLACK * max(abs(state.incumbent), 1.0)
-            # What this stroke may add for an open example to still reach the incumbent.
-            b.tighten(state.open, state.incumbent - (state.lower - b.lower) + slack)
+            # What this stroke may add for an open example to still reach the incumbent (an
+            # example with no strand has inf bounds and is never open).
+            with np.errstate(invalid="ignore"):
+                room = state.incumbent - (state.lower - b.lower) + slack
+            b.tighten(state.open, np.where(state.open, room, -np.inf))
             state = _State(bounds)
             if not state.open.any():
                 break
