@@ -748,10 +748,11 @@ class _Bests:
             return kth
         return min(kth, float(np.minimum(self.d, self.limit).max()))
 
-    def caps(self, keep: int) -> np.ndarray:
+    def caps(self, keep: int, thr: float | None = None) -> np.ndarray:
         """(G,) the D a group's strand must not exceed to matter: the smaller of the group's
-        best, the keep-th best and the group's limit."""
-        caps = np.minimum(self.d, self.threshold(keep))
+        best, the keep-th best and the group's limit (``thr``: :meth:`threshold`, when the
+        caller has it)."""
+        caps = np.minimum(self.d, self.threshold(keep) if thr is None else thr)
         return caps if self.limit is None else np.minimum(caps, self.limit)
 
 
@@ -953,7 +954,7 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
     if grid and sset.grid is not None:
         _pilot(st, sset, thr, bests, done)
         thr = bests.threshold(keep)
-        found = _grid_candidates(st, sset, thr, bests.caps(keep), done)
+        found = _grid_candidates(st, sset, thr, bests.caps(keep, thr), done)
         if found is not None:
             order, lb, reach = found
             _best_first(st, sset, keep, order, lb, bests, done)
@@ -978,7 +979,7 @@ def _best_first(st: _Stroke, sset: _Set, keep: int, order: np.ndarray, lb: np.nd
     while pos < len(order) and lb[pos] <= thr:
         end = min(pos + CHUNK, int(np.searchsorted(lb, thr, side="right")))
         sel = order[pos:end]
-        own = bests.caps(keep)[sel // sset.block]
+        own = bests.caps(keep, thr)[sel // sset.block]
         useful = lb[pos:end] <= own
         sel, own = sel[useful], own[useful]
         if len(sel):
