@@ -369,6 +369,61 @@ def test_sample_bound_never_exceeds_distances(seed, m, n, offset, spread, rad):
     np.testing.assert_allclose(lb[np.searchsorted(touched, both)], d[both], rtol=1e-5)
 
 
+@settings(max_examples=60, deadline=None)
+@given(seed=hst.integers(0, 2**32 - 1), m=hst.integers(1, 60), n=hst.integers(1, 40),
+       spread=hst.floats(0.01, 300), rad=hst.floats(0.0, 400))
+def test_grouped_sample_bound_equals_point_by_point(seed, m, n, spread, rad):
+    """The sample bound over stroke points four at a time gives the same touched strands and
+    sums, bit for bit, as point by point."""
+    from hairgraph.hair import retrieval as rt
+    from hairgraph.hair.retrieval_kernels import (
+        GROUP,
+        sample_bound_group_sums,
+        sample_bound_sums,
+    )
+
+    rng = np.random.default_rng(seed)
+    u = np.cumsum(spread * 0.1 * rng.normal(size=(m, 2)), axis=0).astype(np.float32)
+    s = np.cumsum(spread * 0.3 * rng.normal(size=(60, n, 2)), axis=1).astype(np.float32)
+    s += rng.uniform(-spread, spread, (60, 1, 2)).astype(np.float32)
+    ok = rng.random(60) >= 0.1
+    grid = rt._Grid.build(s, ok)
+    rad32 = np.float32(rad)
+    r = float(rad32) * (1 + 1e-4) + 1e-3
+    runs = [x.astype(np.int64) for x in grid.runs(u.astype(np.float64), r)]
+    groups = [x.astype(np.int64) for x in grid.group_runs(u.astype(np.float64), r, GROUP)]
+    t1, lb1 = sample_bound_sums(grid.x, grid.y, grid.strand, *runs, u, rad32, 60)
+    t2, lb2 = sample_bound_group_sums(grid.x, grid.y, grid.strand, *groups, u, rad32, 60)
+    np.testing.assert_array_equal(t1, t2)
+    np.testing.assert_array_equal(lb1, lb2)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=hst.integers(0, 2**32 - 1), m=hst.integers(1, 40), n=hst.integers(1, 40),
+       spread=hst.floats(0.01, 300), stop=hst.floats(0.0, 2.0))
+def test_eq1_kernel_equals_the_general_kernel(seed, m, n, spread, stop):
+    """Eq. 1's blocked kernel gives the general kernel's distances bit for bit, and stops the
+    same strands (inf) at the same thresholds."""
+    from hairgraph.hair import retrieval as rt
+    from hairgraph.hair.retrieval_kernels import strand_distances, strand_distances_eq1
+
+    rng = np.random.default_rng(seed)
+    u = (spread * rng.normal(size=(m, 2))).astype(np.float32)
+    s = np.cumsum(spread * 0.3 * rng.normal(size=(40, n, 2)), axis=1).astype(np.float32)
+    sel = rng.permutation(40)[:30].astype(np.int64)
+    st = rt._as_stroke(u, False, 0.0, 0.0)
+    d = stroke_distance(u, s)[sel]
+    thr = np.where(rng.random(30) < 0.2, np.inf, stop * d)
+    first = len(rt._lb_points(m))
+    want = strand_distances(u, s, sel, st.order, first, np.zeros(30), thr,
+                            np.zeros((0, 2), np.float32), np.zeros((0, 1, 2), np.float32),
+                            np.float32(0.0))
+    got = strand_distances_eq1(u, s, sel, st.order, first, thr)
+    np.testing.assert_array_equal(got, want)
+    assert np.all(got[np.isfinite(got)] == d[np.isfinite(got)])
+    assert np.all(np.isfinite(got[d <= thr]))  # a strand within its threshold is finished
+
+
 @pytest.mark.parametrize("seed", [4, 5])
 def test_sample_and_box_bounds_give_the_brute_force_result(seed):
     sdb = SynthDB(20 + seed, invalid_fraction=0.1)

@@ -29,7 +29,8 @@ Search (§3.4), exact on the data searched:
 3. the best ``refine`` examples are searched again over all their full-resolution strands
    (projected once per example and memoised in the :class:`ProjectedDatabase`) with the same
    bounds, one example at a time (:func:`refine_examples` seeds each with the coarse pass's
-   best strand of the example instead of a pinned coarse pass: same result).
+   best strand of the example instead of a pinned coarse pass: same result; a given seed is
+   evaluated first, and the root seeds then stop at its D).
 
 Dropping strands in the coarse copy has no bound (neighbouring roots carry near-identical
 strands, §3.4 step 5); dropping samples does: :func:`subsample_bound` gives the exact h_S with
@@ -59,6 +60,20 @@ reading one float per strand: ranking with 4 refined examples, median 54 / 40 ms
 226 ms (a 138-point stroke 12 px from any strand); NearestExample's keep = all examples,
 median 446 / 160 ms, max 1,588 / 808 ms. Results identical (examples, strands, D).
 
+Measured again (the same benchmark's strokes of 72-138 points, the code before and after
+interleaved in one process, fastest of 5 runs each, a shared 2-core machine at load ~2):
+before / after the Eq. 1 kernel taking 4 stroke points per pass over a strand's samples,
+the branch-free sample-bound kernel (4 stroke points at a time on a full-resolution
+example's grid, whose per-strand bests then stay in cache), its work arrays kept between
+calls, and the refinement evaluating its given seed before the 200 root seeds (which then
+stop at its D), warm ranking: 138 pts 208 / 123 ms, 132 pts 152 / 99 ms, 97 pts 105 / 66
+ms, 110 pts 67 / 55 ms, 94 pts 58 / 49 ms, 87 pts 50 / 39 ms, 72 pts 61 / 45 ms; results
+identical. What is left over 50 ms is the coarse pass of strokes far from every strand (keep
+= 5 examples, the 5th at D/m ~ 19 px, so R ~ 24 px): 6-8M (point, sample) pairs on the coarse
+grid at ~8 ns a pair, the per-strand bests read at random over 410,000 strands; renumbering
+the strands root-major, splitting them into cache-sized parts or taking the points 4 at a
+time there gave no gain.
+
 Measured (benchmarks/retrieve.py, 128 x 2,500 x 26 coarse, a shared 2-core machine, noisy):
 1.6 s per photo; per stroke 35 ms median for the coarse pass (130 ms with the box bound
 alone) and 48 ms median with the refinement of 4 examples of 10,000 x 100 once their
@@ -74,6 +89,7 @@ float rounding can never make a bound exceed the distance it bounds.
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -84,10 +100,13 @@ import numpy as np
 
 from hairgraph.errors import DataError
 from hairgraph.hair.retrieval_kernels import (
+    GROUP,
     bucket_samples,
-    sample_bound_sums,
+    sample_bound_group_sums,
+    sample_bound_sums_into,
     strand_boxes,
     strand_distances,
+    strand_distances_eq1,
 )
 
 #: §3.3 direction-aware variant: weight of the tangent term (times rho px).
@@ -131,7 +150,17 @@ _PILOT_BUDGET = 500_000
 
 #: Pairs above which the sample bound runs on two threads.
 _SPLIT_PAIRS = 200_000
+#: The sample bound takes the stroke points GROUP (4) at a time when R is at least this many
+#: times their median spacing (their discs then overlap enough for a group to visit fewer
+#: samples than its points one by one).
+_GROUP_SPACING = 1.0
+#: ... and when the set has at most this many strands (the group's bests, 16 bytes a strand,
+#: then stay in cache; over the coarse copy's 410,000 strands the grouped pass is slower).
+_GROUP_STRANDS = 65_536
 _POOL = ThreadPoolExecutor(max_workers=2, thread_name_prefix="retrieval")
+#: Free work arrays of the sample bound by strand count (:func:`_take_work`), and their lock.
+_WORK: dict[int, list] = {}
+_WORK_LOCK = threading.Lock()
 
 #: Project full-resolution examples with a sample grid (sample bound in the refinement).
 _FULL_GRID = True
@@ -212,10 +241,6 @@ def _root_term(st: _Stroke, g: np.ndarray) -> np.ndarray:
     return st.lambda_r * np.sqrt(np.sum(r * r, axis=1, dtype=np.float32)).astype(np.float64)
 
 
-#: Stroke and strand tangents of Eq. 1 (the kernel takes the §3.3 variant when they exist).
-_NO_TANGENTS = np.zeros((0, 2), dtype=np.float32), np.zeros((0, 1, 2), dtype=np.float32)
-
-
 def _evaluate(st: _Stroke, uv: np.ndarray, sel: np.ndarray, thr=np.inf) -> np.ndarray:
     """Exact distances of the strands ``uv[sel]`` (uv (N, n, 2) float32 px): (C,) float64 px.
 
@@ -225,11 +250,10 @@ def _evaluate(st: _Stroke, uv: np.ndarray, sel: np.ndarray, thr=np.inf) -> np.nd
     order whatever ``thr``."""
     sel = np.asarray(sel, dtype=np.int64)
     thr = np.ascontiguousarray(np.broadcast_to(np.asarray(thr, np.float64), sel.shape))
-    if st.direction:
-        g = uv[sel]
-        base, tg, tu = _root_term(st, g), directed_tangents(g), st.tangent
-    else:
-        base, (tu, tg) = np.zeros(len(sel)), _NO_TANGENTS
+    if not st.direction:
+        return strand_distances_eq1(st.uv, uv, sel, st.order, len(_lb_points(st.m)), thr)
+    g = uv[sel]
+    base, tg, tu = _root_term(st, g), directed_tangents(g), st.tangent
     return strand_distances(st.uv, uv, sel, st.order, len(_lb_points(st.m)), base, thr,
                             tu, tg, np.float32(st.w_orient))
 
@@ -436,6 +460,27 @@ class _Grid:
         start (J,) and length (J,) per run, the point of each run (J,), sorted by point. Each
         row's run spans the cells under the disc's chord over the row's band (edge cells reach
         to infinity)."""
+        rows, c0, c1, pt = self._chords(u, r)
+        a = self.start[rows * self.cols + c0]
+        return a, self.start[rows * self.cols + c1 + 1] - a, pt
+
+    def group_runs(self, u: np.ndarray, r: float, size: int):
+        """:meth:`runs` for the points taken ``size`` at a time (points ``size g ..`` form
+        group g): per group and row one run spanning its points' chords (covering every
+        sample each of its discs covers): start (J,), length (J,), group (J,), by group."""
+        rows, c0, c1, pt = self._chords(u, r)
+        key = (pt // size) * self.rows + rows
+        o = np.argsort(key, kind="stable")
+        key = key[o]
+        first = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+        lo, hi = np.minimum.reduceat(c0[o], first), np.maximum.reduceat(c1[o], first)
+        rows = rows[o][first]
+        a = self.start[rows * self.cols + lo]
+        return a, self.start[rows * self.cols + hi + 1] - a, pt[o][first] // size
+
+    def _chords(self, u: np.ndarray, r: float):
+        """Per point and grid row its disc spans: the row, the first and last cell column
+        under the disc's chord over the row's band, and the point (by point)."""
         r0, r1 = self._index(u[:, 1] - r, self.y0, self.rows), self._index(u[:, 1] + r,
                                                                              self.y0, self.rows)
         nr = r1 - r0 + 1
@@ -448,8 +493,7 @@ class _Grid:
         half = np.sqrt(np.maximum(r * r - gap * gap, 0.0))
         c0 = self._index(u[pt, 0] - half, self.x0, self.cols)
         c1 = self._index(u[pt, 0] + half, self.x0, self.cols)
-        a = self.start[rows * self.cols + c0]
-        return a, self.start[rows * self.cols + c1 + 1] - a, pt
+        return rows, c0, c1, pt
 
 
 @dataclass(eq=False)
@@ -830,23 +874,62 @@ def _sample_bound(st: _Stroke, grid: _Grid, count: int, rad: float, pts=None,
     if total > budget:
         return None
     u = np.ascontiguousarray(st.uv[pts], dtype=np.float32)
+    half, grouped = len(pts) // 2, count <= _GROUP_STRANDS and len(u) >= 2 * GROUP and (
+        rad >= _GROUP_SPACING * float(np.median(np.linalg.norm(np.diff(u, axis=0), axis=1))))
+    if grouped:  # discs overlap: points GROUP at a time (the same sums, fewer samples visited)
+        half = (len(u) // GROUP + 1) // 2
+        a, length, pt = grid.group_runs(u.astype(np.float64), float(rad32) * (1 + 1e-4) + 1e-3,
+                                        GROUP)
     a, length, pt = a.astype(np.int64), length.astype(np.int64), pt.astype(np.int64)
+    taken = []
 
     def part(lo: int, hi: int):
-        return sample_bound_sums(grid.x, grid.y, grid.strand, a[lo:hi], length[lo:hi],
-                                 pt[lo:hi], u, rad32, count)
+        args = grid.x, grid.y, grid.strand, a[lo:hi], length[lo:hi], pt[lo:hi], u, rad32
+        if grouped:
+            return sample_bound_group_sums(*args, count)
+        work = _take_work(count)
+        taken.append(work)
+        return sample_bound_sums_into(*args, *work)
 
-    if total < _SPLIT_PAIRS:
-        touched, lb = part(0, len(a))
-    else:  # two halves of the stroke points on two threads (the kernel releases the GIL)
-        mid = int(np.searchsorted(pt, len(pts) // 2))
-        (t1, lb), (t2, lb2) = _POOL.map(part, (0, mid), (mid, len(a)))
-        touched = t1 | t2
-        lb += lb2
-    idx = np.flatnonzero(touched)
-    lb = lb[idx]
+    try:
+        if total < _SPLIT_PAIRS:
+            touched, lb = part(0, len(a))
+        else:  # two halves of the stroke points on two threads (the kernel releases the GIL)
+            mid = int(np.searchsorted(pt, half))
+            (touched, lb), (t2, lb2) = _POOL.map(part, (0, mid), (mid, len(a)))
+            touched |= t2
+            lb += lb2
+        idx = np.flatnonzero(touched)
+        lb = lb[idx]
+    finally:
+        for work in taken:
+            _give_work(count, work)
     lb += len(pts) * float(rad32)
     return idx, lb
+
+
+def _take_work(count: int) -> tuple:
+    """Work arrays of :func:`sample_bound_sums_into` for ``count`` strands: a free set kept
+    from an earlier call, or new ones (memory taken fresh is paid page by page, which on the
+    coarse copy costs more than the pass itself)."""
+    with _WORK_LOCK:
+        free = _WORK.get(count)
+        if free:
+            return free.pop()
+    return (np.empty(count, np.float32), np.empty(count, np.bool_), np.empty(count),
+            np.empty(count + 1, np.int32))
+
+
+def _give_work(count: int, work: tuple) -> None:
+    """Keep ``work`` (:func:`_take_work`) for the next call: two sets (the two threads) for
+    each of the last four strand counts."""
+    with _WORK_LOCK:
+        free = _WORK.pop(count, [])
+        if len(free) < 2:
+            free.append(work)
+        _WORK[count] = free
+        while len(_WORK) > 4:
+            _WORK.pop(next(iter(_WORK)))
 
 
 def _grid_candidates(st: _Stroke, sset: _Set, thr: float, caps: np.ndarray,
@@ -946,8 +1029,17 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
     if keep == 0:
         return bests
     seeds = _seeds(st, sset, extra)
-    bests.update(seeds, _evaluate(st, sset.uv, seeds), sset.block)
     done = np.zeros(len(sset.valid), dtype=bool)
+    first = np.intersect1d(seeds, np.asarray(extra, dtype=np.int64))
+    if len(first):  # the given seeds first: the others are then evaluated against their caps
+        bests.update(first, _evaluate(st, sset.uv, first), sset.block)
+        done[first] = True
+        seeds = seeds[~done[seeds]]
+        if len(seeds):
+            caps = bests.caps(keep)[seeds // sset.block]
+            bests.update(seeds, _evaluate(st, sset.uv, seeds, caps), sset.block)
+    else:
+        bests.update(seeds, _evaluate(st, sset.uv, seeds), sset.block)
     done[seeds] = True
     thr = bests.threshold(keep)
     groups_left = None  # groups the sample bound does not cover (None: all)

@@ -6,7 +6,9 @@ Both are loops numpy can only run with large temporaries: the distances as (stra
 tables per stroke point, the bound as a scatter-minimum (``np.minimum.at``) over a dense
 (points x strands) table. Compiled, the distance loop stops a strand as soon as its partial
 sum passes the threshold, and the bound keeps one float32 row per point, reset only where it
-was written. Arithmetic matches the numpy formulation: float32 terms, float64 sums.
+was written. Arithmetic matches the numpy formulation: float32 terms, float64 sums. The
+faster variants (:func:`strand_distances_eq1`, :func:`sample_bound_group_sums`) give the same
+values bit for bit as the plain ones (tests/test_retrieval.py checks it).
 """
 
 from __future__ import annotations
@@ -14,11 +16,24 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["bucket_samples", "sample_bound_sums", "strand_boxes", "strand_distances"]
+__all__ = ["GROUP", "bucket_samples", "sample_bound_group_sums", "sample_bound_sums",
+           "sample_bound_sums_into", "strand_boxes", "strand_distances", "strand_distances_eq1"]
 
 
 @njit(cache=True, nogil=True)
 def sample_bound_sums(gx, gy, gs, start, length, point, u, rad, count):  # pragma: no cover
+    """:func:`sample_bound_sums_into` into new arrays: (touched, lb) of ``count`` strands."""
+    best = np.empty(count, dtype=np.float32)
+    touched = np.empty(count, dtype=np.bool_)
+    lb = np.empty(count)
+    written = np.empty(count + 1, dtype=np.int32)
+    return sample_bound_sums_into(gx, gy, gs, start, length, point, u, rad, best, touched, lb,
+                                  written)
+
+
+@njit(cache=True, nogil=True)
+def sample_bound_sums_into(gx, gy, gs, start, length, point, u, rad, best, touched, lb,
+                           written):  # pragma: no cover
     """Per strand, ``sum_i min(d_i, R)`` over the stroke points, where d_i is the distance
     from point i to the strand's nearest sample among the runs of point i.
 
@@ -27,7 +42,11 @@ def sample_bound_sums(gx, gy, gs, start, length, point, u, rad, count):  # pragm
     gx, gy : (K,) float32 px, the sorted samples of the grid.  gs : (K,) int32 their strand.
     start, length : (J,) int64 runs of samples (grid indices), sorted by ``point``.
     point : (J,) int64, the stroke point of each run, in [0, P).
-    u : (P, 2) float32 px, the stroke points.  rad : float32 R (px).  count : strands.
+    u : (P, 2) float32 px, the stroke points.  rad : float32 R (px).
+    best : (count,) float32, touched : (count,) bool, lb : (count,) float64 and written
+        (count + 1,) int32: work and result arrays of the ``count`` strands, overwritten (the
+        caller may keep them for the next call: memory the kernel had to take fresh each time
+        costs more than the pass itself on the coarse copy's 410,000 strands).
 
     Returns
     -------
@@ -37,13 +56,13 @@ def sample_bound_sums(gx, gy, gs, start, length, point, u, rad, count):  # pragm
         of the strand adds ``d_i - R`` (the others add min(d_i, R) - R = 0).
 
     One float32 per strand (its best d^2 for the current point, R^2 when it has none) is all
-    the per-pair work reads: a pair farther than R touches no per-strand memory.
+    the per-pair work reads and writes, without a branch (a pair farther than R leaves it as
+    it was).
     """
     rad2 = rad * rad
-    best = np.full(count, rad2, dtype=np.float32)
-    touched = np.zeros(count, dtype=np.bool_)
-    lb = np.zeros(count)
-    written = np.empty(count, dtype=np.int32)
+    best[:] = rad2
+    touched[:] = False
+    lb[:] = 0.0
     j = 0
     while j < len(start):
         p = point[j]
@@ -54,20 +73,104 @@ def sample_bound_sums(gx, gy, gs, start, length, point, u, rad, count):  # pragm
                 dx = gx[k] - ux
                 dy = gy[k] - uy
                 d2 = dx * dx + dy * dy
-                if d2 < rad2:
-                    s = gs[k]
-                    b = best[s]
-                    if d2 < b:
-                        if b == rad2:  # first sample within R of this point
-                            written[n_written] = s
-                            n_written += 1
-                        best[s] = d2
+                s = gs[k]
+                b = best[s]
+                # Branch-free: the strand is listed (the slot kept) when this is its first
+                # sample within R of the point (best is R^2 until then, and d2 < b <= R^2).
+                written[n_written] = s
+                n_written += (d2 < b) & (b == rad2)
+                best[s] = min(b, d2)
             j += 1
         for w in range(n_written):
             s = written[w]
             lb[s] += np.sqrt(np.float64(best[s])) - rad
             touched[s] = True
             best[s] = rad2
+    return touched, lb
+
+
+#: Stroke points per group of :func:`sample_bound_group_sums`.
+GROUP = 4
+
+
+@njit(cache=True, nogil=True)
+def sample_bound_group_sums(gx, gy, gs, start, length, group, u, rad, count):  # pragma: no cover
+    """:func:`sample_bound_sums` (the same ``touched`` and ``lb``, bit for bit) with the
+    stroke points taken GROUP = 4 at a time: the runs of a group cover the discs of its
+    points (``group[j]`` = g for points ``GROUP g ..``), and each sample visited updates the
+    four points' bests of its strand, which sit side by side (one cache line). Consecutive
+    stroke points' discs overlap when R is larger than their spacing, so a group visits far
+    fewer samples than its points one by one.
+
+    Parameters
+    ----------
+    start, length : (J,) int64 runs of samples, sorted by ``group``; each group's runs
+        contain every sample within R of each of its points (more is harmless).
+    group : (J,) int64, the point group of each run.
+    Others as in :func:`sample_bound_sums`.
+    """
+    n_pts = u.shape[0]
+    rad2 = rad * rad
+    far = np.float32(1e18)  # padding points: d^2 ~ 1e36 > R^2, never within R
+    best = np.full(count * GROUP, rad2, dtype=np.float32)
+    touched = np.zeros(count, dtype=np.bool_)
+    lb = np.zeros(count)
+    written = np.empty(count + 1, dtype=np.int32)
+    j = 0
+    while j < len(start):
+        g = group[j]
+        p0 = g * GROUP
+        size = min(GROUP, n_pts - p0)
+        ux0 = u[p0, 0]
+        uy0 = u[p0, 1]
+        ux1 = u[p0 + 1, 0] if size > 1 else far
+        uy1 = u[p0 + 1, 1] if size > 1 else far
+        ux2 = u[p0 + 2, 0] if size > 2 else far
+        uy2 = u[p0 + 2, 1] if size > 2 else far
+        ux3 = u[p0 + 3, 0] if size > 3 else far
+        uy3 = u[p0 + 3, 1] if size > 3 else far
+        n_written = 0
+        while j < len(start) and group[j] == g:
+            for k in range(start[j], start[j] + length[j]):
+                x = gx[k]
+                y = gy[k]
+                s = gs[k]
+                o = s * GROUP
+                dx = x - ux0
+                dy = y - uy0
+                d0 = dx * dx + dy * dy
+                dx = x - ux1
+                dy = y - uy1
+                d1 = dx * dx + dy * dy
+                dx = x - ux2
+                dy = y - uy2
+                d2 = dx * dx + dy * dy
+                dx = x - ux3
+                dy = y - uy3
+                d3 = dx * dx + dy * dy
+                b0 = best[o]
+                b1 = best[o + 1]
+                b2 = best[o + 2]
+                b3 = best[o + 3]
+                # Listed once: the first sample within R of any of the points (all four
+                # bests are R^2 until then).
+                written[n_written] = s
+                n_written += (((b0 == rad2) & (b1 == rad2)) & ((b2 == rad2) & (b3 == rad2))) & (
+                    ((d0 < b0) | (d1 < b1)) | ((d2 < b2) | (d3 < b3)))
+                best[o] = min(b0, d0)
+                best[o + 1] = min(b1, d1)
+                best[o + 2] = min(b2, d2)
+                best[o + 3] = min(b3, d3)
+            j += 1
+        for w in range(n_written):  # point by point, as sample_bound_sums adds them
+            s = written[w]
+            o = s * GROUP
+            for q in range(GROUP):
+                b = best[o + q]
+                if b < rad2:
+                    lb[s] += np.sqrt(np.float64(b)) - rad
+                best[o + q] = rad2
+            touched[s] = True
     return touched, lb
 
 
@@ -129,6 +232,70 @@ def strand_distances(u, uv, sel, order, n_first, base, thr, tu, tg, w):  # pragm
             total = base[c]
             for i in range(m):
                 total += terms[i]
+            out[c] = total
+    return out
+
+
+#: Stroke points per block of :func:`strand_distances_eq1`.
+_BLOCK = 4
+
+
+@njit(cache=True, nogil=True)
+def _block_terms(uv, s, ux, uy, q0, acc, terms):  # pragma: no cover
+    """terms[q0 + b] = min_j ||(ux, uy)[q0 + b] - uv[s, j]|| (float32) for the _BLOCK stroke
+    points from q0 on, in one pass over the strand's samples."""
+    acc[:] = np.float32(np.inf)
+    for j in range(uv.shape[1]):
+        x = uv[s, j, 0]
+        y = uv[s, j, 1]
+        for b in range(_BLOCK):
+            dx = x - ux[q0 + b]
+            dy = y - uy[q0 + b]
+            acc[b] = min(acc[b], dx * dx + dy * dy)
+    for b in range(_BLOCK):
+        terms[q0 + b] = np.sqrt(acc[b])
+
+
+@njit(cache=True, nogil=True)
+def strand_distances_eq1(u, uv, sel, order, n_first, thr):  # pragma: no cover
+    """Eq. 1 of one stroke against the strands ``uv[sel]``: :func:`strand_distances` without
+    tangents or base, the same values bit for bit (the same float32 terms, summed in float64
+    in the same order; a strand stops at the same stroke point), faster: each pass over a
+    strand's samples serves a block of 4 stroke points (in ``order``), so a sample is read
+    once per block and the four minima are independent. Parameters as in
+    :func:`strand_distances`."""
+    m = u.shape[0]
+    blocks = (m + _BLOCK - 1) // _BLOCK
+    ux = np.zeros(blocks * _BLOCK, dtype=np.float32)  # stroke points in evaluation order
+    uy = np.zeros(blocks * _BLOCK, dtype=np.float32)
+    pos = np.empty(m, dtype=np.int64)  # position of stroke point i in that order
+    for q in range(m):
+        ux[q] = u[order[q], 0]
+        uy[q] = u[order[q], 1]
+        pos[order[q]] = q
+    out = np.empty(len(sel))
+    terms = np.empty(blocks * _BLOCK, dtype=np.float32)
+    acc = np.empty(_BLOCK, dtype=np.float32)
+    for c in range(len(sel)):
+        s = sel[c]
+        partial = 0.0
+        stopped = False
+        for blk in range(blocks):
+            q0 = blk * _BLOCK
+            _block_terms(uv, s, ux, uy, q0, acc, terms)
+            for q in range(q0, min(q0 + _BLOCK, m)):
+                if q >= n_first and partial * (1.0 - 1e-5) > thr[c]:
+                    stopped = True
+                    break
+                partial += terms[q]
+            if stopped:
+                break
+        if stopped:
+            out[c] = np.inf
+        else:
+            total = 0.0
+            for i in range(m):
+                total += terms[pos[i]]
             out[c] = total
     return out
 
