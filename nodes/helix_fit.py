@@ -15,14 +15,16 @@ class HelixFit(Node):
     cluster's centre strand is a real member. The centre strand's projection through the
     camera is cut into pieces, each fitted by a helix (dictionary start with both
     handednesses, least-squares refinement, G1 joints; §8), which gives it a depth per sample;
-    the fitted strand S_f is aligned to the centre strand S_c by non-rigid ICP (§9.3), keeping
+    with `course: structure` (default) each curly piece keeps only its curl (its depth
+    relative to the chord between its ends, the ends at the centre strand's depth). The
+    fitted strand S_f is aligned to the centre strand S_c by non-rigid ICP (§9.3), keeping
     its curls. The guides layer holds these aligned strands (purpose guide,
     `hairgraph:clusterId`, `hairgraph:centreStrand`): an artist may override it in a DCC, and
     Skin carries whatever the guides say to their clusters. The helix parameters of every
     piece go to the `helices` JSON.
     """
 
-    version = 2
+    version = 3
     inputs = [
         Input("hair", "Strands", "the strands (one sample count for every strand, e.g. "
               "Deform2D's output)"),
@@ -44,6 +46,12 @@ class HelixFit(Node):
         Param("icp_iterations", "int", default=40, minimum=1, maximum=1000,
               doc="iterations of the non-rigid ICP aligning a fit to its centre strand "
                   "(the paper: 40)"),
+        Param("course", "enum", default="structure", choices=("structure", "helices"),
+              doc="where a fitted guide runs in depth: `structure` keeps each curly "
+                  "piece's depth relative to the chord between its ends and puts the ends at "
+                  "the centre strand's depth (the curls from the photo, the course from the "
+                  "3D structure); `helices` keeps the helices' own course (their axes' tilt "
+                  "out of the image, hardly observable on a stretched piece)"),
         Param("keep_projection", "bool", default=True,
               doc="each guide sample keeps its centre strand sample's pixel and takes only "
                   "its depth from the aligned fit (the photo fixes the projection; off: the "
@@ -57,7 +65,7 @@ class HelixFit(Node):
         import numpy as np
 
         from hairgraph.hair.clusters import cluster_strands
-        from hairgraph.hair.helix_fit import fit_helices
+        from hairgraph.hair.helix_fit import fit_helices, on_prior_course
         from hairgraph.strands import Strands
         from hairgraph_nodes._strands import fixed_points
 
@@ -74,6 +82,8 @@ class HelixFit(Node):
         rest = x[clusters.centre]
         ctx.progress(0.3, f"fitting helices to {clusters.count} centre strands")
         fit = fit_helices(rest, camera)
+        if p["course"] == "structure":
+            fit = on_prior_course(fit, rest, camera)
         ctx.progress(0.7, "aligning the fits to the centre strands (non-rigid ICP)")
         guides = _aligned(fit, rest, p["icp_iterations"])
         if p["keep_projection"]:

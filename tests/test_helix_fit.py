@@ -29,6 +29,7 @@ from hairgraph.hair.helix_fit import (
     build_dictionary,
     fit_helices,
     fit_orthographic,
+    on_prior_course,
     reprojection_error,
 )
 from hairgraph.hair.resample import resample_fixed
@@ -360,6 +361,55 @@ def test_fit_helices_reprojects_within_a_pixel_and_keeps_the_root(which):
     assert np.abs(seg / seg.mean(axis=1, keepdims=True) - 1).max() < 0.02  # resampled
     assert np.all(np.isin(fit.pieces.strand, [0, 1]))
     np.testing.assert_allclose(np.linalg.norm(fit.pieces.axis, axis=1), 1.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_on_prior_course_keeps_the_curls_and_takes_the_priors_course(which):
+    # Coils whose axes leave the image plane by 30-45 deg: their depth drifts by 60-100 mm
+    # along the strand. The prior knows only the projection, at one depth.
+    camera = _cameras()[which]
+    radii = np.array([5.0, 7.0])
+    strands_cam = np.array([_helix(5.0, 20.0, 1, 60.0, 160.0, spin=0.4),
+                            _helix(7.0, 28.0, -1, 45.0, 160.0, spin=2.0)])
+    uv, z = camera.project(_in_frame_h(camera, strands_cam))
+    prior = camera.unproject(uv, np.mean(z, axis=1, keepdims=True) + 0 * z)
+    fit = fit_helices(prior, camera, uv=uv)
+    _, flat = camera.project(prior)
+    assert np.all(np.ptp(fit.depth - flat, axis=1) > 40.0)  # the helices' own course
+    on = on_prior_course(fit, prior, camera, uv=uv)
+    off = on.depth - flat
+    # The course is the prior's: what is left of the depth is the curls, within a diameter.
+    assert np.all(np.abs(off).max(axis=1) <= 2.0 * radii + 0.5)
+    assert np.all(np.ptp(off, axis=1) >= radii)  # ... and the curls are still there
+    # The ends of every curly piece are at the prior's depth (linear between samples).
+    pc = fit.pieces
+    frac = np.concatenate([np.zeros((2, 1)), np.cumsum(np.linalg.norm(
+        np.diff(uv, axis=1), axis=2), axis=1)], axis=1)
+    frac /= frac[:, -1:]
+    for p in np.flatnonzero(~pc.fallback):
+        for f in pc.span[p]:
+            assert abs(np.interp(f, frac[pc.strand[p]], off[pc.strand[p]])) < 0.5
+    # The projection and the roots are kept; the strands come back uniform in arc length.
+    np.testing.assert_allclose(on.points[:, 0], prior[:, 0], atol=1e-4)
+    err = reprojection_error(on.points, camera, uv)
+    assert np.sqrt(np.mean(err**2)) < 1.0
+    seg = np.linalg.norm(np.diff(on.points, axis=1), axis=2)
+    assert np.abs(seg / seg.mean(axis=1, keepdims=True) - 1).max() < 0.02
+    np.testing.assert_array_equal(on.rms_px, fit.rms_px)
+
+
+def test_on_prior_course_leaves_fallback_strands_at_the_prior():
+    camera = _cameras()[0]
+    t = np.linspace(0.0, 150.0, 100)[:, None]
+    straight = t * np.array([0.3, 0.8, 0.52]) / np.linalg.norm([0.3, 0.8, 0.52])
+    pts = _in_frame_h(camera, np.array([straight, _helix(5.0, 20.0, 1, 80.0, 120.0)]))
+    pts[1, 10] = np.nan  # not fitted
+    fit = fit_helices(pts, camera)
+    assert fit.fitted.tolist() == [True, False] and fit.pieces.fallback.all()
+    on = on_prior_course(fit, pts, camera)
+    _, z = camera.project(pts[:1])
+    np.testing.assert_allclose(on.depth[0], z[0], atol=1e-3)
+    np.testing.assert_array_equal(on.points[1], pts[1].astype(np.float32))
 
 
 def test_invalid_strands_come_back_unchanged():

@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from hairgraph.errors import DataError
 from hairgraph.hair.helix import helix_points
@@ -25,7 +26,7 @@ GRAPH = """
       fit:
         type: HelixFit
         inputs: {{hair: hair, camera: camera}}
-        params: {{clusters: {k}, keep_projection: {keep}}}
+        params: {{clusters: {k}, keep_projection: {keep}, course: {course}}}
       skin: {{type: Skin, inputs: {{hair: fit.hair, guides: fit.guides}}}}
 """
 
@@ -44,8 +45,8 @@ def curly_groups() -> np.ndarray:
     return np.array(out, dtype=np.float32)
 
 
-def cook(folder, k: int, keep: bool = True) -> dict:
-    return cook_graph(folder, GRAPH.format(k=k, keep=str(keep).lower())).files
+def cook(folder, k: int, keep: bool = True, course: str = "structure") -> dict:
+    return cook_graph(folder, GRAPH.format(k=k, keep=str(keep).lower(), course=course)).files
 
 
 @pytest.fixture(scope="module")
@@ -96,6 +97,32 @@ def test_guides_keep_their_centre_strands_pixels_and_take_the_fits_depth(fitted,
     np.testing.assert_allclose(kept[0], uv_c, atol=1e-3)
     assert np.abs(free[0] - uv_c).max() > 0.5
     np.testing.assert_allclose(kept[1], free[1], atol=1e-3)
+
+
+def test_the_guides_course_is_the_centre_strands_unless_asked_for_the_helices(fitted,
+                                                                             tmp_path):
+    # The wisps' coils (radius 8-14 mm) tilted toward the camera by 45 deg and given to
+    # HelixFit at one depth each (the coils' projection on a flat course, as Deform2D leaves
+    # a structure strand it bent in the image). `structure` keeps the centre strands' course
+    # and adds the curls, within a curl's diameter of it; `helices` keeps the helices' own
+    # course (hairgraph.hair.helix_fit.on_prior_course is tested on known helices).
+    from hairgraph.artifacts.camera import ARTIFACT as CAMERA
+
+    _, files = fitted
+    camera = CAMERA.read(files["camera"]["camera"], [])
+    toward = Rotation.from_rotvec([np.radians(45.0), 0.0, 0.0]).as_matrix()
+    coils = camera.from_camera(camera.to_camera(curly_groups().astype(np.float64)) @ toward.T)
+    uv, z = camera.project(coils)
+    flat = camera.unproject(uv, np.mean(z, axis=1, keepdims=True) + 0 * z)
+    write_strands(Strands.from_fixed(flat.astype(np.float32)), tmp_path / "hair.usda")
+    depth = {}
+    for course in ("structure", "helices"):
+        guides = read_strands(cook(tmp_path, GROUPS, course=course)["fit"]["guides"])
+        _, z_g = camera.project(guides.fixed_points().astype(np.float64))
+        _, z_c = camera.project(flat[guides.primvars["centreStrand"]])
+        depth[course] = z_g - z_c
+    assert np.all(np.abs(depth["structure"]).max(axis=1) <= 2.0 * 14.0), depth
+    assert np.abs(depth["structure"] - depth["helices"]).max() > 0.5
 
 
 def test_the_helix_pieces_are_reported_per_guide(fitted):

@@ -29,9 +29,9 @@ the additions marked [default]:
    grid steps) to where their helices meet best [default]. A joint Levenberg-Marquardt then
    trades the 2D fit against G1 and C0 at the joints (block-tridiagonal normal equations,
    one 9-parameter block per piece) with a weak depth prior.
-4. **Fallback** (§8.4d, §8.5). Pieces that are not curly (under half a turn, or steeper than
-   80 deg), fitted worse than 2 px, or seen within 15 deg of their axis take the prior's
-   depth: theirs is not observable.
+4. **Fallback** (§8.4d, §8.5). Pieces that are not curly (under half a turn, steeper than
+   80 deg, or wider than 20 mm in radius [default]), fitted worse than 2 px, or seen within
+   15 deg of their axis take the prior's depth: theirs is not observable.
 5. **Output** (§8.4e): S_f = (q, z) -- every input sample keeps its line of sight and gets
    the depth of the helices (the running sum of their depth steps, C0 by construction),
    translated so the root is the strand's root and resampled to the input's sample count.
@@ -52,6 +52,12 @@ each sample back-projected at the prior's depth (ALGORITHMS §8.3; for weak pers
 through its middle (the optical axis for weak perspective), and its 2D residual is the
 distance from the model point to the sample's own line of sight at the model's depth, which
 is exact for a pinhole; pieces seen over more than 3 deg are split. Thresholds are in px.
+
+**Course** [default]. :func:`on_prior_course` keeps only the curls of the fit: each curly
+piece's depth relative to the chord between its ends, with the ends at the prior's depth
+(HelixFit's ``course: structure``). The axis of a stretched helix leaves the image plane at
+an angle the projection hardly shows, and the ICP cannot bend back a course no longer than a
+few of the curl's own periods.
 
 Every stage is batched over all pieces of all strands; the per-piece model and
 Levenberg-Marquardt loops are compiled (:mod:`hairgraph.hair.helix_kernels`) and run on two
@@ -80,6 +86,7 @@ __all__ = [
     "build_dictionary",
     "fit_helices",
     "fit_orthographic",
+    "on_prior_course",
     "reprojection_error",
 ]
 
@@ -110,10 +117,14 @@ class HelixFitParams:
         prior's depth (its projection is nearly a circle), degrees.
     prior_sigma_mm, prior_weight : the depth prior ``lambda_z * mean((z - z_prior)^2) /
         sigma_z^2`` per piece that picks the mirror images (Viterbi), mm and dimensionless.
-    curl_turns, curl_pitch_deg : a piece is curly if it spans at least ``curl_turns`` turns
-        with a pitch angle up to ``curl_pitch_deg`` (a straight line may "turn" about
-        itself); the depth of other pieces is hardly observable (a straight or planar piece
-        can tilt freely), so it is the prior's.
+    curl_turns, curl_pitch_deg, curl_radius_mm : a piece is curly if it spans at least
+        ``curl_turns`` turns with a pitch angle up to ``curl_pitch_deg`` (a straight line may
+        "turn" about itself) and a radius up to ``curl_radius_mm``; the depth of other pieces
+        is the prior's. A straight or planar piece can tilt freely, so its depth is hardly
+        observable. A bend wider than any curl (a bun's coil, a swept fringe, a flick; curls
+        are 2-12 mm, growing by up to half toward the tip, HAIRSTYLES.md) is the hair's
+        course, which the structure already carries in 3D: a helix through its projection is
+        one guess among many, and one that is 50 mm off in depth turns its whole cluster.
     joint_prior_weight : lambda_z of the prior for curly pieces in the joint fit, against 2D
         residuals in px: small, so that it does not bend observable depth toward the prior.
     g1_weight : weight of the tangent jump at a joint in the joint fit (per unit of
@@ -137,6 +148,7 @@ class HelixFitParams:
     prior_weight: float = 1.0
     curl_turns: float = 0.5
     curl_pitch_deg: float = 80.0
+    curl_radius_mm: float = 20.0
     joint_prior_weight: float = 0.01
     g1_weight: float = 30.0
     c0_weight: float = 10.0
@@ -300,11 +312,15 @@ def _frames(x: np.ndarray, data: _PieceData) -> np.ndarray:
     return _rotation(x[:, 3:6]) @ data.base
 
 
-def _curly(x: np.ndarray, params: HelixFitParams) -> np.ndarray:
+def _curly(x: np.ndarray, ell: np.ndarray, params: HelixFitParams) -> np.ndarray:
     """(B,) bool: pieces spanning ``curl_turns`` turns or more at a pitch angle up to
-    ``curl_pitch_deg``."""
-    steep = np.abs(x[:, 7]) > np.tan(np.radians(params.curl_pitch_deg)) * np.abs(x[:, 6])
-    return (_turns(x) >= params.curl_turns) & ~steep
+    ``curl_pitch_deg`` and of radius up to ``curl_radius_mm`` (``ell`` (B,): the pieces' 2D
+    lengths, mm, the unit of ``x``'s curvature and torsion)."""
+    k, t = np.abs(x[:, 6]), np.abs(x[:, 7])
+    steep = t > np.tan(np.radians(params.curl_pitch_deg)) * k
+    # r = kappa / (kappa^2 + tau^2) with kappa = k / ell, tau = t / ell
+    wide = k * ell > params.curl_radius_mm * (k * k + t * t)
+    return (_turns(x) >= params.curl_turns) & ~steep & ~wide
 
 
 def _rms(r2d: np.ndarray) -> np.ndarray:
@@ -969,7 +985,7 @@ def _state_terms(chain: _Chain, cand: _Candidates, params: HelixFitParams):
                                            np.inf)
             ts[:, 2 * c + k] = data.common(tm.t_start * [1.0, 1.0, sign])
             te[:, 2 * c + k] = data.common(tm.t_end * [1.0, 1.0, sign])
-            curly[:, 2 * c + k] = _curly(cand.x[c], params)
+            curly[:, 2 * c + k] = _curly(cand.x[c], chain.data.ell, params)
     return unary, ts, te, curly
 
 
@@ -1473,7 +1489,7 @@ def _fit_chains(curves: _Curves, ok: np.ndarray, params: HelixFitParams):
         return chain, np.zeros(0), np.zeros(0, dtype=bool)
     cand = _alternatives(chain, rms, params)
     _apply_states(chain, cand, _choose_states(chain, cand, params))
-    chain.curly = _curly(chain.x, params)
+    chain.curly = _curly(chain.x, chain.data.ell, params)
     _refine_boundaries(chain, curves, params)
     _chain_depths(chain)
     _refine_chains(chain, params)
@@ -1631,6 +1647,59 @@ def fit_helices(
                          idx[pieces.strand], minlength=s_count))]).astype(np.int64))
     return HelixFit(points=out.astype(np.float32), depth=z_cam.astype(np.float32), rms_px=rms,
                     fitted=fitted, pieces=pieces)
+
+
+def on_prior_course(fit: HelixFit, points: np.ndarray, camera,
+                    uv: np.ndarray | None = None) -> HelixFit:
+    """The fit with its curls laid on the prior's course: every curly piece keeps the depth of
+    its helix *relative to the chord between its ends*, and its ends take the prior's depth.
+
+    A helix's depth is its curl (bounded by its diameter, observable from the projection's
+    loops) plus the drift of its axis out of the image plane, which the projection shows only
+    as a slight foreshortening of the loops: over a long, stretched piece an error of a few
+    degrees there puts the strand tens of millimetres off in depth, and its whole cluster
+    with it (ALGORITHMS §8.5). The prior (the structure, grown from 3D examples) knows that
+    course better; the fit knows the curls. Fallback pieces already follow the prior.
+    Measured on the fidelity benchmark's bun seen at 60 deg (300 guides, after ICP): the
+    guides' largest depth change from their centre strands, p90 41 mm and 81 guides over
+    20 mm with the helices' course; 14 mm and 13 guides with this one.
+
+    Parameters
+    ----------
+    fit : :func:`fit_helices`' result for ``points``.
+    points : (S, n, 3) mm, frame H: the strands S_c that were fitted (the prior).
+    camera, uv : as given to :func:`fit_helices`.
+
+    Returns
+    -------
+    HelixFit with ``points`` (resampled uniformly in arc length, root kept) and ``depth``
+    replaced; pieces and misfits as they were.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    s_count, n = pts.shape[:2]
+    uv_p, prior = camera.project(pts)
+    uv = uv_p if uv is None else np.asarray(uv, dtype=np.float64)
+    delta = np.where(fit.fitted[:, None], fit.depth - prior, 0.0)
+    frac = _arc_fractions(np.nan_to_num(uv))
+    pieces = fit.pieces
+    keep = np.zeros((s_count, n))
+    curly = np.flatnonzero(~pieces.fallback & fit.fitted[pieces.strand])
+    if curly.size:
+        s, (f0, f1) = pieces.strand[curly], pieces.span[curly].T
+        d0 = _along(frac, delta[..., None], s, f0)[:, 0]
+        d1 = _along(frac, delta[..., None], s, f1)[:, 0]
+        rows = np.broadcast_to(np.arange(s_count)[:, None], frac.shape)
+        # pieces come root first per strand, so (strand, start) is sorted
+        j = np.searchsorted(2.0 * s + f0, 2.0 * rows + frac, side="right") - 1
+        jc = np.maximum(j, 0)
+        inside = (j >= 0) & (s[jc] == rows) & (frac <= f1[jc])
+        w = (frac - f0[jc]) / np.maximum(f1[jc] - f0[jc], 1e-12)
+        keep = np.where(inside, delta - (d0[jc] + (d1[jc] - d0[jc]) * w), 0.0)
+    shaped = np.where(fit.fitted[:, None, None], camera.unproject(uv, prior + keep), pts)
+    shaped[:, 0] = pts[:, 0]
+    out = np.where(fit.fitted[:, None, None], resample_fixed(shaped, n), pts)
+    return replace(fit, points=out.astype(np.float32),
+                   depth=np.where(fit.fitted[:, None], prior + keep, prior).astype(np.float32))
 
 
 def reprojection_error(points: np.ndarray, camera, uv: np.ndarray) -> np.ndarray:
