@@ -24,11 +24,11 @@ name: kill_toy
 nodes:
   styles:
     type: GenerateExamples
-    params: {styles: "bob_chin,long_wavy_side_part", roots: 100, samples: 20, workers: 1}
+    params: {styles: "bob_chin,long_wavy_side_part", roots: 3000, samples: 20, workers: 1}
   database:
     type: BuildDatabase
     inputs: {examples: styles.examples}
-    params: {roots: 100, samples: 20, grid: 8.0, preview_factor: 2, mirror: false,
+    params: {roots: 3000, samples: 20, grid: 8.0, preview_factor: 2, mirror: false,
              contact_sheet: false, workers: 1}
 """
 
@@ -54,9 +54,11 @@ def test_a_task_killed_mid_cook_reruns_to_the_same_layers(tmp_path):
 
     proc = subprocess.Popen(task(graph, cache), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
+    # The second style's piece lands about 0.2 s after the first (3,000 roots; at 100 roots
+    # it was 20 ms, under the poll's own period, and the kill sometimes came after both).
     deadline = time.monotonic() + 120
     while style_pieces(cache) == 0 and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.02)
+        time.sleep(0.002)
     proc.send_signal(signal.SIGKILL)  # one style stored, the other one growing
     output = proc.communicate()[0]
     assert proc.returncode == -signal.SIGKILL, output
