@@ -30,7 +30,7 @@ import numpy as np
 
 from .atomic import atomic_write_text
 from .errors import DataError
-from .examples import ExampleSet, _link_or_copy, safe_name
+from .examples import ExampleSet, ExampleSetError, _link_or_copy, safe_name
 
 MANIFEST = "database.json"
 FORMAT = 1
@@ -292,8 +292,18 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
     for i, entry in enumerate(examples.entries):
         from .cache import digest_file
 
-        regrow = params.regrow == "always" or (
-            params.regrow == "auto" and not entry["on_standard_roots"])
+        # An example grown from another standard (other root count, seed or head) is not
+        # on these roots: its rootIndex means nothing here. Sets written before "standard"
+        # was recorded only hold this database's own standard.
+        on_roots = entry["on_standard_roots"] and entry.get("standard",
+                                                            standard.name) == standard.name
+        if params.regrow == "never" and not on_roots:
+            raise ExampleSetError(
+                f"example {entry['name']!r} was not grown from this database's standard roots "
+                f"({params.root_count:,} roots, seed {params.root_seed}), so regrow: never "
+                "cannot keep its strands; use regrow: auto, or the roots it was grown from",
+                field="params.regrow")
+        regrow = params.regrow == "always" or (params.regrow == "auto" and not on_roots)
         parts = {"piece": "example", "example": digest_file(examples.path(i)), "id": i,
                  "spacing": params.grid_mm, "roots": [params.root_count, params.root_seed],
                  "samples": params.samples, "regrow": regrow,

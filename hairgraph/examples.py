@@ -102,8 +102,10 @@ class ExampleSetWriter:
         self.entries: list[dict] = []
 
     def add(self, name: str, strands: Strands | Path, source: dict,
-            on_standard_roots: bool) -> None:
-        """Add one example: ``strands`` in frame H mm, or an already written layer to link."""
+            on_standard_roots: bool, standard: str | None = None) -> None:
+        """Add one example: ``strands`` in frame H mm, or an already written layer to link.
+        ``on_standard_roots``: grown from a standard root set, ``standard`` (the name of its
+        :func:`~hairgraph.standard.standard_geometry` folder) which one."""
         if name in {e["name"] for e in self.entries}:
             raise ExampleSetError(f"two examples are named {name!r}")
         filename = f"{safe_name(name)}.usdc"
@@ -123,6 +125,7 @@ class ExampleSetWriter:
         self.entries.append({
             "name": name, "file": filename, "source": source,
             "on_standard_roots": bool(on_standard_roots),
+            **({"standard": standard} if standard is not None else {}),
             "strands": strands.num_strands, "points": strands.num_points,
             "bounds": [b.tolist() for b in point_bounds(pts)] if len(pts)
             else [[0.0] * 3, [0.0] * 3],
@@ -184,7 +187,7 @@ def generate_examples(ctx, folder: Path, names: list[str], root_count: int = 100
     for name, piece in zip(names, folders, strict=True):
         meta = json.loads((piece / "style.json").read_text())
         writer.add(name, piece / "strands.usdc", source={"style": name, **meta},
-                   on_standard_roots=True)
+                   on_standard_roots=True, standard=standard.name)
     return writer.close()
 
 

@@ -9,7 +9,7 @@ from hairgraph_nodes._head import head_param
 class GenerateExamples(Node):
     """Grow procedural hairstyles from the catalogue on the standard head (`hairgraph styles`)."""
 
-    version = 1
+    version = 2
     resources = Resources(memory_mb=2048)
     outputs = [Output("examples", "Examples", "one strand layer per style, on the standard "
                       "roots")]

@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 from hairgraph.database import Database, build_database
+from hairgraph.errors import DataError
 from hairgraph.hair.field import mirror_field
 from hairgraph.hair.resample import resample_fixed
 
+from helpers import cook_graph
 from synthetic import drooping_database
 
 ROOTS = 1500
@@ -113,3 +115,33 @@ def test_excluded_examples_and_their_mirrors_are_left_out(built):
             build_database(examples, tmp / "database4",
                            dataclasses.replace(params, exclude=bad), ctx)
         assert err.value.field == "params.exclude"
+
+
+OTHER_ROOTS = """
+hairgraph: 1
+nodes:
+  styles:
+    type: GenerateExamples
+    params: {{styles: bob_chin, roots: 300, samples: 20, workers: 1}}
+  database:
+    type: BuildDatabase
+    inputs: {{examples: styles.examples}}
+    params: {{roots: 100, samples: 20, grid: 8.0, preview_factor: 2, mirror: false,
+             contact_sheet: false, workers: 1, regrow: {regrow}}}
+"""
+
+
+def test_examples_grown_from_other_roots_are_regrown_or_refused(tmp_path):
+    # The styles were grown from 300 standard roots, the database has 100: their rootIndex
+    # means nothing there (it was an IndexError), so `auto` regrows them from its own roots
+    # and `never` says why it cannot keep them.
+    found = cook_graph(tmp_path / "auto", OTHER_ROOTS.format(regrow="auto"))
+    db = Database(found.files["database"]["database"])
+    x, valid = db.strands(0)
+    assert x.shape[0] == 100 and valid.mean() > 0.5
+    stats = json.loads(next((found.cache_dir / "memo").glob("*/*/stats.json")).read_text())
+    assert stats["regrown"] is True
+    with pytest.raises(DataError, match="was not grown from this database's standard roots") \
+            as err:
+        cook_graph(tmp_path / "never", OTHER_ROOTS.format(regrow="never"))
+    assert (err.value.node, err.value.field) == ("database", "params.regrow")
