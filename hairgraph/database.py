@@ -293,8 +293,8 @@ def build_database(examples: ExampleSet, out: Path, params: BuildParams, ctx) ->
         from .cache import digest_file
 
         # An example grown from another standard (other root count, seed or head) is not
-        # on these roots: its rootIndex means nothing here. Sets written before "standard"
-        # was recorded only hold this database's own standard.
+        # on these roots: its rootIndex means nothing here. A set without "standard" (written
+        # by GenerateExamples before version 2) is taken to be on these roots, as before.
         on_roots = entry["on_standard_roots"] and entry.get("standard",
                                                             standard.name) == standard.name
         if params.regrow == "never" and not on_roots:

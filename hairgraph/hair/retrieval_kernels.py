@@ -93,6 +93,14 @@ def sample_bound_sums_into(gx, gy, gs, start, length, point, u, rad, best, touch
 GROUP = 4
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _dist2(x, y, ux, uy):  # pragma: no cover
+    """Squared distance (float32 in, float32 out) of sample (x, y) to point (ux, uy)."""
+    dx = x - ux
+    dy = y - uy
+    return dx * dx + dy * dy
+
+
 @njit(cache=True, nogil=True)
 def sample_bound_group_sums(gx, gy, gs, start, length, group, u, rad, count):  # pragma: no cover
     """:func:`sample_bound_sums` (the same ``touched`` and ``lb``, bit for bit) with the
@@ -136,18 +144,11 @@ def sample_bound_group_sums(gx, gy, gs, start, length, group, u, rad, count):  #
                 y = gy[k]
                 s = gs[k]
                 o = s * GROUP
-                dx = x - ux0
-                dy = y - uy0
-                d0 = dx * dx + dy * dy
-                dx = x - ux1
-                dy = y - uy1
-                d1 = dx * dx + dy * dy
-                dx = x - ux2
-                dy = y - uy2
-                d2 = dx * dx + dy * dy
-                dx = x - ux3
-                dy = y - uy3
-                d3 = dx * dx + dy * dy
+                # four scalars, not a loop: numba keeps them in registers
+                d0 = _dist2(x, y, ux0, uy0)
+                d1 = _dist2(x, y, ux1, uy1)
+                d2 = _dist2(x, y, ux2, uy2)
+                d3 = _dist2(x, y, ux3, uy3)
                 b0 = best[o]
                 b1 = best[o + 1]
                 b2 = best[o + 2]
