@@ -27,9 +27,16 @@ class Grow(Node):
     blended, so without this limit a short cut's strands follow the field on along the
     shell, past the example's tips (on the fidelity benchmark's held-out crew cut, 29 mm
     strands against the example's 19.5 mm, and a 3D occupancy IoU of 0.73 instead of 0.82).
+
+    Own strands (``own_strands: examples``, with labels): where every sample of the label's
+    example's strand at a root lies in voxels labelled with that example (or off the sites,
+    which it leaves only next to the scalp), the field along it is the example's own, and the
+    strand is the example's, its exact integral curve, instead of a regrowth through the
+    diffused field (:func:`hairgraph.hair.own_strands.runs_in_own_label`). Strands that cross
+    into another example's label are grown as before.
     """
 
-    version = 3
+    version = 4
     resources = Resources(memory_mb=2048)
     inputs = [
         Input("field", "Field3D", "the orientation field and hair volume to grow through "
@@ -51,22 +58,29 @@ class Grow(Node):
                   "longest strand where it has none there (ALGORITHMS §1.5 L_max), and never "
                   "over max_length_mm; fixed: max_length_mm for every strand (also what "
                   "examples means without labels)"),
+        Param("own_strands", "enum", default="examples", choices=("examples", "regrow"),
+              doc="examples: with labels, a strand whose example's own strand at its root runs "
+                  "through that example's labels all the way is that strand; regrow: every "
+                  "strand grown through the field (the paper's H_c)"),
         Param("preview", "bool", default=False,
               doc=f"grow every {PREVIEW_STRIDE}th standard root only (about 2,000 strands of "
                   "10,000), for the interactive mode"),
     ]
 
     def compute(self, ctx: Context) -> dict:
+        import functools
         import time
 
         import numpy as np
 
         from hairgraph.hair.grow import grow_strands
+        from hairgraph.hair.resample import fixed_strand_lengths
         from hairgraph.strands import Strands
 
         t0 = time.time()
         p = ctx.params
         db = ctx.inputs["database"]
+        strands_of = functools.lru_cache(maxsize=None)(db.strands)  # lengths and own strands
         roots = db.roots()
         index = np.arange(len(roots.positions))
         if p["preview"]:
@@ -76,9 +90,11 @@ class Grow(Node):
         labels = ctx.inputs.get("labels")
         primvars = _strand_labels(labels, roots.positions[index])
         limit = p["max_length_mm"]
-        if p["length_limit"] == "examples" and labels is not None:
+        if labels is not None and "examples" in (p["length_limit"], p["own_strands"]):
             _check_examples(labels, db)
-            limit = example_length_limits(db.strand_lengths, primvars["exampleId"], index,
+        if p["length_limit"] == "examples" and labels is not None:
+            limit = example_length_limits(lambda e: fixed_strand_lengths(*strands_of(e)),
+                                          primvars["exampleId"], index,
                                           p["max_length_mm"])
         ctx.progress(0.1, f"growing {index.size:,} strands")
         grown = grow_strands(ctx.inputs["field"], roots.positions[index], roots.normals[index],
@@ -88,12 +104,56 @@ class Grow(Node):
 
             raise NodeFailure(f"no strand grew from the {index.size:,} roots: the field's hair "
                               "volume does not reach the scalp", field="inputs.field")
+        kept = 0
+        if p["own_strands"] == "examples" and labels is not None:
+            ctx.progress(0.85, "keeping the examples' own strands")
+            table = np.array([t.example_index for t in labels.table], np.int64)
+            kept = keep_own_strands(grown, labels.volume, labels.grid, table, strands_of,
+                                    primvars["exampleId"], index)
         ctx.progress(0.9, "writing")
         primvars["rootIndex"] = index.astype(np.int32)
         hair = Strands.from_fixed(grown.points, grown.valid, primvars=primvars,
                                   metadata={"grow": {"preview": bool(p["preview"])}})
-        _write_report(ctx, grown, index.size, labels is not None, time.time() - t0)
+        _write_report(ctx, grown, index.size, labels is not None, kept, time.time() - t0)
         return {"hair": hair}
+
+
+def keep_own_strands(grown, volume, grid, label_example, strands_of, example, index) -> int:
+    """Replace, in ``grown`` (in place), each strand whose example's own strand at its root
+    runs in that example's labels all the way by that strand (resampled to grown's samples);
+    return how many were replaced (``own_strands: examples``; also the editor's preview).
+
+    Parameters
+    ----------
+    grown : :class:`~hairgraph.hair.grow.GrownStrands` (R', samples).
+    volume, grid : the label volume (label index, -1 off the sites) and its grid.
+    label_example : (K,) int, the example of each label.
+    strands_of : ``e -> (X (R, n, 3) mm, valid (R,))``, example e on the standard roots
+        (:meth:`hairgraph.database.Database.strands`).
+    example : (R',) int, each strand's example (-1: none).  index : (R',) its standard root.
+    """
+    import numpy as np
+
+    from hairgraph.hair.own_strands import runs_in_own_label
+    from hairgraph.hair.resample import fixed_strand_lengths, resample_fixed
+
+    samples = grown.points.shape[1]
+    kept = 0
+    for e in np.unique(example[example >= 0]):
+        rows = np.flatnonzero(example == e)
+        x, valid = strands_of(int(e))
+        x, valid = x[index[rows]], valid[index[rows]]
+        own = runs_in_own_label(x, valid, np.full(rows.size, e), volume, grid, label_example)
+        if not own.any():
+            continue
+        pts = x[own] if x.shape[1] == samples else resample_fixed(x[own], samples)
+        target = rows[own]
+        grown.points[target] = pts
+        grown.valid[target] = True
+        grown.length_mm[target] = fixed_strand_lengths(pts, np.ones(len(pts), bool))
+        grown.stop_reason[target] = 0
+        kept += int(own.sum())
+    return kept
 
 
 def _check_examples(labels, db) -> None:
@@ -191,7 +251,8 @@ def nearest_sites(is_site, voxel, margin: int = 8):
     return out
 
 
-def _write_report(ctx: Context, grown, attempted: int, labelled: bool, seconds: float) -> None:
+def _write_report(ctx: Context, grown, attempted: int, labelled: bool, own: int,
+                  seconds: float) -> None:
     import json
 
     import numpy as np
@@ -208,6 +269,7 @@ def _write_report(ctx: Context, grown, attempted: int, labelled: bool, seconds: 
         "max_length_mm": float(lengths.max()) if lengths.size else 0.0,
         "stop_reasons": {k: int(np.sum(grown.stop_reason == v)) for k, v in reasons.items()},
         "labelled": labelled,
+        "own_strands_kept": int(own),
         "seconds": round(seconds, 3),
     }
     ctx.extra_file("report.json").write_text(json.dumps(report, indent=1) + "\n")

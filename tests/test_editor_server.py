@@ -337,3 +337,31 @@ def test_the_preferred_examples_ranking_is_memoised(world, monkeypatch):
     assert first == again and first.ranked[0].example == other
     assert calls == [other]  # ranked against the preferred example once
     assert first.ranked[0] == real(stroke, m.projected, other, m.params)[0]
+
+
+def test_the_preview_keeps_the_examples_own_strands_as_grow_does(editor):
+    """Grow's own_strands (examples, the default) in the preview: a preview strand whose
+    example's own strand runs in that example's labels all the way is that strand."""
+    from hairgraph.hair.resample import resample_fixed
+
+    _, session, _ = editor
+    builder = session.preview_builder
+    retrieval = session.retrieval(session.history.current, list(session._matches))
+    assert builder.own_strands == "examples"
+    kept = builder.build(retrieval)
+    builder.own_strands = "regrow"
+    try:
+        grown = builder.build(retrieval)
+    finally:
+        builder.own_strands = "examples"
+    np.testing.assert_array_equal(kept.example, grown.example)
+    same = np.zeros(len(kept.valid), bool)
+    for e in np.unique(kept.example[kept.example >= 0]):
+        x, valid = builder.db.strands(int(e))
+        rows = np.flatnonzero(kept.example == e)
+        own = resample_fixed(x[builder.index[rows]], kept.points.shape[1])
+        same[rows] = valid[builder.index[rows]] & np.all(
+            np.abs(kept.points[rows] - own) < 1e-4, axis=(1, 2))
+    assert same.sum() > 0.1 * len(same)  # many strands are their example's own
+    assert not np.array_equal(kept.points[same], grown.points[same])  # regrowth differs
+    np.testing.assert_array_equal(kept.points[~same], grown.points[~same])

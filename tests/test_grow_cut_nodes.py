@@ -96,7 +96,7 @@ nodes:
   grow_labelled:  # the labels' example 3 is not in the database: no example lengths
     type: Grow
     inputs: {{field: field, database: database, labels: labels}}
-    params: {{samples: {SAMPLES}, length_limit: fixed}}
+    params: {{samples: {SAMPLES}, length_limit: fixed, own_strands: regrow}}
   camera: {{type: ManualCamera, params: {{width: {SIZE}, height: {SIZE}}}}}
   mask: {{type: GcUpperMask, inputs: {{camera: camera}}, params: {{y: {EDGE_Y}}}}}
   cut:
@@ -244,9 +244,9 @@ def test_labelled_strands_grow_no_longer_than_their_examples(run):
                     table=[Label("a", 0, 10, 0)])
     inputs = {"field": field, "database": run.db, "labels": labels}
     limited, _ = compute(run, grow, inputs, like="grow_labelled", samples=SAMPLES,
-                         length_limit="examples")
+                         length_limit="examples", own_strands="regrow")
     fixed, _ = compute(run, grow, inputs, like="grow_labelled", samples=SAMPLES,
-                       length_limit="fixed")
+                       length_limit="fixed", own_strands="regrow")
     own = run.db.strand_lengths(0)
     root = limited["hair"].primvars["rootIndex"]
     assert (limited["hair"].primvars["exampleId"] == 0).all() and (own[root] > 0).all()
@@ -255,6 +255,73 @@ def test_labelled_strands_grow_no_longer_than_their_examples(run):
     x, valid = fixed["hair"].to_fixed(ROOTS)
     free = arc_lengths(x)[:, -1]
     assert np.mean(free[valid] > 1.05 * own[valid] + 1.0) > 0.2  # the limit bites
+
+
+def test_strands_in_their_own_examples_labels_are_that_examples_strands(run):
+    """own_strands examples (the default): where the label volume holds the example along the
+    example's whole strand, the strand is the example's own; where the strand crosses into
+    another example's label (here: example 3's, for x > 0), it is regrown through the field."""
+    from hairgraph.artifacts.labels import Label, Labels
+    from hairgraph.hair.own_strands import runs_in_own_label
+
+    grow, _ = node_types(run)
+    f = artifact_type("Field3D").read(run.files["field"]["field"], [])
+    x_mm = f.grid.axis_coords(0)[:, None, None]
+    volume = np.broadcast_to(np.where(x_mm < 0, 0, 1), f.grid.shape).astype(np.int16).copy()
+    table = [Label("a", 0, 10, 0), Label("b", 0, 10, 0)]
+    labels = Labels(grid=f.grid, volume=volume, table=table)
+    inputs = {"field": f, "database": run.db, "labels": labels}
+    kept, rep = compute(run, grow, inputs, like="grow_labelled", samples=SAMPLES)
+    grown, rep0 = compute(run, grow, inputs, like="grow_labelled", samples=SAMPLES,
+                          own_strands="regrow")
+    # Both labels are example 0: every strand is its own.
+    x0, valid0 = run.db.strands(0)
+    assert rep["own_strands_kept"] == valid0.sum() and rep0["own_strands_kept"] == 0
+    x, valid = kept["hair"].to_fixed(ROOTS)
+    np.testing.assert_array_equal(valid, valid0)
+    np.testing.assert_allclose(x[valid], x0[valid], atol=1e-4)
+    xg, valid_g = grown["hair"].to_fixed(ROOTS)
+    assert np.abs(xg[valid & valid_g] - x0[valid & valid_g]).max() > 0.05  # regrowth differs
+    # Label b taken to be another example (3, as its table says; the database has only
+    # example 0, so the strands are checked directly): the strands crossing x = 0 are not own.
+    own = runs_in_own_label(x0, valid0, np.zeros(ROOTS, int), volume, f.grid, np.array([0, 3]))
+    column = np.rint(f.grid.world_to_index(x0)[..., 0]).astype(int)
+    in_b = (f.grid.axis_coords(0)[column] >= 0).any(axis=1)  # a sample in label b's voxels
+    assert 0.2 < in_b[valid0].mean() < 0.8
+    np.testing.assert_array_equal(own[valid0], ~in_b[valid0])
+
+
+def test_runs_in_own_label_known_answer():
+    from hairgraph.hair.grid import Grid
+    from hairgraph.hair.own_strands import runs_in_own_label
+
+    grid = Grid(origin=np.zeros(3), spacing=2.0, dims=(10, 4, 4))
+    volume = np.full(grid.shape, -1, np.int16)
+    volume[:4] = 0  # x < 7 mm: label 0 (example 5)
+    volume[4:8] = 1  # 7 <= x < 15 mm: label 1 (example 7)
+    line = np.linspace(0.0, 1.0, 5)[:, None] * [1.0, 0.0, 0.0]
+    strands = np.stack([
+        [0.0, 2.0, 2.0] + 6.0 * line,   # inside label 0 all the way
+        [0.0, 2.0, 2.0] + 12.0 * line,  # crosses into label 1
+        [8.0, 2.0, 2.0] + 6.0 * line,   # inside label 1, but its example is 5
+        [8.0, 2.0, 2.0] + 14.0 * line,  # leaves the grid (x >= 19 mm)
+        [0.0, 2.0, -4.0] + 6.0 * line,  # off the grid
+        [0.0, 2.0, 2.0] + 6.0 * line,   # invalid
+        [0.0, 2.0, 2.0] + 6.0 * line,   # no example
+    ])
+    example = np.array([5, 5, 5, 7, 5, 5, -1])
+    valid = np.array([True] * 5 + [False, True])
+    out = runs_in_own_label(strands, valid, example, volume, grid, np.array([5, 7]))
+    np.testing.assert_array_equal(out, [True, False, False, False, False, False, False])
+    example[2] = 7
+    assert runs_in_own_label(strands, valid, example, volume, grid, np.array([5, 7]))[2]
+    # Off the sites decides nothing (a root's voxel inside the head); none on the sites: no.
+    volume[0] = -1
+    example[2] = 5
+    out = runs_in_own_label(strands, valid, example, volume, grid, np.array([5, 7]))
+    assert out[0]
+    volume[:4] = -1
+    assert not runs_in_own_label(strands, valid, example, volume, grid, np.array([5, 7]))[0]
 
 
 def test_labels_naming_an_example_the_database_lacks_are_a_node_failure(run):

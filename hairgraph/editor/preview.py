@@ -94,6 +94,7 @@ class PreviewBuilder:
         g = {**{d.name: d.default for d in Grow.params}, **grow_params}
         self.samples, self.max_length = int(g["samples"]), float(g["max_length_mm"])
         self.length_limit = str(g["length_limit"])
+        self.own_strands = str(g["own_strands"])
         self._lengths: dict[int, np.ndarray] = {}
         self.step_mm = None if step_mm is None else float(step_mm)
         roots = db.roots()
@@ -125,7 +126,7 @@ class PreviewBuilder:
         from hairgraph.hair.field import OrientationField
         from hairgraph.hair.grow import grow_strands
         from hairgraph_nodes.combine import common_fields, label_strands
-        from hairgraph_nodes.grow import example_length_limits
+        from hairgraph_nodes.grow import example_length_limits, keep_own_strands
 
         t0 = time.perf_counter()
         extra = [] if fallback is None else [fallback]
@@ -139,7 +140,8 @@ class PreviewBuilder:
         occ = result.occupancy
         combined = OrientationField(grid, result.direction, occ, occ.copy(),
                                     occ.astype(np.float32))
-        example = _root_examples(result.labels, grid, self.roots, retrieval, extra)
+        table = np.array([m.example_index for m in retrieval.matches] + list(extra), np.int64)
+        example = _root_examples(result.labels, grid, self.roots, table)
         limit = self.max_length
         if self.length_limit == "examples":
             limit = example_length_limits(self.strand_lengths, example, self.index,
@@ -148,19 +150,20 @@ class PreviewBuilder:
         grown = grow_strands(combined, self.roots, self.normals, samples=self.samples,
                              step_mm=self.step_mm or PREVIEW_STEP_VOXELS * grid.spacing,
                              sdf=self.sdf.sample, max_length_mm=limit)
+        if self.own_strands == "examples":
+            keep_own_strands(grown, result.labels, grid, table, self.db.strands, example,
+                             self.index)
         return PreviewStrands(grown.points, grown.valid, example,
                               {"combine": t1 - t0, "grow": time.perf_counter() - t1})
 
 
-def _root_examples(labels: np.ndarray, grid, roots: np.ndarray, retrieval,
-                   extra=()) -> np.ndarray:
+def _root_examples(labels: np.ndarray, grid, roots: np.ndarray, table: np.ndarray) -> np.ndarray:
     """(R,) int32: the example of the label at the site nearest each root (Grow's rule);
-    ``extra`` the examples of the labels after the retrieval's (the fallback)."""
+    ``table`` (K,) the example of each label (the retrieval's, then the fallback's)."""
     from hairgraph_nodes.grow import nearest_sites
 
     if not (labels >= 0).any():
         return np.full(len(roots), -1, np.int32)
     site = nearest_sites(labels >= 0, grid.world_to_index(roots))
     label = labels[tuple(site.T)].astype(np.int64)
-    table = np.array([m.example_index for m in retrieval.matches] + list(extra), np.int32)
-    return table[label]
+    return table[label].astype(np.int32)
