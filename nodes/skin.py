@@ -19,11 +19,15 @@ class Skin(Node):
     its cluster, and only it). Bones carry twist-free frames (param `frames`); each member
     sample follows its `bones` nearest bones with weights ∝ (d + ε)⁻² (linear blend
     skinning), and each root is put back on the scalp, the correction fading out over
-    `root_fade` mm. The result keeps the hair's primvars (`hairgraph:clusterId` on every
+    `root_fade` mm. With `swing: limited` (default) a member sample strays from its guide's
+    own non-rigid motion by at most as far as the guide moved non-rigidly there
+    (:func:`hairgraph.hair.skinning.limit_swing`): rigid moves and bends of a guide carry its
+    cluster as LBS does, but members far from a curling guide no longer swing around circles
+    of their own distance. The result keeps the hair's primvars (`hairgraph:clusterId` on every
     strand) and carries the guides as `/Hair/Guides` (purpose guide).
     """
 
-    version = 2
+    version = 3
     resources = Resources(cheap=True)
     inputs = [
         Input("hair", "Strands", "the clustered strands (HelixFit's hair: one sample count, "
@@ -49,6 +53,13 @@ class Skin(Node):
                   "rotation onto its guide bone (rest), or parallel-transported along the "
                   "guide (transport, ALGORITHMS §9.4), which twists bones where a guide "
                   "wiggles and swings members far from it"),
+        Param("swing", "enum", default="limited", choices=("limited", "free"),
+              doc="limited: a member sample strays from its guide's non-rigid motion (the "
+                  "guide's displacement at the same relative arc length, after the "
+                  "cluster's rigid motion) by at most as much as the guide moved "
+                  "non-rigidly there; free: plain linear blend skinning (the paper), whose "
+                  "bone rotations swing members 10-25 mm from a curling guide around "
+                  "circles of that radius"),
     ]
 
     def compute(self, ctx: Context) -> dict:
@@ -65,7 +76,7 @@ class Skin(Node):
         ctx.progress(0.1, f"skinning {x.shape[0]:,} strands on {len(rest)} guides")
         out = skin(x, labels, rest, deformed, k=p["bones"], eps_mm=p["epsilon"],
                    window=p["window"], fade_mm=p["root_fade"], scale_length=p["scale_length"],
-                   frames=p["frames"])
+                   frames=p["frames"], swing=p["swing"])
         shown = Strands(guides.points, guides.counts, guides.widths, dict(guides.primvars),
                         purpose="guide")
         return {"hair": Strands(out.reshape(-1, 3), hair.counts, hair.widths,

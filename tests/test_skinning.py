@@ -16,6 +16,8 @@ from hairgraph.hair.skinning import (
     FRAMES,
     blend,
     bone_transforms,
+    cluster_rigid_motions,
+    limit_swing,
     offset_transfer,
     pin_roots,
     root_rotation,
@@ -346,3 +348,83 @@ def test_bad_labels_and_shapes_are_refused():
         skin(members, labels[:3], rest, rest)
     with pytest.raises(ValueError, match="same C"):
         skin(members, labels, rest, rest[:1])
+
+
+def _hanging(length=200.0):
+    """A straight strand hanging from the origin (1, 100, 3) mm."""
+    return np.stack([0 * S, -length * S, 0 * S], axis=-1)[None]
+
+
+def _curled(rest, radius=3.0, turns=10.0):
+    """The strand with a curl of ``radius`` mm about it (its x-z offset circles ``turns``
+    times), growing in from the root so the root stays put."""
+    phase = 2 * np.pi * turns * S
+    ramp = np.clip(S / 0.1, 0.0, 1.0)
+    curl = radius * ramp[:, None] * np.stack([np.cos(phase), 0 * S, np.sin(phase)], -1)
+    return rest + curl
+
+
+def test_cluster_rigid_motions_recover_a_known_motion_and_see_curls_as_none():
+    rest = _centres()
+    q = Rotation.random(2, random_state=3).as_matrix()
+    shift = np.array([[5.0, -3.0, 2.0], [0.0, 10.0, 0.0]])
+    moved = np.einsum("cij,cnj->cni", q, rest) + shift[:, None]
+    r, t = cluster_rigid_motions(rest, moved)
+    np.testing.assert_allclose(r, q, atol=1e-9)
+    np.testing.assert_allclose(t, shift, atol=1e-6)
+    r, _ = cluster_rigid_motions(_hanging(), _curled(_hanging()))
+    angle = np.degrees(Rotation.from_matrix(r[0]).magnitude())
+    assert angle < 1.0  # six turns of a 3 mm curl along 200 mm: no rigid turn
+
+
+def test_limited_swing_keeps_a_member_beside_a_curling_guide_within_twice_the_curl():
+    # A member 20 mm beside a straight centre strand whose guide gains a 3 mm curl. LBS turns
+    # the member about each curling bone and swings it around a circle of its own distance;
+    # the limited swing keeps it within |δ| of the guide's own curl displacement, so it
+    # moves at most twice the curl's 3 mm (and the cluster's rigid part, here under 0.5 mm).
+    rest = _hanging()
+    deformed = _curled(rest)
+    member = rest + [20.0, 0.0, 0.0]
+    free = skin(member, np.array([0]), rest, deformed, swing="free", fade_mm=0.0)
+    limited = skin(member, np.array([0]), rest, deformed, fade_mm=0.0)
+    assert np.linalg.norm(free - member, axis=-1).max() > 3 * 3.0
+    moved = np.linalg.norm(limited - member, axis=-1)
+    assert moved.max() <= 2 * 3.0 + 0.5
+    assert moved.max() > 3.0  # it still curls: at least as much as the guide
+
+
+def test_limited_swing_leaves_rigid_motions_and_bends_as_lbs_gives_them():
+    rest = _centres()
+    members, labels = _members(rest)
+    q = Rotation.random(2, random_state=4).as_matrix()
+    moved = np.einsum("cij,cnj->cni", q, rest) + [3.0, -4.0, 5.0]
+    free = skin(members, labels, rest, moved, swing="free")
+    np.testing.assert_allclose(skin(members, labels, rest, moved), free, atol=1e-6)
+    # A bend: the lower half of a hanging strand turned by 60° about its midpoint. Members
+    # 5 mm from it follow the bend; its displacement grows with the distance from the bend,
+    # so the limit takes at most a few millimetres near the bend and nothing further down.
+    rest = _hanging()
+    turn = Rotation.from_rotvec([0.0, 0.0, np.pi / 3]).as_matrix()
+    bent = rest.copy()
+    bent[0, 50:] = (rest[0, 50:] - rest[0, 50]) @ turn.T + rest[0, 50]
+    member = rest + [5.0, 0.0, 0.0]
+    free = skin(member, np.array([0]), rest, bent, swing="free")
+    limited = skin(member, np.array([0]), rest, bent)
+    gap = np.linalg.norm(limited - free, axis=-1)[0]
+    assert gap.max() < 5.0 and gap[70:].max() < 1e-6
+    assert np.linalg.norm(limited[0, -1] - bent[0, -1]) < 7.0  # still beside the bent tip
+
+
+def test_limit_swing_pulls_an_excess_back_onto_the_allowed_distance():
+    rest = _hanging()
+    deformed = rest + [0.0, 0.0, 2.0]  # a pure translation: δ = 0 after the rigid motion
+    member = rest + [4.0, 0.0, 0.0]
+    skinned = member + [0.0, 0.0, 2.0] + [0.0, 0.0, 3.0]  # 3 mm off the rigid motion
+    out = limit_swing(member, np.array([0]), rest, deformed, skinned)
+    np.testing.assert_allclose(out, member + [0.0, 0.0, 2.0], atol=1e-9)
+
+
+def test_an_unknown_swing_is_refused():
+    rest = _hanging()
+    with pytest.raises(ValueError, match="swing"):
+        skin(rest, np.array([0]), rest, rest, swing="loose")

@@ -10,8 +10,11 @@ from the deformed bone: ``M_k(x) = o_k^d + F_k^d F_k^cᵀ (x - o_k^c)`` (``o`` t
 by the blend ``Σ w_b (R_b x + T_b)`` over the 4 bones of its cluster nearest to it (exact
 point-to-segment distances, ``w_b ∝ (d_b + ε)⁻²``, ε = 0.5 mm), among the bones within ±0.2
 normalised arc length of the sample; samples past S_c's length by more than that use the
-last bone. Finally each member's root is put back where it was (on the scalp) and the
-correction fades out linearly over the first 20 mm of arc length.
+last bone. Where a guide curls, its bones' rotations would swing members far from it around
+circles of their own distance; :func:`limit_swing` keeps each member sample within as far
+of its guide's own non-rigid motion as the guide moved non-rigidly there (exact for rigid
+motions, which LBS carries exactly). Finally each member's root is put back where it was
+(on the scalp) and the correction fades out linearly over the first 20 mm of arc length.
 
 Deformed frames (``frames``). ``"transport"`` (ALGORITHMS §9.4) parallel-transports the
 first deformed frame along S_d as the rest frames are transported along S_c; each chain is
@@ -61,6 +64,8 @@ __all__ = [
     "Bones",
     "blend",
     "bone_transforms",
+    "cluster_rigid_motions",
+    "limit_swing",
     "offset_transfer",
     "pin_roots",
     "root_rotation",
@@ -73,6 +78,7 @@ EPS_MM = 0.5  # ε of the inverse-square weights [default]
 WINDOW = 0.2  # arc-length window of the bones a sample may use [default]
 FADE_MM = 20.0  # the root correction fades out over this arc length [default]
 TWIST_MIN_MM, TWIST_FULL_MM = 1.0, 2.0  # see root_rotation
+SWINGS = ("limited", "free")  # see limit_swing
 _CHUNK_SAMPLES = 1 << 17  # samples blended per numpy pass (bounds the gathered transforms)
 
 
@@ -307,10 +313,11 @@ def pin_roots(original: np.ndarray, skinned: np.ndarray, fade_mm: float = FADE_M
 def skin(members: np.ndarray, labels: np.ndarray, rest: np.ndarray, deformed: np.ndarray,
          k: int = BONES_PER_SAMPLE, eps_mm: float = EPS_MM, window: float = WINDOW,
          fade_mm: float = FADE_MM, scale_length: bool = False,
-         frames: str = "rest") -> np.ndarray:
+         frames: str = "rest", swing: str = "limited") -> np.ndarray:
     """Carry the deformation rest -> deformed of each cluster's centre strand to its members.
 
-    :func:`bone_transforms`, :func:`skinning_weights`, :func:`blend`, :func:`pin_roots`.
+    :func:`bone_transforms`, :func:`skinning_weights`, :func:`blend`, then (``swing:
+    "limited"``) :func:`limit_swing`, and :func:`pin_roots`.
 
     Parameters
     ----------
@@ -318,14 +325,87 @@ def skin(members: np.ndarray, labels: np.ndarray, rest: np.ndarray, deformed: np
     rest : (C, n, 3) float, mm, the centre strands S_c.  deformed : (C, n', 3) float, mm, S_d.
     k, eps_mm, window : see :func:`skinning_weights`.  fade_mm : see :func:`pin_roots`.
     scale_length, frames : see :func:`bone_transforms`.
+    swing : ``"limited"`` (:func:`limit_swing`) or ``"free"`` (plain LBS, the paper).
 
     Returns
     -------
     (N, m, 3), mm, in the members' float dtype, roots unchanged.
     """
+    if swing not in SWINGS:
+        raise ValueError(f"skinning: swing must be one of {SWINGS}, got {swing!r}")
     bones = bone_transforms(rest, deformed, scale_length=scale_length, frames=frames)
     idx, w = skinning_weights(members, labels, bones, k=k, eps_mm=eps_mm, window=window)
-    return pin_roots(members, blend(members, labels, idx, w, bones), fade_mm)
+    out = blend(members, labels, idx, w, bones)
+    if swing == "limited":
+        out = limit_swing(members, labels, rest, deformed, out)
+    return pin_roots(members, out, fade_mm)
+
+
+def cluster_rigid_motions(rest: np.ndarray, deformed: np.ndarray):
+    """Each cluster's least-squares rigid motion of its centre strand onto its guide.
+
+    Parameters
+    ----------
+    rest, deformed : (C, n, 3) float, mm, corresponding samples.
+
+    Returns
+    -------
+    (R (C, 3, 3), T (C, 3) mm) with ``deformed_c ≈ R_c rest_c + T_c`` (Umeyama without
+    scale): exact for a rigid motion, about the identity for curls added along the strand.
+    """
+    from hairgraph.hair.align import umeyama
+
+    r = np.empty((len(rest), 3, 3))
+    t = np.empty((len(rest), 3))
+    for c, (a, b) in enumerate(zip(rest, deformed, strict=True)):
+        _, r[c], t[c] = umeyama(a, b, scale=False)
+    return r, t
+
+
+def limit_swing(members: np.ndarray, labels: np.ndarray, rest: np.ndarray,
+                deformed: np.ndarray, skinned: np.ndarray) -> np.ndarray:
+    """Limit how far LBS swings a member sample away from its guide's own motion.
+
+    A bone's rotation carries every sample near it rigidly about the bone. Where a guide
+    curls, its bones turn by tens of degrees within a curl, and a member 10-25 mm from the
+    centre strand (the clusters' median and p90) swings around a circle of that radius: on
+    the fidelity benchmark, clusters whose guide moved 4-8 mm in depth had members moved
+    50-65 mm, and Skin cost its result 1.1-1.2 points of depth order on curly styles.
+
+    The reference of each member sample is its cluster's rigid motion K
+    (:func:`cluster_rigid_motions`) plus the guide's remaining displacement
+    ``δ(t) = S_d(t) - K S_c(t)`` at the sample's normalised arc length t (the offset
+    transfer of the non-rigid part, :func:`offset_transfer`). The skinned sample is kept
+    where it lies within ``|δ(t)|`` of that reference and pulled back onto that distance
+    otherwise: a member strays from its guide's non-rigid motion by at most as much as the
+    guide moved non-rigidly there. A rigid motion (δ = 0, and LBS is exact: the skinned
+    sample *is* the reference) is carried unchanged, and so is a large bend, whose δ grows
+    with the distance from the bend; only the swing of members far from a curling guide is cut.
+
+    Parameters
+    ----------
+    members : (N, m, 3) float, mm, rest.  labels : (N,) int clusters.
+    rest : (C, n, 3), deformed : (C, n', 3) float, mm (resampled to one count when n' ≠ n).
+    skinned : (N, m, 3) float, mm, the members after :func:`blend`.
+
+    Returns
+    -------
+    (N, m, 3) in ``skinned``'s dtype.
+    """
+    rest = np.asarray(rest, np.float64)
+    deformed = np.asarray(deformed, np.float64)
+    if deformed.shape[1] != rest.shape[1]:
+        deformed = resample_fixed(deformed, rest.shape[1]).astype(np.float64)
+    r, t = cluster_rigid_motions(rest, deformed)
+    members = np.asarray(members, np.float64)
+    rt = np.swapaxes(r, -1, -2)
+    moved = members @ rt[labels] + t[labels][:, None]
+    reference = offset_transfer(moved, labels, rest @ rt + t[:, None], deformed)
+    allowed = np.linalg.norm(reference - moved, axis=-1)
+    excess = np.asarray(skinned, np.float64) - reference
+    dist = np.linalg.norm(excess, axis=-1)
+    scale = np.where(dist > allowed, allowed / np.maximum(dist, 1e-12), 1.0)
+    return (reference + scale[..., None] * excess).astype(skinned.dtype)
 
 
 def offset_transfer(members: np.ndarray, labels: np.ndarray, rest: np.ndarray,
