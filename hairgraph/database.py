@@ -197,13 +197,6 @@ class Database:
             x, valid = mirror_strands(x, valid, self.roots().mirror)
         return x, valid
 
-    def strand_lengths(self, i: int) -> np.ndarray:
-        """(R,) float64 mm: the arc length of example ``i``'s strand at each standard root (0
-        where it has none)."""
-        from .hair.resample import fixed_strand_lengths
-
-        return fixed_strand_lengths(*self.strands(i))
-
     def field(self, i: int, coarse: bool = False):
         """Example ``i``'s :class:`~hairgraph.hair.field.OrientationField` (2 mm or 8 mm)."""
         from .hair.field import OrientationField, mirror_field

@@ -173,7 +173,8 @@ def example_length_limits(lengths_of, example, index, cap_mm: float):
     Parameters
     ----------
     lengths_of : ``e -> (R,) float64 mm``, example ``e``'s strand length at every standard
-        root, 0 where it has none (:meth:`hairgraph.database.Database.strand_lengths`).
+        root, 0 where it has none (:func:`hairgraph.hair.resample.fixed_strand_lengths` of
+        :meth:`hairgraph.database.Database.strands`).
     example : (R',) int, the example of each strand's label (-1: none).
     index : (R',) int, each strand's standard root.
     cap_mm : the limit of every strand (Grow's ``max_length_mm``).

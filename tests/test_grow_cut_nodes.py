@@ -16,7 +16,7 @@ from hairgraph.errors import DataError
 from hairgraph.hair.camera import head_depth_buffer, visible_points
 from hairgraph.hair.grow import mean_closest_point_distance
 from hairgraph.hair.head import head_sdf_grid
-from hairgraph.hair.resample import arc_lengths
+from hairgraph.hair.resample import arc_lengths, fixed_strand_lengths
 from hairgraph.node import Context
 from hairgraph.palette import HAIR_COLOR, label_colors
 from hairgraph.testing import check_node_type
@@ -247,7 +247,7 @@ def test_labelled_strands_grow_no_longer_than_their_examples(run):
                          length_limit="examples", own_strands="regrow")
     fixed, _ = compute(run, grow, inputs, like="grow_labelled", samples=SAMPLES,
                        length_limit="fixed", own_strands="regrow")
-    own = run.db.strand_lengths(0)
+    own = fixed_strand_lengths(*run.db.strands(0))
     root = limited["hair"].primvars["rootIndex"]
     assert (limited["hair"].primvars["exampleId"] == 0).all() and (own[root] > 0).all()
     grown = arc_lengths(limited["hair"].fixed_points())[:, -1]
