@@ -358,7 +358,7 @@ def test_sample_bound_never_exceeds_distances(seed, m, n, offset, spread, rad):
     grid = rt._Grid.build(s, ok)
     st = rt._as_stroke(u, False, 0.0, 0.0)
     d = stroke_distance(u, s, ok)
-    touched, lb = rt._sample_bound(st, grid, 50, rad)
+    touched, lb = rt._sample_bound(st, grid, np.ones(50, dtype=bool), rad)
     assert np.all(ok[touched])
     assert np.all(lb * rt._LB_SHRINK - 1e-6 * m * rad <= d[touched])
     rest = np.setdiff1d(np.flatnonzero(ok), touched)
@@ -392,10 +392,18 @@ def test_grouped_sample_bound_equals_point_by_point(seed, m, n, spread, rad):
     r = float(rad32) * (1 + 1e-4) + 1e-3
     runs = [x.astype(np.int64) for x in grid.runs(u.astype(np.float64), r)]
     groups = [x.astype(np.int64) for x in grid.group_runs(u.astype(np.float64), r, GROUP)]
-    t1, lb1 = sample_bound_sums(grid.x, grid.y, grid.strand, *runs, u, rad32, 60)
-    t2, lb2 = sample_bound_group_sums(grid.x, grid.y, grid.strand, *groups, u, rad32, 60)
+    every = np.ones(60, dtype=bool)
+    t1, lb1 = sample_bound_sums(grid.x, grid.y, grid.strand, *runs, u, rad32, every)
+    t2, lb2 = sample_bound_group_sums(grid.x, grid.y, grid.strand, *groups, u, rad32, every)
     np.testing.assert_array_equal(t1, t2)
     np.testing.assert_array_equal(lb1, lb2)
+    # Strands not alive are skipped; the others' sums do not change.
+    alive = rng.random(60) < 0.5
+    for kernel, r in ((sample_bound_sums, runs), (sample_bound_group_sums, groups)):
+        t3, lb3 = kernel(grid.x, grid.y, grid.strand, *r, u, rad32, alive)
+        np.testing.assert_array_equal(t3, t1 & alive)
+        np.testing.assert_array_equal(lb3[alive], lb1[alive])
+        assert not lb3[~alive].any()
 
 
 @settings(max_examples=60, deadline=None)
@@ -436,11 +444,44 @@ def test_sample_and_box_bounds_give_the_brute_force_result(seed):
         best, arg = _brute_coarse(sdb, proj, stroke, direction=direction)
         want = [(int(e), int(sdb.root_index[arg[e]]), float(best[e]))
                 for e in np.lexsort((np.arange(12), best))[:6]]
-        for sample_bound in (True, False):
+        for sample_bound, example_bound in ((True, False), (False, False), (True, True)):
+            if example_bound:
+                proj.add_example_bound()
             res = retrieve(stroke, proj, keep=6, direction=direction, sample_bound=sample_bound)
             got = [(res.example, res.strand, res.distance)]
             got += [(c.example, c.strand, c.distance) for c in res.candidates]
-            assert got == want, (k, sample_bound)
+            assert got == want, (k, sample_bound, example_bound)
+        proj.coarse_set().bound = None
+
+
+def test_example_bound_rules_out_far_examples_without_changing_the_result(db):
+    """A stroke drawn 40 px beside the hair: the example bound rules out examples before any
+    of their samples is read, and the ranking (examples, strands, D) is the brute-force one,
+    the same as without the bound."""
+    from hairgraph.hair import retrieval as rt
+
+    camera = CAMERAS[3]
+    proj = db.project(camera, full=False)
+    rng = np.random.default_rng(11)
+    stroke = _random_stroke(rng, proj, m=40) + np.array([40.0, 0.0])
+    sset = proj.coarse_set()
+    assert sset.bound is None  # a cook's projection does without
+    without = retrieve(stroke, proj, keep=5, refine=0)
+    proj.add_example_bound()
+    assert sset.bound is not None
+    st = rt._as_stroke(stroke, False, 0.0, 0.0)
+    best, arg = _brute_coarse(db, proj, stroke)
+    lb = sset.bound.lower_bounds(st.uv)
+    assert np.all(lb <= best)
+    fifth = np.sort(best)[4]
+    assert np.count_nonzero(lb > fifth) >= 1  # some examples cannot be among the 5 best
+    want = [(int(e), int(db.root_index[arg[e]]), float(best[e]))
+            for e in np.lexsort((np.arange(len(best)), best))[:5]]
+    with_bound = retrieve(stroke, proj, keep=5, refine=0)
+    for res in (with_bound, without):
+        got = [(res.example, res.strand, res.distance)]
+        got += [(c.example, c.strand, c.distance) for c in res.candidates]
+        assert got == want
 
 
 # ----------------------------------------------------------------------------------------------
@@ -601,15 +642,18 @@ def test_store_full_stores_without_keeping_in_memory(db):
 
 
 @pytest.mark.parametrize("one_by_one", [True, False])
-def test_coarse_distances_are_exact_up_to_each_limit(one_by_one, monkeypatch):
+@pytest.mark.parametrize("example_bound", [False, True])
+def test_coarse_distances_are_exact_up_to_each_limit(one_by_one, example_bound, monkeypatch):
     """Without a limit every example's exact coarse best (as brute force); with per-example
     limits exact where D <= limit, inf above it and for -inf (whether the few examples are
-    searched one by one or all in one pass)."""
+    searched one by one or all in one pass, with or without the example bound)."""
     from hairgraph.hair import retrieval as rt
 
     monkeypatch.setattr(rt, "_FEW_EXAMPLES", 16 if one_by_one else 0)
     sdb = SynthDB(40, invalid_fraction=0.1)
     proj = sdb.project(CAMERAS[4], full=False)
+    if example_bound:
+        proj.add_example_bound()
     rng = np.random.default_rng(3)
     for k in range(4):
         stroke = _random_stroke(rng, proj, m=int(rng.integers(8, 40)))

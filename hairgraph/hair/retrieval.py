@@ -32,6 +32,14 @@ Search (§3.4), exact on the data searched:
    best strand of the example instead of a pinned coarse pass: same result; a given seed is
    evaluated first, and the root seeds then stop at its D).
 
+Example bound (coarse pass, :meth:`ProjectedDatabase.add_example_bound`, which the stroke
+editor calls): per photo, each example's projected coarse samples are also rasterised into a
+distance field (:class:`hairgraph.hair.example_bound.ExampleBound`); per stroke,
+``LB(E) = sum_i min_{s in E} ||u_i - s||`` (from the field, less two cells a point) is at
+most D(U, E). An example whose LB exceeds its cap (the smaller of its best so far and the
+keep-th best) cannot change the result: its strands are skipped by the pilot, the sample
+bound (without reading their best distances) and the box bound.
+
 Dropping strands in the coarse copy has no bound (neighbouring roots carry near-identical
 strands, §3.4 step 5); dropping samples does: :func:`subsample_bound` gives the exact h_S with
 ``D(U, S') - m h_S <= D(U, S)`` (§3.4 step 4), see :meth:`ProjectedDatabase.subsample_bound`.
@@ -74,6 +82,13 @@ grid at ~8 ns a pair, the per-strand bests read at random over 410,000 strands; 
 the strands root-major, splitting them into cache-sized parts or taking the points 4 at a
 time there gave no gain.
 
+Measured (the editor benchmark's 29 strokes ranked as Retrieve ranks them, without and with
+the example bound interleaved in one process, fastest of 7 each, a shared 2-core machine):
+median 26.2 / 22.9 ms, all 29 strokes 947 / 864 ms; 138 pts 125 / 100 ms, 132 pts 109 /
+85 ms, 97 pts 67 / 62 ms, 110 pts 55 / 53 ms; results identical. On the 138-point stroke's
+coarse pass (70 points at 10 px, R = 24 px, 8.4M pairs) the bound leaves 55 % of the strands,
+and the sample bound takes 50 ms instead of 92. Fields of 2 px cells gave the same times.
+
 Measured (benchmarks/retrieve.py, 128 x 2,500 x 26 coarse, a shared 2-core machine, noisy):
 1.6 s per photo; per stroke 35 ms median for the coarse pass (130 ms with the box bound
 alone) and 48 ms median with the refinement of 4 examples of 10,000 x 100 once their
@@ -99,6 +114,7 @@ from functools import cached_property
 import numpy as np
 
 from hairgraph.errors import DataError
+from hairgraph.hair.example_bound import ExampleBound
 from hairgraph.hair.retrieval_kernels import (
     GROUP,
     bucket_samples,
@@ -506,6 +522,7 @@ class _Set:
     cols: tuple = ()  # lo_x, lo_y, hi_x, hi_y (N,) float32, contiguous
     roots: np.ndarray = field(default=None)  # (N, 2) float32
     grid: _Grid | None = None  # the samples sorted for the sample bound
+    bound: ExampleBound | None = None  # the groups' distance fields (the example bound)
 
     @classmethod
     def build(cls, uv: np.ndarray, valid: np.ndarray, block: int) -> _Set:
@@ -531,7 +548,7 @@ class _Set:
         return cls(a["uv"], a["valid"], int(a["block"]), cols, a["roots"], _Grid.from_arrays(a))
 
     def part(self, g: int) -> _Set:
-        """Group ``g`` alone (views)."""
+        """Group ``g`` alone (views; no grid, no example bound)."""
         s = slice(g * self.block, (g + 1) * self.block)
         return _Set(self.uv[s], self.valid[s], self.block, tuple(c[s] for c in self.cols),
                     self.roots[s])
@@ -690,6 +707,18 @@ class ProjectedDatabase:
 
         self.full_store(e, make)
         return bool(projected)
+
+    def add_example_bound(self) -> None:
+        """Give the coarse pass the example bound (:class:`ExampleBound`, over the sample
+        grid's box): 0.2-0.4 s and 9 MB for the built-in database over a 768 x 768 photo,
+        for 10-20 % less time on each long stroke far from the hair. Worth it when many
+        strokes are ranked against one photo (the editor); a cook of a few strokes does
+        without (same results either way). Not part of :meth:`to_arrays`."""
+        flat, grid = self._flat, self._flat.grid
+        if flat.bound is not None or grid is None:
+            return
+        flat.bound = ExampleBound.build(flat.uv, flat.valid, flat.block, grid.x0, grid.y0,
+                                        grid.cols * grid.cell, grid.rows * grid.cell)
 
     def subsample_bound(self, e: int) -> np.ndarray:
         """(S',) float64 px: h_S of example ``e``'s coarse strands against their full-resolution
@@ -859,13 +888,13 @@ def _candidates(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndar
     return idx[order], lb[order]
 
 
-def _sample_bound(st: _Stroke, grid: _Grid, count: int, rad: float, pts=None,
+def _sample_bound(st: _Stroke, grid: _Grid, alive: np.ndarray, rad: float, pts=None,
                   budget: int = None):
     """The sample bound ``LB(S) = sum_{i in pts} min(d_i(S), R)`` (all m stroke points by
     default), with ``d_i(S) = min_j ||u_i - s_j||`` found among the samples within R of u_i
-    (exact there): (touched strands, their LB before the shrink); the others have
-    ``D >= |pts| R``. None when more than ``budget`` (default _GRID_BUDGET) pairs would be
-    needed."""
+    (exact there), of the strands ``alive`` (N,) bool: (touched strands, their LB before the
+    shrink); the others have ``D >= |pts| R`` or are not alive. None when more than
+    ``budget`` (default _GRID_BUDGET) pairs would be needed."""
     pts = np.arange(st.m) if pts is None else pts
     budget = _GRID_BUDGET if budget is None else budget
     rad32 = np.float32(rad)
@@ -874,6 +903,7 @@ def _sample_bound(st: _Stroke, grid: _Grid, count: int, rad: float, pts=None,
     if total > budget:
         return None
     u = np.ascontiguousarray(st.uv[pts], dtype=np.float32)
+    count = len(alive)
     half, grouped = len(pts) // 2, count <= _GROUP_STRANDS and len(u) >= 2 * GROUP and (
         rad >= _GROUP_SPACING * float(np.median(np.linalg.norm(np.diff(u, axis=0), axis=1))))
     if grouped:  # discs overlap: points GROUP at a time (the same sums, fewer samples visited)
@@ -884,9 +914,9 @@ def _sample_bound(st: _Stroke, grid: _Grid, count: int, rad: float, pts=None,
     taken = []
 
     def part(lo: int, hi: int):
-        args = grid.x, grid.y, grid.strand, a[lo:hi], length[lo:hi], pt[lo:hi], u, rad32
+        args = grid.x, grid.y, grid.strand, a[lo:hi], length[lo:hi], pt[lo:hi], u, rad32, alive
         if grouped:
-            return sample_bound_group_sums(*args, count)
+            return sample_bound_group_sums(*args)
         work = _take_work(count)
         taken.append(work)
         return sample_bound_sums_into(*args, *work)
@@ -933,10 +963,11 @@ def _give_work(count: int, work: tuple) -> None:
 
 
 def _grid_candidates(st: _Stroke, sset: _Set, thr: float, caps: np.ndarray,
-                     done: np.ndarray):
+                     done: np.ndarray, alive: np.ndarray):
     """§3.4 step 2 with the sample bound instead of the box bound: (strands, their LBs) sorted
     by LB, kept where LB <= their group's cap (``caps`` (G,) <= thr), and ``reach`` px: every
-    strand not returned and not ``done`` has D >= its LB > its cap, or D >= reach.
+    strand not returned, not ``done`` and ``alive`` (N,) has D >= its LB > its cap, or
+    D >= reach.
 
     The radius is R = 1.2 thr / m (so reach > thr: the result covers every group), shrunk to
     about _GRID_BUDGET (stroke point, sample) pairs when it needs more than _GRID_FULL_BUDGET
@@ -948,8 +979,8 @@ def _grid_candidates(st: _Stroke, sset: _Set, thr: float, caps: np.ndarray,
         rad = _fit_radius(st, sset.grid, rad, _GRID_BUDGET)
         if rad is None:
             return None
-    found = _sample_bound(st, sset.grid, len(sset.valid), rad, budget=max(_GRID_FULL_BUDGET,
-                                                                         _GRID_BUDGET))
+    found = _sample_bound(st, sset.grid, alive, rad, budget=max(_GRID_FULL_BUDGET,
+                                                               _GRID_BUDGET))
     if found is None:
         return None
     idx, lb = found
@@ -993,13 +1024,14 @@ def _group_argmin(g: np.ndarray, v: np.ndarray) -> np.ndarray:
     return hit[np.r_[True, run[1:] != run[:-1]]]
 
 
-def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray) -> None:
+def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray,
+           alive: np.ndarray) -> None:
     """A better threshold before the sample bound: the sample bound on every 4th stroke point
-    with half the radius ranks the strands near the stroke; the best _PILOT of them and each
-    group's best are evaluated exactly (heuristic choice, exact values)."""
+    with half the radius ranks the ``alive`` strands near the stroke; the best _PILOT of them
+    and each group's best are evaluated exactly (heuristic choice, exact values)."""
     pts = np.arange(0, st.m, _PILOT_STEP)
     rad = _fit_radius(st, sset.grid, _PILOT_RAD * thr / st.m, _PILOT_BUDGET, pts)
-    found = None if rad is None else _sample_bound(st, sset.grid, len(sset.valid), rad, pts,
+    found = None if rad is None else _sample_bound(st, sset.grid, alive, rad, pts,
                                                    _PILOT_BUDGET)
     if found is None:
         return
@@ -1041,23 +1073,34 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
     else:
         bests.update(seeds, _evaluate(st, sset.uv, seeds), sset.block)
     done[seeds] = True
+    example_lb = None if sset.bound is None else sset.bound.lower_bounds(st.uv)
     thr = bests.threshold(keep)
-    groups_left = None  # groups the sample bound does not cover (None: all)
+    # Groups left to search: those the example bound does not rule out (caps only fall, so a
+    # group ruled out stays so).
+    groups_left = _open_groups(example_lb, bests.caps(keep, thr))
     if grid and sset.grid is not None:
-        _pilot(st, sset, thr, bests, done)
+        _pilot(st, sset, thr, bests, done, np.repeat(groups_left, sset.block))
         thr = bests.threshold(keep)
-        found = _grid_candidates(st, sset, thr, bests.caps(keep, thr), done)
+        caps = bests.caps(keep, thr)
+        groups_left = _open_groups(example_lb, caps)
+        found = _grid_candidates(st, sset, thr, caps, done, np.repeat(groups_left, sset.block))
         if found is not None:
             order, lb, reach = found
             _best_first(st, sset, keep, order, lb, bests, done)
             # A group is exact once its cap is below reach (strands the bound did not reach
             # have D >= reach); the others are searched with the box bound.
-            groups_left = bests.caps(keep) >= reach
+            groups_left &= bests.caps(keep) >= reach
             if not groups_left.any():
                 return bests
     order, lb = _candidates(st, sset, keep, bests, done, groups_left)
     _best_first(st, sset, keep, order, lb, bests, done)
     return bests
+
+
+def _open_groups(example_lb: np.ndarray | None, caps: np.ndarray) -> np.ndarray:
+    """(G,) bool: the groups whose example bound (None: no bound) is at most their cap (a
+    group above it has every strand's D > its cap: it cannot change the result)."""
+    return np.ones(len(caps), dtype=bool) if example_lb is None else example_lb <= caps
 
 
 def _best_first(st: _Stroke, sset: _Set, keep: int, order: np.ndarray, lb: np.ndarray,

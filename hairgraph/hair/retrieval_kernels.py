@@ -21,19 +21,21 @@ __all__ = ["GROUP", "bucket_samples", "sample_bound_group_sums", "sample_bound_s
 
 
 @njit(cache=True, nogil=True)
-def sample_bound_sums(gx, gy, gs, start, length, point, u, rad, count):  # pragma: no cover
-    """:func:`sample_bound_sums_into` into new arrays: (touched, lb) of ``count`` strands."""
+def sample_bound_sums(gx, gy, gs, start, length, point, u, rad, alive):  # pragma: no cover
+    """:func:`sample_bound_sums_into` into new arrays: (touched, lb) of ``len(alive)``
+    strands."""
+    count = len(alive)
     best = np.empty(count, dtype=np.float32)
     touched = np.empty(count, dtype=np.bool_)
     lb = np.empty(count)
     written = np.empty(count + 1, dtype=np.int32)
-    return sample_bound_sums_into(gx, gy, gs, start, length, point, u, rad, best, touched, lb,
-                                  written)
+    return sample_bound_sums_into(gx, gy, gs, start, length, point, u, rad, alive, best,
+                                  touched, lb, written)
 
 
 @njit(cache=True, nogil=True)
-def sample_bound_sums_into(gx, gy, gs, start, length, point, u, rad, best, touched, lb,
-                           written):  # pragma: no cover
+def sample_bound_sums_into(gx, gy, gs, start, length, point, u, rad, alive, best, touched,
+                           lb, written):  # pragma: no cover
     """Per strand, ``sum_i min(d_i, R)`` over the stroke points, where d_i is the distance
     from point i to the strand's nearest sample among the runs of point i.
 
@@ -43,6 +45,8 @@ def sample_bound_sums_into(gx, gy, gs, start, length, point, u, rad, best, touch
     start, length : (J,) int64 runs of samples (grid indices), sorted by ``point``.
     point : (J,) int64, the stroke point of each run, in [0, P).
     u : (P, 2) float32 px, the stroke points.  rad : float32 R (px).
+    alive : (count,) bool, the strands to bound; the samples of the others are skipped
+        (they stay untouched: strands the caller knows cannot matter).
     best : (count,) float32, touched : (count,) bool, lb : (count,) float64 and written
         (count + 1,) int32: work and result arrays of the ``count`` strands, overwritten (the
         caller may keep them for the next call: memory the kernel had to take fresh each time
@@ -70,10 +74,12 @@ def sample_bound_sums_into(gx, gy, gs, start, length, point, u, rad, best, touch
         n_written = 0
         while j < len(start) and point[j] == p:
             for k in range(start[j], start[j] + length[j]):
+                s = gs[k]
+                if not alive[s]:  # a cell's samples run strand by strand: well predicted
+                    continue
                 dx = gx[k] - ux
                 dy = gy[k] - uy
                 d2 = dx * dx + dy * dy
-                s = gs[k]
                 b = best[s]
                 # Branch-free: the strand is listed (the slot kept) when this is its first
                 # sample within R of the point (best is R^2 until then, and d2 < b <= R^2).
@@ -102,7 +108,7 @@ def _dist2(x, y, ux, uy):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def sample_bound_group_sums(gx, gy, gs, start, length, group, u, rad, count):  # pragma: no cover
+def sample_bound_group_sums(gx, gy, gs, start, length, group, u, rad, alive):  # pragma: no cover
     """:func:`sample_bound_sums` (the same ``touched`` and ``lb``, bit for bit) with the
     stroke points taken GROUP = 4 at a time: the runs of a group cover the discs of its
     points (``group[j]`` = g for points ``GROUP g ..``), and each sample visited updates the
@@ -117,7 +123,7 @@ def sample_bound_group_sums(gx, gy, gs, start, length, group, u, rad, count):  #
     group : (J,) int64, the point group of each run.
     Others as in :func:`sample_bound_sums`.
     """
-    n_pts = u.shape[0]
+    n_pts, count = u.shape[0], len(alive)
     rad2 = rad * rad
     far = np.float32(1e18)  # padding points: d^2 ~ 1e36 > R^2, never within R
     best = np.full(count * GROUP, rad2, dtype=np.float32)
@@ -140,9 +146,11 @@ def sample_bound_group_sums(gx, gy, gs, start, length, group, u, rad, count):  #
         n_written = 0
         while j < len(start) and group[j] == g:
             for k in range(start[j], start[j] + length[j]):
+                s = gs[k]
+                if not alive[s]:
+                    continue
                 x = gx[k]
                 y = gy[k]
-                s = gs[k]
                 o = s * GROUP
                 # four scalars, not a loop: numba keeps them in registers
                 d0 = _dist2(x, y, ux0, uy0)
