@@ -90,9 +90,11 @@ class Grow(Node):
         labels = ctx.inputs.get("labels")
         primvars = _strand_labels(labels, roots.positions[index])
         limit = p["max_length_mm"]
-        if labels is not None and "examples" in (p["length_limit"], p["own_strands"]):
+        by_length = labels is not None and p["length_limit"] == "examples"
+        own = labels is not None and p["own_strands"] == "examples"
+        if by_length or own:  # both read the labels' examples' strands
             _check_examples(labels, db)
-        if p["length_limit"] == "examples" and labels is not None:
+        if by_length:
             limit = example_length_limits(lambda e: fixed_strand_lengths(*strands_of(e)),
                                           primvars["exampleId"], index,
                                           p["max_length_mm"])
@@ -105,7 +107,7 @@ class Grow(Node):
             raise NodeFailure(f"no strand grew from the {index.size:,} roots: the field's hair "
                               "volume does not reach the scalp", field="inputs.field")
         kept = 0
-        if p["own_strands"] == "examples" and labels is not None:
+        if own:
             ctx.progress(0.85, "keeping the examples' own strands")
             table = np.array([t.example_index for t in labels.table], np.int64)
             kept = keep_own_strands(grown, labels.volume, labels.grid, table, strands_of,
@@ -209,13 +211,25 @@ def _strand_labels(labels, positions) -> dict:
     from hairgraph.palette import HAIR_COLOR, label_colors
 
     r = len(positions)
-    if labels is None or not (labels.volume >= 0).any():
+    label = None if labels is None else root_labels(labels.volume, labels.grid, positions)
+    if label is None:
         return {"exampleId": np.full(r, -1, np.int32),
                 "displayColor": np.broadcast_to(HAIR_COLOR, (r, 3)).copy()}
-    site = nearest_sites(labels.volume >= 0, labels.grid.world_to_index(positions))
-    label = labels.volume[tuple(site.T)].astype(np.int32)
     example = np.array([t.example_index for t in labels.table], np.int32)[label]
     return {"exampleId": example, "labelId": label, "displayColor": label_colors(example)}
+
+
+def root_labels(volume, grid, positions):
+    """(R,) int32: the label of the site voxel (by voxel index) nearest each root at
+    ``positions`` (R, 3) mm, in the label ``volume`` (label index, -1 off the sites) on
+    ``grid``; None when the volume has no site. Grow's rule, shared with the editor's
+    preview."""
+    import numpy as np
+
+    if not (volume >= 0).any():
+        return None
+    site = nearest_sites(volume >= 0, grid.world_to_index(positions))
+    return volume[tuple(site.T)].astype(np.int32)
 
 
 def nearest_sites(is_site, voxel, margin: int = 8):

@@ -90,8 +90,9 @@ nodes:
     type: Skin
     inputs: {hair: fit.hair, guides: fit.guides}
   # The fine stages reshape strands that Cut fitted to the mask: Skin's depth transfer swings
-  # some tips past the silhouette (on the demo 460 strands, the IoU with the mask 0.817 after
-  # this trim, 0.805 before it), so the final strands are cut to the mask once more.
+  # some tips past the silhouette (on the demo 449 strands; rendered over the head through the
+  # photo's camera, the IoU with the mask is 0.886 before this trim and 0.898 after it), so
+  # the final strands are cut to the mask once more.
   trim:
     type: Cut
     inputs: {hair: skin.hair, camera: pose.camera, mask: mask.mask, database: database}

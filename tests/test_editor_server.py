@@ -159,7 +159,7 @@ def test_preview_pictures_change_with_the_strokes(editor):
     second = client.get("/api/preview").json()
     assert second["version"] == first["version"] + 1
     assert second["front"] != first["front"] and second["side"] != first["side"]
-    assert set(second["stages"]) == {"combine", "grow", "render"}
+    assert set(second["stages"]) == {"combine", "grow", "own_strands", "render"}
     import base64
 
     strands = client.get("/api/preview3d").json()

@@ -34,7 +34,7 @@ class PreviewStrands:
     points : (R, n, 3) float32, mm, frame H.
     valid : (R,) bool.
     example : (R,) int32, the example of the label at each root (colours).
-    seconds : {"combine": s, "grow": s} wall time.
+    seconds : {"combine": s, "grow": s, "own_strands": s} wall time.
     """
 
     points: np.ndarray
@@ -126,7 +126,7 @@ class PreviewBuilder:
         from hairgraph.hair.field import OrientationField
         from hairgraph.hair.grow import grow_strands
         from hairgraph_nodes.combine import common_fields, label_strands
-        from hairgraph_nodes.grow import example_length_limits, keep_own_strands
+        from hairgraph_nodes.grow import example_length_limits, keep_own_strands, root_labels
 
         t0 = time.perf_counter()
         extra = [] if fallback is None else [fallback]
@@ -141,7 +141,9 @@ class PreviewBuilder:
         combined = OrientationField(grid, result.direction, occ, occ.copy(),
                                     occ.astype(np.float32))
         table = np.array([m.example_index for m in retrieval.matches] + list(extra), np.int64)
-        example = _root_examples(result.labels, grid, self.roots, table)
+        label = root_labels(result.labels, grid, self.roots)  # Grow's rule
+        example = (np.full(len(self.roots), -1, np.int32) if label is None
+                   else table[label].astype(np.int32))
         limit = self.max_length
         if self.length_limit == "examples":
             limit = example_length_limits(self.strand_lengths, example, self.index,
@@ -150,20 +152,10 @@ class PreviewBuilder:
         grown = grow_strands(combined, self.roots, self.normals, samples=self.samples,
                              step_mm=self.step_mm or PREVIEW_STEP_VOXELS * grid.spacing,
                              sdf=self.sdf.sample, max_length_mm=limit)
+        t2 = time.perf_counter()
         if self.own_strands == "examples":
             keep_own_strands(grown, result.labels, grid, table, self.db.strands, example,
                              self.index)
         return PreviewStrands(grown.points, grown.valid, example,
-                              {"combine": t1 - t0, "grow": time.perf_counter() - t1})
-
-
-def _root_examples(labels: np.ndarray, grid, roots: np.ndarray, table: np.ndarray) -> np.ndarray:
-    """(R,) int32: the example of the label at the site nearest each root (Grow's rule);
-    ``table`` (K,) the example of each label (the retrieval's, then the fallback's)."""
-    from hairgraph_nodes.grow import nearest_sites
-
-    if not (labels >= 0).any():
-        return np.full(len(roots), -1, np.int32)
-    site = nearest_sites(labels >= 0, grid.world_to_index(roots))
-    label = labels[tuple(site.T)].astype(np.int64)
-    return table[label].astype(np.int32)
+                              {"combine": t1 - t0, "grow": t2 - t1,
+                               "own_strands": time.perf_counter() - t2})
