@@ -286,7 +286,7 @@ class Cooker:
             try:
                 values = spec.type().compute(ctx)
             except DataError as exc:
-                raise self._name_override(spec, exc).with_context(node=spec.name) from None
+                raise spec.place_error(self._name_override(spec, exc), self.graph.path) from None
             outputs = self._write_outputs(spec, values, folder, provenance)
         seconds = time.perf_counter() - start
         produced = {o["file"] for o in outputs.values()} | {ENTRY_FILE}

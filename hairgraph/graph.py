@@ -46,6 +46,37 @@ class NodeSpec:
         """The override layer composed over ``output``, or None."""
         return self.overrides.get(output)
 
+    def line_of(self, field: str | None) -> int | None:
+        """The graph file's line for ``field`` (``params.<name>``: that param's line, if it
+        is written in the file), else the node's own line."""
+        return self.param_lines.get((field or "").removeprefix("params.")) or self.line
+
+    def place_error(self, exc: DataError, graph_file) -> DataError:
+        """``exc``, raised while this node cooked, placed in the graph file: ``graph:line:
+        node 'n': field: message``. A file the error names (a bad image, an SVG and its line)
+        moves into the message. An error without a field that names the file of one of the
+        node's path params (as its file or in its message) gets that param as its field, and
+        the param's line."""
+        if exc.field is None:
+            exc.field = self._path_param_named(exc)
+        if exc.file is not None and Path(exc.file) != Path(graph_file):
+            where = f"{exc.file}:{exc.line}" if exc.line else str(exc.file)
+            exc.message, exc.file, exc.line = f"{where}: {exc.message}", None, None
+        return exc.with_context(file=str(graph_file), line=self.line_of(exc.field),
+                                node=self.name)
+
+    def _path_param_named(self, exc: DataError) -> str | None:
+        """``params.<name>`` of the path param whose file ``exc`` names, or None."""
+        for decl in self.type.params:
+            value = self.params.get(decl.name)
+            if decl.type != "path" or not isinstance(value, str) or not value:
+                continue
+            named = (value in exc.message  # the path, or a message led by its file name
+                     or exc.message.startswith(f"{Path(value).name}:"))
+            if named or (exc.file is not None and _same_file(value, exc.file)):
+                return f"params.{decl.name}"
+        return None
+
 
 @dataclass
 class Graph:
@@ -351,9 +382,15 @@ def _validate(spec: NodeSpec, nodes: dict[str, NodeSpec]) -> None:
     try:
         spec.type.validate(dict(spec.params), connected)
     except DataError as exc:
-        field = exc.field or ""
-        line = spec.param_lines.get(field.removeprefix("params.")) or spec.line
-        raise exc.with_context(node=spec.name, line=line) from None
+        raise exc.with_context(node=spec.name, line=spec.line_of(exc.field)) from None
+
+
+def _same_file(a: str, b) -> bool:
+    """Whether the paths ``a`` and ``b`` name the same file (False for non-paths)."""
+    try:
+        return Path(a).resolve() == Path(b).resolve()
+    except (OSError, ValueError):
+        return False
 
 
 def _check_path(decl, value: str) -> None:

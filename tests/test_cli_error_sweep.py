@@ -3,7 +3,7 @@
 Each row of :data:`CASES` is a command line run as a subprocess in a fresh folder holding
 the row's files. The contract checked for every row (DESIGN §4, README "Command line"):
 exit code 2, exactly one line on stderr, starting with ``hairgraph: error:``, containing the
-row's ``needle``, and no ``Traceback``.
+row's ``needle`` (every piece of it, when it is a tuple), and no ``Traceback``.
 
 To add a case, append a :class:`Case`: ``args`` after ``hairgraph``, ``files`` to write first
 (name -> text or bytes; names may contain folders), ``needle`` a piece of the expected
@@ -60,7 +60,7 @@ def png_bytes() -> bytes:
 class Case:
     name: str
     args: list[str]
-    needle: str
+    needle: str | tuple[str, ...]  # every piece must be in the line
     files: dict[str, str | bytes] = field(default_factory=dict)
     env: dict[str, str] = field(default_factory=dict)
 
@@ -135,20 +135,21 @@ CASES = [
     # --- data read while cooking --------------------------------------------------------------
     Case("photo_missing", [*RUN], "nosuch.png",
          {"g.yaml": one_node("Photo", "{path: nosuch.png}")}),
-    Case("photo_corrupt", [*RUN], "corrupt.png",
+    Case("photo_corrupt", [*RUN], ("g.yaml:3: node 'n': params.path: ", "corrupt.png"),
          {"g.yaml": one_node("Photo", "{path: corrupt.png}"),
           "corrupt.png": b"\x89PNG\r\n\x1a\n" + b"\0" * 64}),
-    Case("photo_not_an_image", [*RUN], "notes.png",
+    Case("photo_not_an_image", [*RUN], ("g.yaml:3: node 'n': params.path: ", "notes.png"),
          {"g.yaml": one_node("Photo", "{path: notes.png}"), "notes.png": "just text\n"}),
-    Case("strokes_one_point_json", [*RUN], "stroke 1",
+    Case("strokes_one_point_json", [*RUN], ("g.yaml:3: node 'n': params.path: ", "stroke 1"),
          {"g.yaml": one_node("Strokes", "{path: s.json}"),
           "s.json": '{"image": {"width": 64, "height": 64}, "strokes": [[[10, 10]]]}'}),
-    Case("strokes_invalid_json", [*RUN], "invalid JSON",
+    Case("strokes_invalid_json", [*RUN], ("g.yaml:3: node 'n': params.path: ", "invalid JSON"),
          {"g.yaml": one_node("Strokes", "{path: s.json}"), "s.json": "{not json"}),
-    Case("strokes_no_image_size", [*RUN], "no image size",
+    Case("strokes_no_image_size", [*RUN], ("g.yaml:3: node 'n': inputs.image: ",
+                                           "no image size"),
          {"g.yaml": one_node("Strokes", "{path: s.json}"),
           "s.json": '{"strokes": [[[10, 10], [20, 30]]]}'}),
-    Case("strokes_svg_one_point", [*RUN], "stroke 1",
+    Case("strokes_svg_one_point", [*RUN], ("g.yaml:4: node 's': params.path: ", "stroke 1"),
          {"g.yaml": "hairgraph: 1\nnodes:\n  p: {type: Photo, params: {path: p.png}}\n"
                     "  s: {type: Strokes, inputs: {image: p}, params: {path: s.svg}}\n",
           "p.png": png_bytes, "s.svg": SVG.format('<path d="M 10 10 L 10 10"/>')}),
@@ -211,7 +212,8 @@ def test_bad_input_is_one_line_exit_2(case, results):
     assert code == 2, f"exit {code}: {stderr}"
     assert len(lines) == 1, stderr
     assert lines[0].startswith("hairgraph: error:"), stderr
-    assert case.needle in lines[0], stderr
+    for needle in (case.needle,) if isinstance(case.needle, str) else case.needle:
+        assert needle in lines[0], stderr
 
 
 

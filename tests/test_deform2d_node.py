@@ -266,7 +266,11 @@ def test_a_camera_posed_on_another_head_than_the_databases_is_refused(run, datab
             "database: db}}\n"), "deform_db", "other_head")
     message, digest = str(exc.value), Database(databases.studio).head_id().digest
     assert "\n" not in message and exc.value.field == "inputs.camera"
-    assert message.startswith("node 'deform_db': inputs.camera: the camera was posed on head "
+    graph = run.tmp / "other_head.yaml"
+    lines = graph.read_text().splitlines()
+    line = lines.index(next(x for x in lines if x.startswith("  deform_db:"))) + 1
+    assert message.startswith(f"{graph}:{line}: node 'deform_db': inputs.camera: the camera "
+                              "was posed on head "
                               "'standard' but the database was built on head "
                               f"'studio/head.json ({digest})'"), message
 

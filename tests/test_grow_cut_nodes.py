@@ -501,6 +501,9 @@ def test_cut_refuses_a_camera_posed_on_another_head_than_the_databases(run):
             "database}}\n"), "cut_studio", "other_head")
     message = str(exc.value)
     assert "\n" not in message and exc.value.field == "inputs.camera"
-    assert message.startswith("node 'cut_studio': inputs.camera: the camera was posed on head "
-                              "'studio/head.json (sha256:"), message
+    graph = run.tmp / "other_head.yaml"
+    lines = graph.read_text().splitlines()
+    line = lines.index(next(x for x in lines if x.startswith("  cut_studio:"))) + 1
+    assert message.startswith(f"{graph}:{line}: node 'cut_studio': inputs.camera: the camera "
+                              "was posed on head 'studio/head.json (sha256:"), message
     assert "but the database was built on head 'standard'" in message
