@@ -138,6 +138,11 @@ CASES = [
     Case("photo_corrupt", [*RUN], ("g.yaml:3: node 'n': params.path: ", "corrupt.png"),
          {"g.yaml": one_node("Photo", "{path: corrupt.png}"),
           "corrupt.png": b"\x89PNG\r\n\x1a\n" + b"\0" * 64}),
+    Case("photo_corrupt_param_line", [*RUN], ("g.yaml:6: node 'n': params.path: ",
+                                              "corrupt.png: cannot open image"),
+         {"g.yaml": "hairgraph: 1\nnodes:\n  n:\n    type: Photo\n    params:\n"
+                    "      path: corrupt.png\n",
+          "corrupt.png": b"\x89PNG\r\n\x1a\n" + b"\0" * 64}),
     Case("photo_not_an_image", [*RUN], ("g.yaml:3: node 'n': params.path: ", "notes.png"),
          {"g.yaml": one_node("Photo", "{path: notes.png}"), "notes.png": "just text\n"}),
     Case("strokes_one_point_json", [*RUN], ("g.yaml:3: node 'n': params.path: ", "stroke 1"),
