@@ -288,6 +288,12 @@ class Cache:
             return None
         return manifest
 
+    def touch(self, key: str) -> None:
+        """Mark ``key``'s entry used now (its ``entry.json``'s mtime: what ``hairgraph cache
+        prune`` goes by); a read-only cache is left as it is."""
+        with contextlib.suppress(OSError):
+            os.utime(self.entry_dir(key) / ENTRY_FILE)
+
     @contextlib.contextmanager
     def lock(self, key: str) -> Iterator[None]:
         """Hold an exclusive lock on ``key`` (blocks while another process holds it).

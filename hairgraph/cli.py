@@ -37,6 +37,7 @@ examples:
   hairgraph submit g.yaml --bundle b/          an Open Job Description job bundle
   hairgraph export skin.usdc hair.ply          write strands for a DCC (docs/exports.md)
   hairgraph edit pipelines/single_view.yaml    draw strokes in a browser (docs/editor.md)
+  hairgraph cache prune g.yaml                 keep only what g.yaml's cook uses now
 
 exit codes: 0 ok, 2 bad input (graph, params, files, data), 1 internal error.
 """
@@ -233,6 +234,30 @@ def _add_layer_commands(sub, common: list[argparse.ArgumentParser]) -> None:
                        help="list the procedural hairstyle catalogue")
     p.set_defaults(func=_cmd_styles)
 
+    p = sub.add_parser("cache", parents=common,
+                       help="what a cook cache holds; prune what is no longer used")
+    csub = p.add_subparsers(title="cache commands", metavar="CACHECOMMAND")
+    q = csub.add_parser("info", parents=common, help="sizes, the largest items, last uses",
+                        description="Sizes of the cache's areas, its entries and memo pieces "
+                                    "grouped by the node type that made them, and when each "
+                                    "group was last used; with GRAPH, its cache and how much "
+                                    "of it the graph's current cook uses.")
+    _cache_args(q, "GRAPH", "?")
+    q.set_defaults(func=_cmd_cache_info)
+    q = csub.add_parser("prune", parents=common, help="remove what has not been used lately",
+                        description="Remove the entries and memo pieces not used for "
+                                    "--unused-days days (a cook marks an item used when it "
+                                    "reuses it), except the entries the given graphs' current "
+                                    "cooks use. Never removes an item used in the last 10 "
+                                    "minutes or held by a running cook. With graphs and no "
+                                    "--unused-days, keeps only what those graphs use now.")
+    _cache_args(q, "GRAPH", "*")
+    q.add_argument("--unused-days", type=float, default=None, metavar="DAYS",
+                   help="remove what was not used for this many days (required without a "
+                        "graph; default with graphs: 0)")
+    q.add_argument("--dry-run", action="store_true", help="say what would go; remove nothing")
+    q.set_defaults(func=_cmd_cache_prune)
+
 
 def _add_artist_commands(sub, common: list[argparse.ArgumentParser]) -> None:
     """override, edit, warmup."""
@@ -283,6 +308,60 @@ def _add_artist_commands(sub, common: list[argparse.ArgumentParser]) -> None:
                                    "so that a first real cook (or farm task) does not spend "
                                    "a minute compiling. Writes nothing else.")
     p.set_defaults(func=_cmd_warmup)
+
+
+def _cache_args(p, metavar: str, nargs: str) -> None:
+    """The graph(s), -p and --cache of ``hairgraph cache`` commands."""
+    p.add_argument("graphs", nargs=nargs, type=_user_path, metavar=metavar,
+                   help="graph file(s): the cache is the first one's (as for run) unless "
+                        "--cache is given")
+    p.add_argument("-p", "--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="a graph parameter, for the graphs' current cook keys")
+    p.add_argument("--cache", type=_user_path, default=None, help="the cache folder")
+
+
+def _cache_target(args) -> tuple[Path, list]:
+    """The cache folder of a ``hairgraph cache`` command and its graphs, loaded."""
+    from .cook import default_cache_dir
+    from .graph import load_graph
+
+    graphs = args.graphs if isinstance(args.graphs, list) else (
+        [] if args.graphs is None else [args.graphs])
+    loaded = [load_graph(g, _parse_params(args.param)) for g in graphs]
+    if args.cache is None and not loaded:
+        raise DataError("name a graph (its cache) or --cache DIR", field="--cache")
+    root = args.cache or default_cache_dir(loaded[0].path)
+    if not root.is_dir():
+        raise DataError("no cache there (not a folder)", file=str(root), field="--cache")
+    return root, loaded
+
+
+def _cmd_cache_info(args) -> int:
+    from .cache_admin import current_keys, info_lines
+
+    root, graphs = _cache_target(args)
+    current = current_keys(graphs[0], root) if graphs else None
+    print("\n".join(info_lines(root, current)))
+    return EXIT_OK
+
+
+def _cmd_cache_prune(args) -> int:
+    from .cache import Cache
+    from .cache_admin import current_keys, prune, prune_lines
+
+    root, graphs = _cache_target(args)
+    days = args.unused_days
+    if days is None and not graphs:
+        raise DataError("say how old: --unused-days DAYS (or name the graphs whose current "
+                        "cooks to keep)", field="--unused-days")
+    if days is not None and not days >= 0:
+        raise DataError(f"must be >= 0, got {days}", field="--unused-days")
+    keep = set().union(*(current_keys(g, root) for g in graphs))
+    removed, busy = prune(root, 86400.0 * (days or 0.0), keep, dry_run=args.dry_run)
+    if not args.dry_run:
+        Cache(root).clean_stale_tmp()
+    print("\n".join(prune_lines(removed, busy, args.dry_run)))
+    return EXIT_OK
 
 
 def _parse_params(items: list[str]) -> dict[str, str]:

@@ -217,6 +217,8 @@ class Cooker:
         if self.mode in ("auto", "read"):
             manifest = self.cache.lookup(key)
             if manifest is not None:
+                if self.mode == "auto":  # "read" never writes the cache, not even a time
+                    self.cache.touch(key)
                 self._located[spec.name] = self.cache.entry_dir(key)
                 return _result(spec, "cached", 0.0, 0.0, key, manifest)
         if self.mode in ("read", "off"):  # cook without touching the cache
@@ -249,6 +251,7 @@ class Cooker:
         key = self.key(spec.name)
         manifest = self.cache.lookup(key)
         if manifest is not None:
+            self.cache.touch(key)
             self._located[spec.name] = self.cache.entry_dir(key)
             return _result(spec, "cached", 0.0, 0.0, key, manifest)
         tmp_root = self.cache.root / "tmp"

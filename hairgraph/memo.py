@@ -75,6 +75,8 @@ class MemoStore:
         """The piece for ``parts``, built by ``build(folder)`` unless it is stored already."""
         final = self.folder(parts)
         if (final / ENTRY_FILE).is_file():
+            with contextlib.suppress(OSError):  # used now (``hairgraph cache prune``)
+                os.utime(final / ENTRY_FILE)
             return final
         with self._lock(self.key(parts)):
             if (final / ENTRY_FILE).is_file():  # built by another process meanwhile
