@@ -166,6 +166,8 @@ _PILOT_BUDGET = 500_000
 
 #: Pairs above which the sample bound runs on two threads.
 _SPLIT_PAIRS = 200_000
+#: (strand, stroke point) pairs above which the exact distances run on two threads.
+_SPLIT_EVAL = 100_000
 #: The sample bound takes the stroke points GROUP (4) at a time when R is at least this many
 #: times their median spacing (their discs then overlap enough for a group to visit fewer
 #: samples than its points one by one).
@@ -267,7 +269,15 @@ def _evaluate(st: _Stroke, uv: np.ndarray, sel: np.ndarray, thr=np.inf) -> np.nd
     sel = np.asarray(sel, dtype=np.int64)
     thr = np.ascontiguousarray(np.broadcast_to(np.asarray(thr, np.float64), sel.shape))
     if not st.direction:
-        return strand_distances_eq1(st.uv, uv, sel, st.order, len(_lb_points(st.m)), thr)
+        first = len(_lb_points(st.m))
+        if len(sel) * st.m < _SPLIT_EVAL:
+            return strand_distances_eq1(st.uv, uv, sel, st.order, first, thr)
+        # Strands are independent: two halves on two threads (the kernel releases the GIL).
+        mid = len(sel) // 2
+        halves = _POOL.map(lambda a, b: strand_distances_eq1(st.uv, uv, sel[a:b], st.order,
+                                                             first, thr[a:b]),
+                           (0, mid), (mid, len(sel)))
+        return np.concatenate(list(halves))
     g = uv[sel]
     base, tg, tu = _root_term(st, g), directed_tangents(g), st.tangent
     return strand_distances(st.uv, uv, sel, st.order, len(_lb_points(st.m)), base, thr,
@@ -1079,7 +1089,11 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
     # group ruled out stays so).
     groups_left = _open_groups(example_lb, bests.caps(keep, thr))
     if grid and sset.grid is not None:
-        _pilot(st, sset, thr, bests, done, np.repeat(groups_left, sset.block))
+        # The pilot lowers the threshold before the sample bound; one group searched from a
+        # given seed (the refinement, from the coarse pass's best strand) has a near-final
+        # one already, and the pilot would cost more than it saves (10 % of the ranking).
+        if groups > 1 or not len(first):
+            _pilot(st, sset, thr, bests, done, np.repeat(groups_left, sset.block))
         thr = bests.threshold(keep)
         caps = bests.caps(keep, thr)
         groups_left = _open_groups(example_lb, caps)
