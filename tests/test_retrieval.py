@@ -484,6 +484,40 @@ def test_example_bound_rules_out_far_examples_without_changing_the_result(db):
         assert got == want
 
 
+def test_chunked_sample_bound_equals_the_one_grid_and_brute_force(db, monkeypatch):
+    """The examples' samples in chunks of 2 examples (6 grids), taken for every sample bound:
+    the same touched strands and sums as the one grid, and the brute-force ranking."""
+    from hairgraph.hair import retrieval as rt
+
+    monkeypatch.setattr(rt, "_CHUNK_STRANDS", 800)
+    monkeypatch.setattr(rt, "_CHUNK_PAIRS", 0)
+    proj = db.project(CAMERAS[1], full=False)
+    proj.add_example_bound()
+    sset = proj.coarse_set()
+    assert len(sset.chunks.grids) == 6
+    calls, chunked_bound = [], sset.chunks.sample_bound
+    rng = np.random.default_rng(5)
+    for k in range(5):
+        stroke = _random_stroke(rng, proj, m=int(rng.integers(8, 50)))
+        stroke = stroke + (np.array([30.0, -20.0]) if k % 2 else 0.0)
+        st = rt._as_stroke(stroke, False, 0.0, 0.0)
+        alive = rng.random(len(sset.valid)) < 0.7
+        rad = float(rng.uniform(2.0, 30.0))
+        one = rt._sample_bound(st, sset.grid, alive, rad, budget=10**9)
+        chunked = sset.chunks.sample_bound(st, alive, rad)
+        np.testing.assert_array_equal(chunked[0], one[0])
+        np.testing.assert_allclose(chunked[1], one[1], rtol=1e-12)
+        best, arg = _brute_coarse(db, proj, stroke)
+        want = [(int(e), int(db.root_index[arg[e]]), float(best[e]))
+                for e in np.lexsort((np.arange(len(best)), best))[:5]]
+        monkeypatch.setattr(sset.chunks, "sample_bound",
+                            lambda *a: calls.append(1) or chunked_bound(*a))
+        res = retrieve(stroke, proj, keep=5, refine=0)
+        got = [(res.example, res.strand, res.distance)]
+        assert got + [(c.example, c.strand, c.distance) for c in res.candidates] == want, k
+    assert calls  # the search went through the chunks
+
+
 # ----------------------------------------------------------------------------------------------
 # Stored projections
 # ----------------------------------------------------------------------------------------------

@@ -82,12 +82,25 @@ grid at ~8 ns a pair, the per-strand bests read at random over 410,000 strands; 
 the strands root-major, splitting them into cache-sized parts or taking the points 4 at a
 time there gave no gain.
 
-Measured (the editor benchmark's 29 strokes ranked as Retrieve ranks them, without and with
-the example bound interleaved in one process, fastest of 7 each, a shared 2-core machine):
-median 26.2 / 22.9 ms, all 29 strokes 947 / 864 ms; 138 pts 125 / 100 ms, 132 pts 109 /
-85 ms, 97 pts 67 / 62 ms, 110 pts 55 / 53 ms; results identical. On the 138-point stroke's
-coarse pass (70 points at 10 px, R = 24 px, 8.4M pairs) the bound leaves 55 % of the strands,
-and the sample bound takes 50 ms instead of 92. Fields of 2 px cells gave the same times.
+Chunks (coarse pass, built with the example bound): the examples' samples are also kept in
+chunks of whole examples of at most 16,384 strands, a grid each (:class:`_Chunks`), and a
+sample bound of over 1M pairs whose discs overlap runs chunk by chunk with the stroke points
+four at a time: a chunk's per-strand bests stay in a core's cache, and chunks of examples the
+example bound ruled out are skipped. The exact distances of large selections run on two
+threads, and the refinement (which starts from the coarse pass's best strand) skips the pilot.
+
+Measured (the editor benchmark's 29 strokes ranked as Retrieve ranks them; the code before
+the example bound and after the chunks interleaved in one process, fastest of 7 each, a
+shared 2-core machine whose speed drifts by half between runs): median 29.0 / 22.6 ms, all
+29 strokes 1,145 / 902 ms; 138 pts 117 / 74 ms, 132 pts 123 / 71 ms, 97 pts 101 / 80 ms,
+110 pts 59 / 55 ms; results identical. Step by step (each interleaved with the step before):
+the example bound -9 % of the sum (on the 138-point stroke's coarse pass, 70 points at
+10 px, R = 24 px, 8.4M pairs, it leaves 55 % of the strands and the sample bound takes 50 ms
+instead of 92; fields of 2 px cells gave the same times); the split distances -3 %; the
+refinement without its pilot -10 %; the chunks -8 % (138 pts 74 -> 56 ms). Tried and not
+kept: the refinement's examples on two threads (no gain: their searches already use both
+cores), the pilot on the chunks (+4 %), a radius slack of 1.6 (-5 % here, +3 % without the
+chunks), fewer root seeds in the refinement (-2 %).
 
 Measured (benchmarks/retrieve.py, 128 x 2,500 x 26 coarse, a shared 2-core machine, noisy):
 1.6 s per photo; per stroke 35 ms median for the coarse pass (130 ms with the box bound
@@ -168,6 +181,12 @@ _PILOT_BUDGET = 500_000
 _SPLIT_PAIRS = 200_000
 #: (strand, stroke point) pairs above which the exact distances run on two threads.
 _SPLIT_EVAL = 100_000
+#: :class:`_Chunks`: strands per chunk (the grouped sample bound's 16 bytes a strand then stay
+#: in a core's cache), cell size relative to the sample grid's, and the (point, sample) pairs
+#: from which the coarse pass takes the chunks rather than the one grid.
+_CHUNK_STRANDS = 16_384
+_CHUNK_CELL = 2
+_CHUNK_PAIRS = 1_000_000
 #: The sample bound takes the stroke points GROUP (4) at a time when R is at least this many
 #: times their median spacing (their discs then overlap enough for a group to visit fewer
 #: samples than its points one by one).
@@ -455,10 +474,18 @@ class _Grid:
         extent = np.maximum(hi - lo, _GRID_CELL)
         cell = max(_GRID_CELL, float(np.sqrt(extent[0] * extent[1] / _GRID_MAX_CELLS)))
         cols, rows = (int(np.clip(np.ceil(e / cell), 1, _GRID_MAX_CELLS)) for e in extent)
+        return cls.bucket(uv, ok, float(lo[0]), float(lo[1]), cell, cols, rows)
+
+    @classmethod
+    def bucket(cls, uv: np.ndarray, ok: np.ndarray, x0: float, y0: float, cell: float,
+               cols: int, rows: int) -> _Grid:
+        """The samples of the strands ``ok`` of ``uv`` (N, n, 2) on the grid of that corner,
+        cell and size."""
         grid = cls(np.empty(0, np.int64), np.empty(0, np.float32), np.empty(0, np.float32),
-                   np.empty(0, np.int32), float(lo[0]), float(lo[1]), cell, cols, rows)
+                   np.empty(0, np.int32), x0, y0, cell, cols, rows)
         grid.start, grid.x, grid.y, grid.strand = bucket_samples(
-            np.ascontiguousarray(uv), idx.astype(np.int64), grid.x0, grid.y0, cell, cols, rows)
+            np.ascontiguousarray(uv), np.flatnonzero(ok).astype(np.int64), x0, y0, cell,
+            cols, rows)
         return grid
 
     def to_arrays(self) -> dict[str, np.ndarray]:
@@ -494,15 +521,25 @@ class _Grid:
         """:meth:`runs` for the points taken ``size`` at a time (points ``size g ..`` form
         group g): per group and row one run spanning its points' chords (covering every
         sample each of its discs covers): start (J,), length (J,), group (J,), by group."""
+        rows, lo, hi, group = self.group_chords(u, r, size)
+        return (*self.runs_of(rows, lo, hi), group)
+
+    def group_chords(self, u: np.ndarray, r: float, size: int):
+        """Per point group (points ``size g ..``) and grid row, the cells its points' discs
+        span: row, first and last column, group (J,), by group (any grid of this geometry
+        takes them: :meth:`runs_of`)."""
         rows, c0, c1, pt = self._chords(u, r)
         key = (pt // size) * self.rows + rows
         o = np.argsort(key, kind="stable")
         key = key[o]
         first = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
         lo, hi = np.minimum.reduceat(c0[o], first), np.maximum.reduceat(c1[o], first)
-        rows = rows[o][first]
+        return rows[o][first], lo, hi, pt[o][first] // size
+
+    def runs_of(self, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray):
+        """The runs of samples (start, length) of cells ``lo..hi`` of each row."""
         a = self.start[rows * self.cols + lo]
-        return a, self.start[rows * self.cols + hi + 1] - a, pt[o][first] // size
+        return a, self.start[rows * self.cols + hi + 1] - a
 
     def _chords(self, u: np.ndarray, r: float):
         """Per point and grid row its disc spans: the row, the first and last cell column
@@ -533,6 +570,7 @@ class _Set:
     roots: np.ndarray = field(default=None)  # (N, 2) float32
     grid: _Grid | None = None  # the samples sorted for the sample bound
     bound: ExampleBound | None = None  # the groups' distance fields (the example bound)
+    chunks: _Chunks | None = None  # the groups' samples in cache-sized grids
 
     @classmethod
     def build(cls, uv: np.ndarray, valid: np.ndarray, block: int) -> _Set:
@@ -562,6 +600,62 @@ class _Set:
         s = slice(g * self.block, (g + 1) * self.block)
         return _Set(self.uv[s], self.valid[s], self.block, tuple(c[s] for c in self.cols),
                     self.roots[s])
+
+
+@dataclass(eq=False)
+class _Chunks:
+    """The samples of a set's groups in chunks of whole groups of at most _CHUNK_STRANDS
+    strands, each chunk its own grid (one geometry for all: the set's grid's corner, cells
+    _CHUNK_CELL times as large). The sample bound of a long stroke then runs chunk by chunk
+    with the stroke points four at a time (:func:`sample_bound_group_sums`): a chunk's per-
+    strand bests stay in cache, and chunks whose groups the example bound ruled out are
+    skipped whole. Same touched strands and sums as :func:`_sample_bound` on the set."""
+
+    grids: list  # [_Grid] with strand indices local to the chunk
+    first: list  # [int] the chunk's first strand in the set
+    count: list  # [int] its strands
+
+    @classmethod
+    def build(cls, sset: _Set, grid: _Grid) -> _Chunks:
+        per = max(1, _CHUNK_STRANDS // sset.block) * sset.block
+        cell = grid.cell * _CHUNK_CELL
+        cols, rows = -(-grid.cols // _CHUNK_CELL), -(-grid.rows // _CHUNK_CELL)
+        grids, first, count = [], [], []
+        for s0 in range(0, len(sset.valid), per):
+            s1 = min(len(sset.valid), s0 + per)
+            grids.append(_Grid.bucket(sset.uv[s0:s1], sset.valid[s0:s1], grid.x0, grid.y0,
+                                      cell, cols, rows))
+            first.append(s0)
+            count.append(s1 - s0)
+        return cls(grids, first, count)
+
+    def sample_bound(self, st: _Stroke, alive: np.ndarray, rad: float):
+        """:func:`_sample_bound` over all stroke points of the strands ``alive`` (N,):
+        (touched strands, their LB before the shrink). Pays where R is at least the
+        points' spacing (their discs overlap); correct for any R."""
+        rad32 = np.float32(rad)
+        u = np.ascontiguousarray(st.uv, dtype=np.float32)
+        rows, lo, hi, group = self.grids[0].group_chords(
+            u.astype(np.float64), float(rad32) * (1 + 1e-4) + 1e-3, GROUP)
+        todo = [c for c in range(len(self.grids))
+                if alive[self.first[c]:self.first[c] + self.count[c]].any()]
+
+        def part(c: int):
+            g, s0 = self.grids[c], self.first[c]
+            a, length = g.runs_of(rows, lo, hi)
+            some = length > 0
+            touched, lb = sample_bound_group_sums(
+                g.x, g.y, g.strand, a[some].astype(np.int64), length[some].astype(np.int64),
+                group[some].astype(np.int64), u, rad32, alive[s0:s0 + self.count[c]])
+            idx = np.flatnonzero(touched)
+            return idx + s0, lb[idx]
+
+        found = list(_POOL.map(part, todo))
+        if not found:
+            return np.zeros(0, np.int64), np.zeros(0)
+        idx = np.concatenate([f[0] for f in found])
+        lb = np.concatenate([f[1] for f in found])
+        return idx, lb + st.m * float(rad32)
 
 
 @dataclass(eq=False)
@@ -720,8 +814,9 @@ class ProjectedDatabase:
 
     def add_example_bound(self) -> None:
         """Give the coarse pass the example bound (:class:`ExampleBound`, over the sample
-        grid's box): 0.2-0.4 s and 9 MB for the built-in database over a 768 x 768 photo,
-        for 10-20 % less time on each long stroke far from the hair. Worth it when many
+        grid's box) and the examples' samples in cache-sized grids (:class:`_Chunks`):
+        about 0.5 s, 9 + 130 MB of memory for the built-in database over a 768 x 768 photo,
+        for a fifth less time on each long stroke far from the hair. Worth it when many
         strokes are ranked against one photo (the editor); a cook of a few strokes does
         without (same results either way). Not part of :meth:`to_arrays`."""
         flat, grid = self._flat, self._flat.grid
@@ -729,6 +824,7 @@ class ProjectedDatabase:
             return
         flat.bound = ExampleBound.build(flat.uv, flat.valid, flat.block, grid.x0, grid.y0,
                                         grid.cols * grid.cell, grid.rows * grid.cell)
+        flat.chunks = _Chunks.build(flat, grid)
 
     def subsample_bound(self, e: int) -> np.ndarray:
         """(S',) float64 px: h_S of example ``e``'s coarse strands against their full-resolution
@@ -985,12 +1081,19 @@ def _grid_candidates(st: _Stroke, sset: _Set, thr: float, caps: np.ndarray,
     m R (1 - 1e-5) for the smaller R, and groups whose cap is >= reach need another bound).
     None when even a small radius is over budget."""
     rad = max(_GRID_SLACK * thr / st.m, 1e-3)
-    if _pair_count(st, sset.grid, rad) > max(_GRID_FULL_BUDGET, _GRID_BUDGET):
+    pairs = _pair_count(st, sset.grid, rad)
+    if pairs > max(_GRID_FULL_BUDGET, _GRID_BUDGET):
         rad = _fit_radius(st, sset.grid, rad, _GRID_BUDGET)
         if rad is None:
             return None
-    found = _sample_bound(st, sset.grid, alive, rad, budget=max(_GRID_FULL_BUDGET,
-                                                               _GRID_BUDGET))
+        pairs = _GRID_BUDGET
+    if sset.chunks is not None and pairs >= _CHUNK_PAIRS and st.m >= 2 * GROUP and (
+            rad >= _GROUP_SPACING * float(np.median(np.linalg.norm(np.diff(st.uv, axis=0),
+                                                                   axis=1)))):
+        found = sset.chunks.sample_bound(st, alive, rad)  # many pairs, overlapping discs
+    else:
+        found = _sample_bound(st, sset.grid, alive, rad, budget=max(_GRID_FULL_BUDGET,
+                                                                   _GRID_BUDGET))
     if found is None:
         return None
     idx, lb = found
