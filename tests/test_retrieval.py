@@ -446,7 +446,7 @@ def test_sample_and_box_bounds_give_the_brute_force_result(seed):
                 for e in np.lexsort((np.arange(12), best))[:6]]
         for sample_bound, example_bound in ((True, False), (False, False), (True, True)):
             if example_bound:
-                proj.add_example_bound()
+                proj.add_stroke_indexes()
             res = retrieve(stroke, proj, keep=6, direction=direction, sample_bound=sample_bound)
             got = [(res.example, res.strand, res.distance)]
             got += [(c.example, c.strand, c.distance) for c in res.candidates]
@@ -467,7 +467,7 @@ def test_example_bound_rules_out_far_examples_without_changing_the_result(db):
     sset = proj.coarse_set()
     assert sset.bound is None  # a cook's projection does without
     without = retrieve(stroke, proj, keep=5, refine=0)
-    proj.add_example_bound()
+    proj.add_stroke_indexes()
     assert sset.bound is not None
     st = rt._as_stroke(stroke, False, 0.0, 0.0)
     best, arg = _brute_coarse(db, proj, stroke)
@@ -492,7 +492,7 @@ def test_chunked_sample_bound_equals_the_one_grid_and_brute_force(db, monkeypatc
     monkeypatch.setattr(rt, "_CHUNK_STRANDS", 800)
     monkeypatch.setattr(rt, "_CHUNK_PAIRS", 0)
     proj = db.project(CAMERAS[1], full=False)
-    proj.add_example_bound()
+    proj.add_stroke_indexes()
     sset = proj.coarse_set()
     assert len(sset.chunks.grids) == 6
     calls, chunked_bound = [], sset.chunks.sample_bound
@@ -687,7 +687,7 @@ def test_coarse_distances_are_exact_up_to_each_limit(one_by_one, example_bound, 
     sdb = SynthDB(40, invalid_fraction=0.1)
     proj = sdb.project(CAMERAS[4], full=False)
     if example_bound:
-        proj.add_example_bound()
+        proj.add_stroke_indexes()
     rng = np.random.default_rng(3)
     for k in range(4):
         stroke = _random_stroke(rng, proj, m=int(rng.integers(8, 40)))

@@ -72,7 +72,7 @@ class StrokeMatcher:
         # the projected full-resolution examples than a one-shot cook does.
         self.projected.full_cache = (len(self.db) if self.projected.full_store is not None
                                      else FULL_CACHE)
-        self.projected.add_example_bound()  # many strokes against one photo: worth its 0.3 s
+        self.projected.add_stroke_indexes()  # many strokes against one photo: worth its 0.5 s
         self.names: list[str] = list(self.db.names)
         self._memo: dict[tuple[bytes, int | None], Match] = {}
         self._pinned: dict[tuple[bytes, int], list] = {}

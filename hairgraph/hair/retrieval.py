@@ -32,7 +32,7 @@ Search (§3.4), exact on the data searched:
    best strand of the example instead of a pinned coarse pass: same result; a given seed is
    evaluated first, and the root seeds then stop at its D).
 
-Example bound (coarse pass, :meth:`ProjectedDatabase.add_example_bound`, which the stroke
+Example bound (coarse pass, :meth:`ProjectedDatabase.add_stroke_indexes`, which the stroke
 editor calls): per photo, each example's projected coarse samples are also rasterised into a
 distance field (:class:`hairgraph.hair.example_bound.ExampleBound`); per stroke,
 ``LB(E) = sum_i min_{s in E} ||u_i - s||`` (from the field, less two cells a point) is at
@@ -812,7 +812,7 @@ class ProjectedDatabase:
         self.full_store(e, make)
         return bool(projected)
 
-    def add_example_bound(self) -> None:
+    def add_stroke_indexes(self) -> None:
         """Give the coarse pass the example bound (:class:`ExampleBound`, over the sample
         grid's box) and the examples' samples in cache-sized grids (:class:`_Chunks`):
         about 0.5 s, 9 + 130 MB of memory for the built-in database over a 768 x 768 photo,
