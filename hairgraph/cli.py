@@ -250,7 +250,9 @@ def _add_layer_commands(sub, common: list[argparse.ArgumentParser]) -> None:
                                     "reuses it), except the entries the given graphs' current "
                                     "cooks use. Never removes an item used in the last 10 "
                                     "minutes or held by a running cook. With graphs and no "
-                                    "--unused-days, keeps only what those graphs use now.")
+                                    "--unused-days, keeps only what those graphs use now: in "
+                                    "a shared cache (a farm's) name every graph to keep, and "
+                                    "try --dry-run first.")
     _cache_args(q, "GRAPH", "*")
     q.add_argument("--unused-days", type=float, default=None, metavar="DAYS",
                    help="remove what was not used for this many days (required without a "
