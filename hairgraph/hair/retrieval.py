@@ -635,8 +635,8 @@ class _Chunks:
         points' spacing (their discs overlap); correct for any R."""
         rad32 = np.float32(rad)
         u = np.ascontiguousarray(st.uv, dtype=np.float32)
-        rows, lo, hi, group = self.grids[0].group_chords(
-            u.astype(np.float64), float(rad32) * (1 + 1e-4) + 1e-3, GROUP)
+        rows, lo, hi, group = self.grids[0].group_chords(u.astype(np.float64),
+                                                         _run_radius(rad32), GROUP)
         todo = [c for c in range(len(self.grids))
                 if alive[self.first[c]:self.first[c] + self.count[c]].any()]
 
@@ -994,6 +994,20 @@ def _candidates(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndar
     return idx[order], lb[order]
 
 
+def _run_radius(rad32) -> float:
+    """The radius (px) the runs of samples cover for a sample bound of radius ``rad32``: a
+    little more than R, so float32 rounding never leaves a sample within R outside them."""
+    return float(rad32) * (1 + 1e-4) + 1e-3
+
+
+def _discs_overlap(u: np.ndarray, rad: float) -> bool:
+    """Whether the sample bound should take the stroke points ``u`` (k, 2) GROUP at a time:
+    enough points, and R at least their median spacing (their discs overlap, so a group
+    visits far fewer samples than its points one by one)."""
+    return len(u) >= 2 * GROUP and rad >= _GROUP_SPACING * float(
+        np.median(np.linalg.norm(np.diff(u, axis=0), axis=1)))
+
+
 def _sample_bound(st: _Stroke, grid: _Grid, alive: np.ndarray, rad: float, pts=None,
                   budget: int = None):
     """The sample bound ``LB(S) = sum_{i in pts} min(d_i(S), R)`` (all m stroke points by
@@ -1004,18 +1018,16 @@ def _sample_bound(st: _Stroke, grid: _Grid, alive: np.ndarray, rad: float, pts=N
     pts = np.arange(st.m) if pts is None else pts
     budget = _GRID_BUDGET if budget is None else budget
     rad32 = np.float32(rad)
-    a, length, pt = grid.runs(st.uv[pts].astype(np.float64), float(rad32) * (1 + 1e-4) + 1e-3)
+    a, length, pt = grid.runs(st.uv[pts].astype(np.float64), _run_radius(rad32))
     total = int(length.sum())
     if total > budget:
         return None
     u = np.ascontiguousarray(st.uv[pts], dtype=np.float32)
     count = len(alive)
-    half, grouped = len(pts) // 2, count <= _GROUP_STRANDS and len(u) >= 2 * GROUP and (
-        rad >= _GROUP_SPACING * float(np.median(np.linalg.norm(np.diff(u, axis=0), axis=1))))
+    half, grouped = len(pts) // 2, count <= _GROUP_STRANDS and _discs_overlap(u, rad)
     if grouped:  # discs overlap: points GROUP at a time (the same sums, fewer samples visited)
         half = (len(u) // GROUP + 1) // 2
-        a, length, pt = grid.group_runs(u.astype(np.float64), float(rad32) * (1 + 1e-4) + 1e-3,
-                                        GROUP)
+        a, length, pt = grid.group_runs(u.astype(np.float64), _run_radius(rad32), GROUP)
     a, length, pt = a.astype(np.int64), length.astype(np.int64), pt.astype(np.int64)
     taken = []
 
@@ -1087,9 +1099,7 @@ def _grid_candidates(st: _Stroke, sset: _Set, thr: float, caps: np.ndarray,
         if rad is None:
             return None
         pairs = _GRID_BUDGET
-    if sset.chunks is not None and pairs >= _CHUNK_PAIRS and st.m >= 2 * GROUP and (
-            rad >= _GROUP_SPACING * float(np.median(np.linalg.norm(np.diff(st.uv, axis=0),
-                                                                   axis=1)))):
+    if sset.chunks is not None and pairs >= _CHUNK_PAIRS and _discs_overlap(st.uv, rad):
         found = sset.chunks.sample_bound(st, alive, rad)  # many pairs, overlapping discs
     else:
         found = _sample_bound(st, sset.grid, alive, rad, budget=max(_GRID_FULL_BUDGET,
@@ -1113,7 +1123,7 @@ def _pair_count(st: _Stroke, grid: _Grid, rad: float, pts=None) -> int:
     all) at radius rad."""
     u = st.uv if pts is None else st.uv[pts]
     rad32 = np.float32(rad)
-    return int(grid.runs(u.astype(np.float64), float(rad32) * (1 + 1e-4) + 1e-3)[1].sum())
+    return int(grid.runs(u.astype(np.float64), _run_radius(rad32))[1].sum())
 
 
 def _fit_radius(st: _Stroke, grid: _Grid, rad: float, budget: int, pts=None) -> float | None:
