@@ -294,15 +294,19 @@ class Cache:
         with contextlib.suppress(OSError):
             os.utime(self.entry_dir(key) / ENTRY_FILE)
 
+    def lock_file(self, key: str) -> Path:
+        """The file :meth:`lock` locks for ``key`` (``hairgraph cache prune`` tests it)."""
+        return self.root / "locks" / f"{key}.lock"
+
     @contextlib.contextmanager
     def lock(self, key: str) -> Iterator[None]:
         """Hold an exclusive lock on ``key`` (blocks while another process holds it).
 
         ``flock`` locks die with their process, so a killed cook never leaves a stale lock.
         """
-        lock_dir = self.root / "locks"
-        lock_dir.mkdir(parents=True, exist_ok=True)
-        with open(lock_dir / f"{key}.lock", "a+") as f:
+        path = self.lock_file(key)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "a+") as f:
             fcntl.flock(f.fileno(), fcntl.LOCK_EX)
             try:
                 yield

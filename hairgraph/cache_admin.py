@@ -29,12 +29,12 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from .cache import ENTRY_FILE
+from .cache import ENTRY_FILE, Cache
 
 #: Items used this recently are never pruned (s): a cook may be reading them.
 GRACE_S = 600.0
-#: The cache's item areas: name -> (folder, lock file name of a key).
-_AREAS = {"entry": ("entries", "{key}.lock"), "piece": ("memo", "memo-{key}.lock")}
+#: The cache's item areas: kind -> folder.
+_AREAS = {"entry": "entries", "piece": "memo"}
 
 
 @dataclass(frozen=True)
@@ -85,7 +85,7 @@ def scan(root: Path) -> list[Item]:
     """Every complete entry and memo piece of the cache at ``root`` (incomplete folders, which
     only a killed cook leaves and the next cook replaces, are not items)."""
     items = []
-    for kind, (area, _) in _AREAS.items():
+    for kind, area in _AREAS.items():
         base = Path(root) / area
         if not base.is_dir():
             continue
@@ -111,10 +111,12 @@ def area_sizes(root: Path) -> dict[str, int]:
 
 @contextlib.contextmanager
 def _unlocked(root: Path, kind: str, key: str):
-    """Yield True holding the item's lock if no cook holds it, else yield False."""
-    locks = Path(root) / "locks"
-    locks.mkdir(parents=True, exist_ok=True)
-    with open(locks / _AREAS[kind][1].format(key=key), "a+") as f:
+    """Yield True holding the item's lock (the one its cook takes) if no cook holds it, else
+    yield False."""
+    cache = Cache(root)
+    path = cache.lock_file(key) if kind == "entry" else cache.memo_store().lock_file(key)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a+") as f:
         try:
             fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

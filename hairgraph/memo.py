@@ -89,11 +89,15 @@ class MemoStore:
                 shutil.rmtree(built, ignore_errors=True)
                 raise
 
+    def lock_file(self, key: str) -> Path:
+        """The file the piece ``key``'s builder locks (``hairgraph cache prune`` tests it)."""
+        return self.locks / f"memo-{key}.lock"
+
     @contextlib.contextmanager
     def _lock(self, key: str) -> Iterator[None]:
         """An exclusive ``flock`` on the piece (dies with its process: never stale)."""
         self.locks.mkdir(parents=True, exist_ok=True)
-        with open(self.locks / f"memo-{key}.lock", "a+") as f:
+        with open(self.lock_file(key), "a+") as f:
             fcntl.flock(f.fileno(), fcntl.LOCK_EX)
             try:
                 yield
