@@ -14,7 +14,9 @@ values bit for bit as the plain ones (tests/test_retrieval.py checks it).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+
+from hairgraph.hair.slp import slp_njit
 
 __all__ = ["GROUP", "bucket_samples", "sample_bound_group_sums", "sample_bound_sums",
            "sample_bound_sums_into", "strand_boxes", "strand_distances", "strand_distances_eq1"]
@@ -245,34 +247,71 @@ def strand_distances(u, uv, sel, order, n_first, base, thr, tu, tg, w):  # pragm
     return out
 
 
-#: Stroke points per block of :func:`strand_distances_eq1`.
-_BLOCK = 4
+#: Stroke points per block of :func:`strand_distances_eq1` (one AVX register of float32).
+_BLOCK = 8
 
 
-@njit(cache=True, nogil=True)
-def _block_terms(uv, s, ux, uy, q0, acc, terms):  # pragma: no cover
-    """terms[q0 + b] = min_j ||(ux, uy)[q0 + b] - uv[s, j]|| (float32) for the _BLOCK stroke
-    points from q0 on, in one pass over the strand's samples."""
-    acc[:] = np.float32(np.inf)
+@njit(nogil=True, inline="always")
+def _min_d2(best, x, y, ux, uy):  # pragma: no cover
+    """min(best, squared distance of sample (x, y) to point (ux, uy)), float32."""
+    dx = x - ux
+    dy = y - uy
+    d2 = dx * dx + dy * dy
+    return d2 if d2 < best else best
+
+
+@njit(nogil=True, inline="always")
+def _block_terms(uv, s, ux, uy, q0, terms):  # pragma: no cover
+    """terms[q0 + b] = min_j ||(ux, uy)[q0 + b] - uv[s, j]|| (float32) for the 8 stroke
+    points from q0 on, in one pass over the strand's samples.
+
+    The 8 running minima are written out as scalars on purpose: the SLP vectoriser
+    (:mod:`hairgraph.hair.slp`) keeps them in one SIMD register, where a loop over an array
+    of 8 would be loads and stores."""
+    p0, p1, p2, p3 = ux[q0], ux[q0 + 1], ux[q0 + 2], ux[q0 + 3]
+    p4, p5, p6, p7 = ux[q0 + 4], ux[q0 + 5], ux[q0 + 6], ux[q0 + 7]
+    r0, r1, r2, r3 = uy[q0], uy[q0 + 1], uy[q0 + 2], uy[q0 + 3]
+    r4, r5, r6, r7 = uy[q0 + 4], uy[q0 + 5], uy[q0 + 6], uy[q0 + 7]
+    a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = np.float32(np.inf)
     for j in range(uv.shape[1]):
         x = uv[s, j, 0]
         y = uv[s, j, 1]
-        for b in range(_BLOCK):
-            dx = x - ux[q0 + b]
-            dy = y - uy[q0 + b]
-            acc[b] = min(acc[b], dx * dx + dy * dy)
-    for b in range(_BLOCK):
-        terms[q0 + b] = np.sqrt(acc[b])
+        a0 = _min_d2(a0, x, y, p0, r0)
+        a1 = _min_d2(a1, x, y, p1, r1)
+        a2 = _min_d2(a2, x, y, p2, r2)
+        a3 = _min_d2(a3, x, y, p3, r3)
+        a4 = _min_d2(a4, x, y, p4, r4)
+        a5 = _min_d2(a5, x, y, p5, r5)
+        a6 = _min_d2(a6, x, y, p6, r6)
+        a7 = _min_d2(a7, x, y, p7, r7)
+    terms[q0], terms[q0 + 1] = np.sqrt(a0), np.sqrt(a1)
+    terms[q0 + 2], terms[q0 + 3] = np.sqrt(a2), np.sqrt(a3)
+    terms[q0 + 4], terms[q0 + 5] = np.sqrt(a4), np.sqrt(a5)
+    terms[q0 + 6], terms[q0 + 7] = np.sqrt(a6), np.sqrt(a7)
 
 
-@njit(cache=True, nogil=True)
+def _readonly(dtype, ndim: int, layout: str = "A"):
+    return types.Array(dtype, ndim, layout, readonly=True)
+
+
+_EQ1_SIGNATURE = types.float64[::1](
+    _readonly(types.float32, 2), _readonly(types.float32, 3), _readonly(types.int64, 1),
+    _readonly(types.int64, 1), types.int64, _readonly(types.float64, 1))
+
+
+@slp_njit([_EQ1_SIGNATURE], cache=True, nogil=True)
 def strand_distances_eq1(u, uv, sel, order, n_first, thr):  # pragma: no cover
     """Eq. 1 of one stroke against the strands ``uv[sel]``: :func:`strand_distances` without
     tangents or base, the same values bit for bit (the same float32 terms, summed in float64
     in the same order; a strand stops at the same stroke point), faster: each pass over a
-    strand's samples serves a block of 4 stroke points (in ``order``), so a sample is read
-    once per block and the four minima are independent. Parameters as in
-    :func:`strand_distances`."""
+    strand's samples serves a block of 8 stroke points (in ``order``), so a sample is read
+    once per block and the 8 minima, independent, are computed side by side in one SIMD
+    register (compiled with SLP, :mod:`hairgraph.hair.slp`). Parameters as in
+    :func:`strand_distances`.
+
+    Measured (20,000 random strands, a 138-point stroke, thresholds that stop 98 % of them,
+    one core): 100 samples a strand 49 -> 9.3 ms, 26 samples 18 -> 5.2 ms, against the
+    previous 4-point blocks compiled without SLP."""
     m = u.shape[0]
     blocks = (m + _BLOCK - 1) // _BLOCK
     ux = np.zeros(blocks * _BLOCK, dtype=np.float32)  # stroke points in evaluation order
@@ -284,14 +323,13 @@ def strand_distances_eq1(u, uv, sel, order, n_first, thr):  # pragma: no cover
         pos[order[q]] = q
     out = np.empty(len(sel))
     terms = np.empty(blocks * _BLOCK, dtype=np.float32)
-    acc = np.empty(_BLOCK, dtype=np.float32)
     for c in range(len(sel)):
         s = sel[c]
         partial = 0.0
         stopped = False
         for blk in range(blocks):
             q0 = blk * _BLOCK
-            _block_terms(uv, s, ux, uy, q0, acc, terms)
+            _block_terms(uv, s, ux, uy, q0, terms)
             for q in range(q0, min(q0 + _BLOCK, m)):
                 if q >= n_first and partial * (1.0 - 1e-5) > thr[c]:
                     stopped = True
