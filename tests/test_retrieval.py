@@ -432,6 +432,24 @@ def test_eq1_kernel_equals_the_general_kernel(seed, m, n, spread, stop):
     assert np.all(np.isfinite(got[d <= thr]))  # a strand within its threshold is finished
 
 
+def test_root_distances_and_each_groups_nearest_root():
+    from hairgraph.hair.retrieval import _RootTree
+    from hairgraph.hair.retrieval_kernels import root_distances
+
+    rng = np.random.default_rng(3)
+    roots = rng.integers(0, 20, (5 * 40, 2)).astype(np.float32)  # integer grid: many ties
+    valid = rng.random(200) < 0.7
+    valid[80:120] = False  # a group with no valid strand
+    d, per_group = root_distances(roots, valid, 7.0, 9.0, 40)
+    want = np.where(valid, ((roots - [7, 9]) ** 2).sum(axis=1), np.inf).astype(np.float32)
+    np.testing.assert_array_equal(d, want)
+    np.testing.assert_array_equal(per_group, np.argmin(want.reshape(5, 40), axis=1)
+                                  + 40 * np.arange(5))
+    near = _RootTree.build(roots, valid).nearest(np.array([7.0, 9.0]), 10)
+    assert len(near) == 10 and valid[near].all()
+    assert want[near].max() <= np.sort(want)[9]  # the 10 nearest, whichever of tied ones
+
+
 @pytest.mark.parametrize("seed", [4, 5])
 def test_sample_and_box_bounds_give_the_brute_force_result(seed):
     sdb = SynthDB(20 + seed, invalid_fraction=0.1)
@@ -447,11 +465,12 @@ def test_sample_and_box_bounds_give_the_brute_force_result(seed):
         for sample_bound, example_bound in ((True, False), (False, False), (True, True)):
             if example_bound:
                 proj.add_stroke_indexes()
+                assert proj.coarse_set().root_tree is not None  # the seeds from the tree
             res = retrieve(stroke, proj, keep=6, direction=direction, sample_bound=sample_bound)
             got = [(res.example, res.strand, res.distance)]
             got += [(c.example, c.strand, c.distance) for c in res.candidates]
             assert got == want, (k, sample_bound, example_bound)
-        proj.coarse_set().bound = None
+        proj.coarse_set().bound = proj.coarse_set().root_tree = None
 
 
 def test_example_bound_rules_out_far_examples_without_changing_the_result(db):
@@ -631,9 +650,17 @@ def test_shrunk_sample_bound_and_all_examples_equal_brute_force(budget, monkeypa
     assert shrunk  # the sample bound ran (with a radius shrunk to the budget)
 
 
-def test_refine_examples_equals_a_pinned_retrieve(db):
+@pytest.mark.parametrize("exhaustive", [False, True])
+def test_refine_examples_equals_a_pinned_retrieve(db, exhaustive, monkeypatch):
+    """... with the sample bound, and with every strand evaluated against the seeds' D (the
+    path a long stroke's refinement takes)."""
+    from hairgraph.hair import retrieval as rt
     from hairgraph.hair.retrieval import refine_examples
 
+    monkeypatch.setattr(rt, "_EXHAUSTIVE_PAIRS", -1 if exhaustive else 1 << 62)
+    took = []
+    real = rt._exhaustive_is_cheaper
+    monkeypatch.setattr(rt, "_exhaustive_is_cheaper", lambda *a: took.append(real(*a)) or took[-1])
     camera = CAMERAS[2]
     proj = db.project(camera)
     rng = np.random.default_rng(11)
@@ -650,6 +677,7 @@ def test_refine_examples_equals_a_pinned_retrieve(db):
                 r.example, r.strand, r.distance, r.level)
             assert (c.distance, c.strand) == _brute_full(db, camera, stroke, e,
                                                           direction=direction)
+    assert took and set(took) == {exhaustive}
 
 
 def test_store_full_stores_without_keeping_in_memory(db):

@@ -102,6 +102,16 @@ kept: the refinement's examples on two threads (no gain: their searches already 
 cores), the pilot on the chunks (+4 %), a radius slack of 1.6 (-5 % here, +3 % without the
 chunks), fewer root seeds in the refinement (-2 %).
 
+SIMD, exhaustive refinement, root tree: the Eq. 1 kernel takes 8 stroke points per pass in
+one SIMD register (compiled with LLVM's SLP vectoriser, :mod:`hairgraph.hair.slp`; 4-5x
+faster per strand); a refinement whose sample bound would need over 250,000 pairs evaluates
+all of the example's strands against its seed's D instead (:func:`_exhaustive_is_cheaper`);
+the editor's seeds take the 200 nearest roots from a k-d tree (:class:`_RootTree`, built by
+:meth:`ProjectedDatabase.add_stroke_indexes`). Measured the same way, each step against the
+one before: -19 % of the 29 strokes' sum for the kernel, then -5 % for the exhaustive
+refinement and the tree (138 pts 56.8 -> 51.9 -> 40.3 ms); benchmarks/editor_retrieve.py
+then gives a warm median of 13-14 ms and a max of 40-42 ms (three runs), results identical.
+
 Measured (benchmarks/retrieve.py, 128 x 2,500 x 26 coarse, a shared 2-core machine, noisy):
 1.6 s per photo; per stroke 35 ms median for the coarse pass (130 ms with the box bound
 alone) and 48 ms median with the refinement of 4 examples of 10,000 x 100 once their
@@ -125,12 +135,14 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from hairgraph.errors import DataError
 from hairgraph.hair.example_bound import ExampleBound
 from hairgraph.hair.retrieval_kernels import (
     GROUP,
     bucket_samples,
+    root_distances,
     sample_bound_group_sums,
     sample_bound_sums_into,
     strand_boxes,
@@ -170,6 +182,11 @@ _PILOT_RAD = 0.5
 #: box bound (see :func:`_grid_candidates`; keep = all examples, NearestExample's, needs the
 #: worst example's radius).
 _GRID_FULL_BUDGET = 24_000_000
+#: A search of one group from a given seed (the refinement) evaluates every strand when the
+#: sample bound would need more pairs than this (see :func:`_exhaustive_is_cheaper`; measured
+#: on the editor benchmark's strokes: below 200,000 pairs the bound is faster, above 650,000
+#: the exhaustive pass).
+_EXHAUSTIVE_PAIRS = 250_000
 _GRID_BUDGET = 4_000_000
 #: :func:`coarse_distances` searches at most this many examples one by one (each alone is
 #: cheaper than a pass over every example's samples).
@@ -571,6 +588,7 @@ class _Set:
     grid: _Grid | None = None  # the samples sorted for the sample bound
     bound: ExampleBound | None = None  # the groups' distance fields (the example bound)
     chunks: _Chunks | None = None  # the groups' samples in cache-sized grids
+    root_tree: _RootTree | None = None  # the valid roots in a k-d tree (the seeds)
 
     @classmethod
     def build(cls, uv: np.ndarray, valid: np.ndarray, block: int) -> _Set:
@@ -825,6 +843,7 @@ class ProjectedDatabase:
         flat.bound = ExampleBound.build(flat.uv, flat.valid, flat.block, grid.x0, grid.y0,
                                         grid.cols * grid.cell, grid.rows * grid.cell)
         flat.chunks = _Chunks.build(flat, grid)
+        flat.root_tree = _RootTree.build(flat.roots, flat.valid)
 
     def subsample_bound(self, e: int) -> np.ndarray:
         """(S',) float64 px: h_S of example ``e``'s coarse strands against their full-resolution
@@ -938,16 +957,36 @@ class _Bests:
 def _seeds(st: _Stroke, sset: _Set, extra) -> np.ndarray:
     """§3.4 step 1: the SEED_COUNT nearest projected roots overall, each group's nearest root,
     and ``extra`` flat indices; valid strands only."""
-    dx, dy = sset.roots[:, 0] - st.uv[0, 0], sset.roots[:, 1] - st.uv[0, 1]
-    d = dx * dx
-    d += dy * dy
-    d[~sset.valid] = np.inf
+    d, per_group = root_distances(sset.roots, sset.valid, st.uv[0, 0], st.uv[0, 1], sset.block)
     k = min(SEED_COUNT, len(d))
-    near = np.argpartition(d, k - 1)[:k]
-    per_group = np.argmin(d.reshape(-1, sset.block), axis=1)
-    per_group += np.arange(len(per_group)) * sset.block
+    if sset.root_tree is not None:
+        near = sset.root_tree.nearest(st.uv[0], k)
+    else:
+        near = np.argpartition(d, k - 1)[:k]
     idx = np.unique(np.r_[near, per_group, np.asarray(extra, dtype=np.int64)])
     return idx[sset.valid[idx]]
+
+
+@dataclass(frozen=True)
+class _RootTree:
+    """The valid projected roots of a set in a k-d tree (scipy's): the seeds' nearest roots
+    in microseconds, where a partition of the coarse copy's 410,000 distances takes 1 ms."""
+
+    tree: cKDTree
+    strand: np.ndarray  # (V,) int64, the flat index of each tree point
+
+    @classmethod
+    def build(cls, roots: np.ndarray, valid: np.ndarray) -> _RootTree:
+        strand = np.flatnonzero(valid)
+        return cls(cKDTree(np.asarray(roots[strand], np.float64)), strand)
+
+    def nearest(self, point: np.ndarray, k: int) -> np.ndarray:
+        """(<= k,) int64 flat indices of the k valid roots nearest ``point`` (2,) px."""
+        k = min(k, len(self.strand))
+        if k == 0:
+            return np.zeros(0, np.int64)
+        _, i = self.tree.query(np.asarray(point, np.float64), k=k)
+        return self.strand[np.atleast_1d(i)]
 
 
 def _candidates(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndarray,
@@ -1207,6 +1246,12 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
         # one already, and the pilot would cost more than it saves (10 % of the ranking).
         if groups > 1 or not len(first):
             _pilot(st, sset, thr, bests, done, np.repeat(groups_left, sset.block))
+        elif _exhaustive_is_cheaper(st, sset, thr):
+            rest = np.flatnonzero(sset.valid & ~done)
+            if len(rest):
+                bests.update(rest, _evaluate(st, sset.uv, rest, bests.caps(keep, thr)[0]),
+                             sset.block)
+            return bests
         thr = bests.threshold(keep)
         caps = bests.caps(keep, thr)
         groups_left = _open_groups(example_lb, caps)
@@ -1222,6 +1267,17 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
     order, lb = _candidates(st, sset, keep, bests, done, groups_left)
     _best_first(st, sset, keep, order, lb, bests, done)
     return bests
+
+
+def _exhaustive_is_cheaper(st: _Stroke, sset: _Set, thr: float) -> bool:
+    """Whether evaluating every strand of one group against ``thr`` (each strand stopped
+    where its partial sum passes it) costs less than the sample bound and a best-first pass:
+    when the bound would need over _EXHAUSTIVE_PAIRS (stroke point, sample) pairs (a long
+    stroke, or one far from the group's strands). The Eq. 1 kernel takes 8 points per SIMD
+    pass, and most strands stop after its first 16 points, so a group of 10,000 x 100 costs
+    about 2-9 ms whatever the stroke, where the sample bound grows with the points and R."""
+    rad = max(_GRID_SLACK * thr / st.m, 1e-3)
+    return bool(np.isfinite(thr)) and _pair_count(st, sset.grid, rad) > _EXHAUSTIVE_PAIRS
 
 
 def _open_groups(example_lb: np.ndarray | None, caps: np.ndarray) -> np.ndarray:

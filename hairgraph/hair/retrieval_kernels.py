@@ -18,7 +18,8 @@ from numba import njit, types
 
 from hairgraph.hair.slp import slp_njit
 
-__all__ = ["GROUP", "bucket_samples", "sample_bound_group_sums", "sample_bound_sums",
+__all__ = ["GROUP", "bucket_samples", "root_distances", "sample_bound_group_sums",
+           "sample_bound_sums",
            "sample_bound_sums_into", "strand_boxes", "strand_distances", "strand_distances_eq1"]
 
 
@@ -425,3 +426,35 @@ def bucket_samples(uv, strands, x0, y0, cell, cols, rows):  # pragma: no cover
             fill[c] += 1
             x[k], y[k], strand[k] = uv[s, j, 0], uv[s, j, 1], s
     return start, x, y, strand
+
+
+@njit(cache=True, nogil=True)
+def root_distances(roots, valid, ux, uy, block):  # pragma: no cover
+    """Squared distances of the roots to (ux, uy) and each group's nearest root, in one pass.
+
+    Parameters
+    ----------
+    roots : (N, 2) float32 px, N = G block (group-major).  valid : (N,) bool.
+    ux, uy : px, the stroke's first point.  block : strands per group.
+
+    Returns
+    -------
+    d : (N,) float32 px^2, inf where not valid.  per_group : (G,) int64, the flat index of
+        each group's nearest root (the first on ties; the group's first strand when none of
+        its strands is valid).
+    """
+    n = roots.shape[0]
+    d = np.empty(n, dtype=np.float32)
+    per_group = np.empty(n // block, dtype=np.int64)
+    ux32, uy32 = np.float32(ux), np.float32(uy)
+    for g in range(n // block):
+        best, arg = np.float32(np.inf), g * block
+        for s in range(g * block, (g + 1) * block):
+            dx = roots[s, 0] - ux32
+            dy = roots[s, 1] - uy32
+            v = dx * dx + dy * dy if valid[s] else np.float32(np.inf)
+            d[s] = v
+            if v < best:
+                best, arg = v, s
+        per_group[g] = arg
+    return d, per_group
