@@ -13,7 +13,8 @@ Prints, per stroke, in milliseconds:
 
 * ``cold``: the editor's own timing (``Match.seconds``) of the first ranking in this
   process, which loads (or, with ``--no-store``, projects) the full-resolution examples it
-  refines the first time they are touched;
+  refines the first time they are touched (with ``--warm-up``, after the editor's warm-up
+  has opened them all: only their pages are then read the first time);
 * ``warm``: the same ranking again (``rank_stroke``, the matcher's memo bypassed), the
   fastest of ``--repeat`` runs (the machine is shared: the fastest is the least disturbed);
 * ``nearest``: NearestExample's Eq. 2 distances of the stroke to every example (the editor
@@ -29,7 +30,8 @@ to a saved run (D to float rounding, 1e-9 relative).
 
 Plain script (no asserts):
 
-    .venv/bin/python benchmarks/editor_retrieve.py [--traced 24] [--no-store] [--profile]
+    .venv/bin/python benchmarks/editor_retrieve.py [--traced 24] [--no-store] [--warm-up]
+        [--profile]
 """
 
 from __future__ import annotations
@@ -154,6 +156,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--no-store", action="store_true",
                     help="project full-resolution examples in memory (the first-ever cost) "
                          "instead of reading the cache's stored projections")
+    ap.add_argument("--warm-up", action="store_true",
+                    help="run the editor's warm-up (store and open every example's projection) "
+                         "to its end before the strokes, as a session some seconds old has")
     ap.add_argument("--profile", action="store_true", help="CPU profile of the warm pass")
     ap.add_argument("--save", type=Path, help="write the results as JSON")
     ap.add_argument("--compare", type=Path, help="compare the results with a saved JSON")
@@ -169,6 +174,10 @@ def main(argv: list[str] | None = None) -> None:
         from hairgraph.editor.matcher import FULL_CACHE
 
         matcher.projected.full_store, matcher.projected.full_cache = None, FULL_CACHE
+    if args.warm_up:
+        start = time.perf_counter()
+        matcher.start_warm_up().join()
+        print(f"warm-up done in {time.perf_counter() - start:.1f} s")
     raw = svg_strokes(svg, matcher.camera.image_size)
     raw += traced_strokes(matcher, args.traced, args.seed)
     strokes = prepare_strokes(raw, spacing_px=spacing, source="benchmark")

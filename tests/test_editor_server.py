@@ -316,6 +316,12 @@ def test_retrieval_time_is_reported_and_the_warm_up_stores_every_example(editor)
     assert not m.warm_up_thread.is_alive() and m.warmed == len(m.names) == 4
     # every example's projection is stored: none needs projecting any more
     assert not any(m.projected.store_full(e) for e in range(len(m.names)))
+    # ... and open: a stroke refining any of them reads no file (the sets are the ones kept)
+    opened = {e: m.projected.full_set(e) for e in range(len(m.names))}
+    assert all(m.projected.full_set(e) is s for e, s in opened.items())
+    assert m.projected.full_cache >= len(m.names)
+    # the warm-up's throwaway ranking is not memoised as a stroke
+    assert len(m._memo) == len(session.history.current)
 
 
 def test_the_preferred_examples_ranking_is_memoised(world, monkeypatch):

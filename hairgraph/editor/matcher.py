@@ -8,13 +8,15 @@ per (prepared stroke points, pin): undo, redo and pins on other strokes cost not
 the ranking against the preferred example that Retrieve's near-tie preference needs
 (:meth:`StrokeMatcher.prefer`, asked for every stroke after every edit).
 
-Warm-up (:meth:`StrokeMatcher.start_warm_up`): a background thread stores the projected
-full-resolution strands of every example (Retrieve's memo pieces, ~21 MB on disk each at
-10,000 x 100: 3.4 GB for the 164 examples of the built-in database, per photo) while no
-stroke is being ranked, so a stroke never pays the first projection of the examples it
-refines (~0.3-0.5 s each on the built-in database); it keeps nothing in memory beyond one
-example's strands at a time (~25 MB), and a later session on the same photo finds them all
-stored.
+Warm-up (:meth:`StrokeMatcher.start_warm_up`): a background thread ranks one throwaway
+stroke (a session's first ranking pays for first page reads and kernel loads), then stores
+the projected full-resolution strands of every example (Retrieve's memo pieces, ~21 MB on
+disk each at 10,000 x 100: 3.4 GB for the 164 examples of the built-in database, per photo)
+while no stroke is being ranked, so a stroke never pays the first projection of the examples
+it refines (~0.3-0.5 s each on the built-in database), and opens each (memory-mapped, so a
+stroke does not spend 3-10 ms reading its arrays' headers and building its set). It keeps no
+more in memory than one example's strands at a time (~25 MB) and the pages strokes read, and
+a later session on the same photo finds them all stored.
 """
 
 from __future__ import annotations
@@ -112,14 +114,38 @@ class StrokeMatcher:
         except (AttributeError, OSError):
             pass
         start, projected = time.perf_counter(), 0
+        self._idle.wait()
+        self._first_ranking()
         for e in range(len(self.names)):
             self._idle.wait()
             projected += self.projected.store_full(e, self.db.strands)
+            if self.projected.full_cache >= len(self.names):
+                # opened too (memory-mapped: a few MB of memory each): a stroke refining it
+                # then skips the 3-10 ms of reading its arrays' headers and building its set
+                self._idle.wait()
+                self.projected.full_set(e)
             self.warmed = e + 1
         if log is not None:
             log(f"hairgraph edit: the full-resolution projections of all {len(self.names)} "
                 f"examples are stored ({projected} projected now, in "
                 f"{time.perf_counter() - start:.0f} s)")
+
+    def _first_ranking(self) -> None:
+        """Rank one throwaway stroke (the projection of a strand of the middle example, root
+        to tip; not memoised): a session's first ranking otherwise pays 40-60 ms more than
+        later ones (measured: 97 -> 55 ms for the editor benchmark's first stroke, whose
+        later rankings take 40), for the first page reads of the coarse copy and the stroke
+        indexes and the compiled kernels' first loads for memory-mapped arrays."""
+        from hairgraph.hair.strokes import prepare_strokes
+        from hairgraph_nodes.retrieve import rank_stroke
+
+        x, valid = self.strands(len(self.names) // 2)
+        if not valid.any():
+            return
+        uv = self.camera.project(x[int(np.flatnonzero(valid)[0])])[0]
+        with contextlib.suppress(Exception):  # a warm-up only: a stroke will say what is wrong
+            (stroke,) = prepare_strokes([uv], spacing_px=5.0, source="warm-up")
+            rank_stroke(stroke, self.projected, None, self.params)
 
     def nearest(self, prepared: list[np.ndarray]) -> int:
         """NearestExample's choice for these prepared strokes: the example whose Eq. 2

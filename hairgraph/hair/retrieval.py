@@ -714,6 +714,7 @@ class ProjectedDatabase:
     full_store: FullStore | None = None
     _flat: _Set | None = field(default=None, repr=False)
     _full: OrderedDict = field(default_factory=OrderedDict, repr=False)
+    _full_lock: threading.RLock = field(default_factory=threading.RLock, repr=False)
     _h: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -797,20 +798,23 @@ class ProjectedDatabase:
 
     def full_set(self, e: int) -> _Set:
         """Example ``e``'s full-resolution strands, projected (memoised, LRU of full_cache;
-        from ``full_store`` if given)."""
+        from ``full_store`` if given). Safe from several threads (the editor's warm-up opens
+        the stored projections beside the rankings)."""
         if self.full_strands is None:
             raise RetrievalError("no full-resolution strands were given for the refinement")
-        if e in self._full:
-            self._full.move_to_end(e)
-            return self._full[e]
-        if self.full_store is None:
-            sset = self._project_full(e)
-        else:
-            sset = _Set.from_arrays(self.full_store(e, lambda: self._project_full(e).to_arrays()))
-        self._full[e] = sset
-        while len(self._full) > max(1, self.full_cache):
-            self._full.popitem(last=False)
-        return sset
+        with self._full_lock:
+            if e in self._full:
+                self._full.move_to_end(e)
+                return self._full[e]
+            if self.full_store is None:
+                sset = self._project_full(e)
+            else:
+                sset = _Set.from_arrays(self.full_store(
+                    e, lambda: self._project_full(e).to_arrays()))
+            self._full[e] = sset
+            while len(self._full) > max(1, self.full_cache):
+                self._full.popitem(last=False)
+            return sset
 
     def store_full(self, e: int, full_strands: FullStrands | None = None) -> bool:
         """Make sure example ``e``'s projected full-resolution strands are in ``full_store``
