@@ -109,13 +109,14 @@ class StrokeMatcher:
         return self.warm_up_thread
 
     def _warm_up(self, log) -> None:
+        # The throwaway ranking first, at normal priority: threads it starts (retrieval's
+        # worker pool, which later strokes use) would inherit this thread's nice value.
+        self._first_ranking()
         try:  # the thread's own nice value (Linux: a thread is a task)
             os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
         except (AttributeError, OSError):
             pass
         start, projected = time.perf_counter(), 0
-        self._idle.wait()
-        self._first_ranking()
         for e in range(len(self.names)):
             self._idle.wait()
             projected += self.projected.store_full(e, self.db.strands)
