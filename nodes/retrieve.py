@@ -41,9 +41,11 @@ The work is :mod:`hairgraph.hair.retrieval`; this node adds what a graph needs a
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import functools
 import json
+import os
 from dataclasses import replace
 from pathlib import Path
 
@@ -227,9 +229,29 @@ def save_arrays(folder: Path, arrays: dict) -> None:
 
 def load_arrays(folder: Path) -> dict:
     """The arrays of :func:`save_arrays`, memory-mapped (read only; plain ndarray views, as
-    ``np.memmap`` results of indexing are slower)."""
-    return {f.stem: np.load(f, mmap_mode="r").view(np.ndarray)
-            for f in sorted(folder.glob("*.npy"))}
+    ``np.memmap`` results of indexing are slower).
+
+    Each file is also handed to the kernel's read-ahead (``POSIX_FADV_WILLNEED``, where the
+    system has it): the reads then run in large sequential requests in the background,
+    where first touches of a memory-mapped file not in the page cache fault it in 4 KB
+    pages, on the critical path (measured in the editor: a stroke's first refinement of
+    examples read from disk took 65-118 ms, the same stroke later 31-70)."""
+    files = sorted(folder.glob("*.npy"))
+    for f in files:
+        _read_ahead(f)
+    return {f.stem: np.load(f, mmap_mode="r").view(np.ndarray) for f in files}
+
+
+def _read_ahead(path: Path) -> None:
+    """Ask the kernel to read ``path`` into the page cache in the background (a hint)."""
+    if not hasattr(os, "posix_fadvise"):
+        return
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            os.posix_fadvise(fd, 0, 0, os.POSIX_FADV_WILLNEED)
+        finally:
+            os.close(fd)
 
 
 def _build_projection(folder: Path, db, camera) -> None:

@@ -484,3 +484,29 @@ def test_sweep_strokes_along_database_strands_retrieve_them(world, sweep, tmp_pa
         assert [m["mirrored"] for m in matches] == [db.source_index(e)[1] for e, _ in want]
         for i, (e, s) in enumerate(want):
             assert np.allclose(matched.strand(i), db.strands(e)[0][s], atol=1e-3)
+
+
+def test_stored_arrays_come_back_memory_mapped_and_read_ahead(tmp_path, monkeypatch):
+    """A stored projection reads back as it was saved, memory-mapped, and every file is
+    handed to the kernel's read-ahead first (so first touches do not fault it in page by
+    page)."""
+    import os
+
+    from hairgraph_nodes.retrieve import load_arrays, save_arrays
+
+    arrays = {"uv": np.arange(24, dtype=np.float32).reshape(3, 4, 2),
+              "valid": np.array([True, False, True])}
+    save_arrays(tmp_path, arrays)
+    advised = []
+    if hasattr(os, "posix_fadvise"):
+        real = os.posix_fadvise
+        monkeypatch.setattr(os, "posix_fadvise", lambda fd, off, n, how: advised.append(
+            (os.readlink(f"/proc/self/fd/{fd}"), how)) or real(fd, off, n, how))
+    back = load_arrays(tmp_path)
+    assert back.keys() == arrays.keys()
+    for k, v in arrays.items():
+        np.testing.assert_array_equal(back[k], v)
+        assert back[k].base is not None and not back[k].flags.writeable  # a read-only map
+    if hasattr(os, "posix_fadvise"):
+        assert sorted(advised) == sorted((str(tmp_path / f"{k}.npy"), os.POSIX_FADV_WILLNEED)
+                                         for k in arrays)
