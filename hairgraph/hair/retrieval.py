@@ -182,12 +182,12 @@ _PILOT_RAD = 0.5
 #: box bound (see :func:`_grid_candidates`; keep = all examples, NearestExample's, needs the
 #: worst example's radius).
 _GRID_FULL_BUDGET = 24_000_000
+_GRID_BUDGET = 4_000_000
 #: A search of one group from a given seed (the refinement) evaluates every strand when the
 #: sample bound would need more pairs than this (see :func:`_exhaustive_is_cheaper`; measured
 #: on the editor benchmark's strokes: below 200,000 pairs the bound is faster, above 650,000
 #: the exhaustive pass).
 _EXHAUSTIVE_PAIRS = 250_000
-_GRID_BUDGET = 4_000_000
 #: :func:`coarse_distances` searches at most this many examples one by one (each alone is
 #: cheaper than a pass over every example's samples).
 _FEW_EXAMPLES = 16

@@ -19,8 +19,8 @@ from numba import njit, types
 from hairgraph.hair.slp import slp_njit
 
 __all__ = ["GROUP", "bucket_samples", "root_distances", "sample_bound_group_sums",
-           "sample_bound_sums",
-           "sample_bound_sums_into", "strand_boxes", "strand_distances", "strand_distances_eq1"]
+           "sample_bound_sums", "sample_bound_sums_into", "strand_boxes", "strand_distances",
+           "strand_distances_eq1"]
 
 
 @njit(cache=True, nogil=True)
@@ -292,6 +292,7 @@ def _block_terms(uv, s, ux, uy, q0, terms):  # pragma: no cover
 
 
 def _readonly(dtype, ndim: int, layout: str = "A"):
+    """A numba array type that takes read-only (memory-mapped) and writable arrays alike."""
     return types.Array(dtype, ndim, layout, readonly=True)
 
 
