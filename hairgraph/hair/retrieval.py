@@ -997,7 +997,7 @@ def _candidates(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndar
                 only: np.ndarray | None = None):
     """§3.4 step 2: box bounds, in two rounds (3 stroke points on every strand, the other 9 on
     the survivors); returns the strands whose LB is at most their group's cap (the smaller of
-    the group's best and the ``keep``-th best), sorted by LB, and their LBs.
+    the group's best and the ``keep``-th best), and their LBs (in no order).
 
     Between the rounds, each group's strand of smallest first-round LB is evaluated exactly
     (into ``bests`` and ``done``): a strand near the stroke that tightens its group's cap
@@ -1033,8 +1033,7 @@ def _candidates(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndar
         lb = lb + _LB_SHRINK * _lb_sum(rest, *(c[idx] for c in sset.cols))
         ok = lb <= caps[idx // sset.block]
         idx, lb = idx[ok], lb[ok]
-    order = np.argsort(lb, kind="stable")
-    return idx[order], lb[order]
+    return idx, lb
 
 
 def _run_radius(rad32) -> float:
@@ -1125,8 +1124,8 @@ def _give_work(count: int, work: tuple) -> None:
 
 def _grid_candidates(st: _Stroke, sset: _Set, thr: float, caps: np.ndarray,
                      done: np.ndarray, alive: np.ndarray):
-    """§3.4 step 2 with the sample bound instead of the box bound: (strands, their LBs) sorted
-    by LB, kept where LB <= their group's cap (``caps`` (G,) <= thr), and ``reach`` px: every
+    """§3.4 step 2 with the sample bound instead of the box bound: (strands, their LBs) in no
+    order, kept where LB <= their group's cap (``caps`` (G,) <= thr), and ``reach`` px: every
     strand not returned, not ``done`` and ``alive`` (N,) has D >= its LB > its cap, or
     D >= reach.
 
@@ -1155,10 +1154,8 @@ def _grid_candidates(st: _Stroke, sset: _Set, thr: float, caps: np.ndarray,
         lb = lb + st.lambda_r * np.sqrt(np.sum(r * r, axis=1, dtype=np.float32))
     lb = lb * _LB_SHRINK - 1e-6 * st.m * rad
     keep = ~done[idx] & (lb <= caps[idx // sset.block])
-    idx, lb = idx[keep], lb[keep]
-    order = np.argsort(lb, kind="stable")
     reach = st.m * float(np.float32(rad)) * _LB_SHRINK * (1 - 1e-5)
-    return idx[order], lb[order], reach
+    return idx[keep], lb[keep], reach
 
 
 def _pair_count(st: _Stroke, grid: _Grid, rad: float, pts=None) -> int:
@@ -1261,15 +1258,15 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
         groups_left = _open_groups(example_lb, caps)
         found = _grid_candidates(st, sset, thr, caps, done, np.repeat(groups_left, sset.block))
         if found is not None:
-            order, lb, reach = found
-            _best_first(st, sset, keep, order, lb, bests, done)
+            idx, lb, reach = found
+            _best_first(st, sset, keep, idx, lb, bests, done)
             # A group is exact once its cap is below reach (strands the bound did not reach
             # have D >= reach); the others are searched with the box bound.
             groups_left &= bests.caps(keep) >= reach
             if not groups_left.any():
                 return bests
-    order, lb = _candidates(st, sset, keep, bests, done, groups_left)
-    _best_first(st, sset, keep, order, lb, bests, done)
+    idx, lb = _candidates(st, sset, keep, bests, done, groups_left)
+    _best_first(st, sset, keep, idx, lb, bests, done)
     return bests
 
 
@@ -1290,25 +1287,38 @@ def _open_groups(example_lb: np.ndarray | None, caps: np.ndarray) -> np.ndarray:
     return np.ones(len(caps), dtype=bool) if example_lb is None else example_lb <= caps
 
 
-def _best_first(st: _Stroke, sset: _Set, keep: int, order: np.ndarray, lb: np.ndarray,
+def _best_first(st: _Stroke, sset: _Set, keep: int, idx: np.ndarray, lb: np.ndarray,
                 bests: _Bests, done: np.ndarray) -> None:
-    """§3.4 step 3: evaluate the strands ``order`` (sorted by their LBs ``lb``) in chunks,
-    until the next LB exceeds the ``keep``-th best; a strand is evaluated only if its LB is
-    at most its own group's best too (with keep = all groups the keep-th best is the worst
-    group's, far above most groups' own). Evaluated strands are marked ``done``."""
+    """§3.4 step 3: evaluate the candidate strands ``idx`` (their LBs ``lb``, in any order)
+    best first, in chunks of the CHUNK smallest LBs left (each sorted), until the smallest LB
+    left exceeds the ``keep``-th best; a strand is evaluated only if its LB is at most its
+    own group's best too (with keep = all groups the keep-th best is the worst group's, far
+    above most groups' own). Evaluated strands are marked ``done``.
+
+    Chunks are picked by partition, not by sorting every candidate: a far stroke has tens of
+    thousands, of which the threshold soon leaves a few (72,500 candidates, 10,700 evaluated:
+    a stable sort of them all took 8.5 ms, the 3 partitions take about 1)."""
     thr = bests.threshold(keep)
-    pos = 0
-    while pos < len(order) and lb[pos] <= thr:
-        end = min(pos + CHUNK, int(np.searchsorted(lb, thr, side="right")))
-        sel = order[pos:end]
+    live = lb <= thr
+    idx, lb = idx[live], lb[live]
+    while len(idx):
+        if len(idx) > CHUNK:
+            part = np.argpartition(lb, CHUNK - 1)
+            take, rest = part[:CHUNK], part[CHUNK:]
+        else:
+            take, rest = np.arange(len(idx)), np.zeros(0, dtype=np.int64)
+        take = take[np.argsort(lb[take], kind="stable")]
+        sel = idx[take]
         own = bests.caps(keep, thr)[sel // sset.block]
-        useful = lb[pos:end] <= own
+        useful = lb[take] <= own
         sel, own = sel[useful], own[useful]
         if len(sel):
             bests.update(sel, _evaluate(st, sset.uv, sel, own), sset.block)
             done[sel] = True
         thr = bests.threshold(keep)
-        pos = end
+        idx, lb = idx[rest], lb[rest]
+        live = lb <= thr
+        idx, lb = idx[live], lb[live]
 
 
 # ----------------------------------------------------------------------------------------------
