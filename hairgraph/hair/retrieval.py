@@ -1123,7 +1123,7 @@ def _give_work(count: int, work: tuple) -> None:
 
 
 def _grid_candidates(st: _Stroke, sset: _Set, thr: float, caps: np.ndarray,
-                     done: np.ndarray, alive: np.ndarray):
+                     done: np.ndarray, alive: np.ndarray, pairs: int | None = None):
     """§3.4 step 2 with the sample bound instead of the box bound: (strands, their LBs) in no
     order, kept where LB <= their group's cap (``caps`` (G,) <= thr), and ``reach`` px: every
     strand not returned, not ``done`` and ``alive`` (N,) has D >= its LB > its cap, or
@@ -1133,9 +1133,11 @@ def _grid_candidates(st: _Stroke, sset: _Set, thr: float, caps: np.ndarray,
     about _GRID_BUDGET (stroke point, sample) pairs when it needs more than _GRID_FULL_BUDGET
     (reach is then
     m R (1 - 1e-5) for the smaller R, and groups whose cap is >= reach need another bound).
-    None when even a small radius is over budget."""
-    rad = max(_GRID_SLACK * thr / st.m, 1e-3)
-    pairs = _pair_count(st, sset.grid, rad)
+    None when even a small radius is over budget. ``pairs``: the pair count at R for this
+    ``thr``, if the caller has it."""
+    rad = _sample_radius(st, thr)
+    if pairs is None:
+        pairs = _pair_count(st, sset.grid, rad)
     if pairs > max(_GRID_FULL_BUDGET, _GRID_BUDGET):
         rad = _fit_radius(st, sset.grid, rad, _GRID_BUDGET)
         if rad is None:
@@ -1156,6 +1158,11 @@ def _grid_candidates(st: _Stroke, sset: _Set, thr: float, caps: np.ndarray,
     keep = ~done[idx] & (lb <= caps[idx // sset.block])
     reach = st.m * float(np.float32(rad)) * _LB_SHRINK * (1 - 1e-5)
     return idx[keep], lb[keep], reach
+
+
+def _sample_radius(st: _Stroke, thr: float) -> float:
+    """The sample bound's radius R = _GRID_SLACK thr / m px (at least 1e-3)."""
+    return max(_GRID_SLACK * thr / st.m, 1e-3)
 
 
 def _pair_count(st: _Stroke, grid: _Grid, rad: float, pts=None) -> int:
@@ -1245,18 +1252,22 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
         # The pilot lowers the threshold before the sample bound; one group searched from a
         # given seed (the refinement, from the coarse pass's best strand) has a near-final
         # one already, and the pilot would cost more than it saves (10 % of the ranking).
+        pairs = None  # the sample bound's pairs at the current thr, once counted
         if groups > 1 or not len(first):
             _pilot(st, sset, thr, bests, done, np.repeat(groups_left, sset.block))
-        elif _exhaustive_is_cheaper(st, sset, thr):
-            rest = np.flatnonzero(sset.valid & ~done)
-            if len(rest):
-                bests.update(rest, _evaluate(st, sset.uv, rest, bests.caps(keep, thr)[0]),
-                             sset.block)
-            return bests
-        thr = bests.threshold(keep)
+            thr = bests.threshold(keep)
+        else:  # no pilot: thr stays, and so do the pairs counted for it
+            pairs = _pair_count(st, sset.grid, _sample_radius(st, thr))
+            if _exhaustive_is_cheaper(thr, pairs):
+                rest = np.flatnonzero(sset.valid & ~done)
+                if len(rest):
+                    bests.update(rest, _evaluate(st, sset.uv, rest, bests.caps(keep, thr)[0]),
+                                 sset.block)
+                return bests
         caps = bests.caps(keep, thr)
         groups_left = _open_groups(example_lb, caps)
-        found = _grid_candidates(st, sset, thr, caps, done, np.repeat(groups_left, sset.block))
+        found = _grid_candidates(st, sset, thr, caps, done, np.repeat(groups_left, sset.block),
+                                 pairs)
         if found is not None:
             idx, lb, reach = found
             _best_first(st, sset, keep, idx, lb, bests, done)
@@ -1270,15 +1281,15 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
     return bests
 
 
-def _exhaustive_is_cheaper(st: _Stroke, sset: _Set, thr: float) -> bool:
+def _exhaustive_is_cheaper(thr: float, pairs: int) -> bool:
     """Whether evaluating every strand of one group against ``thr`` (each strand stopped
     where its partial sum passes it) costs less than the sample bound and a best-first pass:
-    when the bound would need over _EXHAUSTIVE_PAIRS (stroke point, sample) pairs (a long
-    stroke, or one far from the group's strands). The Eq. 1 kernel takes 8 points per SIMD
-    pass, and most strands stop after its first 16 points, so a group of 10,000 x 100 costs
-    about 2-9 ms whatever the stroke, where the sample bound grows with the points and R."""
-    rad = max(_GRID_SLACK * thr / st.m, 1e-3)
-    return bool(np.isfinite(thr)) and _pair_count(st, sset.grid, rad) > _EXHAUSTIVE_PAIRS
+    when the bound would need ``pairs`` > _EXHAUSTIVE_PAIRS (stroke point, sample) pairs (a
+    long stroke, or one far from the group's strands). The Eq. 1 kernel takes 8 points per
+    SIMD pass, and most strands stop after its first 16 points, so a group of 10,000 x 100
+    costs about 2-9 ms whatever the stroke, where the sample bound grows with the points and
+    R."""
+    return bool(np.isfinite(thr)) and pairs > _EXHAUSTIVE_PAIRS
 
 
 def _open_groups(example_lb: np.ndarray | None, caps: np.ndarray) -> np.ndarray:
