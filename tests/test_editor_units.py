@@ -74,3 +74,20 @@ def test_polylines_draw_runs_of_kept_points_in_their_colours():
     rgba = np.zeros((40, 40, 4), np.uint8)
     _polylines(rgba, uv, keep, colors)
     assert rgba[10, 5, 3] > 200 and rgba[20, 18, 3] == 0  # opaque on strands only
+
+
+def test_the_warm_up_stroke_is_the_longest_valid_strand():
+    from hairgraph.editor.matcher import longest_strand
+
+    t = np.linspace(0.0, 1.0, 5)[:, None]
+    uv = np.zeros((2, 3, 5, 2), np.float32)
+    uv[0, 0] = t * [30, 40]  # 50 px
+    uv[0, 1] = t * [300, 400]  # 500 px, but not valid
+    uv[1, 2] = t * [0, 120]  # 120 px: the longest valid one
+    uv[1, 1] = t * [0, 900]
+    uv[1, 1, 3] = np.nan  # not finite
+    valid = np.ones((2, 3), bool)
+    valid[0, 1] = False
+    assert np.array_equal(longest_strand(uv, valid), uv[1, 2])
+    assert longest_strand(uv, np.zeros((2, 3), bool)) is None
+    assert longest_strand(np.zeros((1, 2, 5, 2), np.float32), np.ones((1, 2), bool)) is None

@@ -8,8 +8,8 @@ per (prepared stroke points, pin): undo, redo and pins on other strokes cost not
 the ranking against the preferred example that Retrieve's near-tie preference needs
 (:meth:`StrokeMatcher.prefer`, asked for every stroke after every edit).
 
-Warm-up (:meth:`StrokeMatcher.start_warm_up`): a background thread ranks one throwaway
-stroke (a session's first ranking pays for first page reads and kernel loads), then stores
+Warm-up (:meth:`StrokeMatcher.start_warm_up`): a background thread ranks one long throwaway
+stroke (a session's first ranking pays for first page reads and starting threads), then stores
 the projected full-resolution strands of every example (Retrieve's memo pieces, ~21 MB on
 disk each at 10,000 x 100: 3.4 GB for the 164 examples of the built-in database, per photo)
 while no stroke is being ranked, so a stroke never pays the first projection of the examples
@@ -132,18 +132,20 @@ class StrokeMatcher:
                 f"{time.perf_counter() - start:.0f} s)")
 
     def _first_ranking(self) -> None:
-        """Rank one throwaway stroke (the projection of a strand of the middle example, root
-        to tip; not memoised): a session's first ranking otherwise pays 40-60 ms more than
-        later ones (measured: 97 -> 55 ms for the editor benchmark's first stroke, whose
-        later rankings take 40), for the first page reads of the coarse copy and the stroke
-        indexes and the compiled kernels' first loads for memory-mapped arrays."""
+        """Rank one throwaway stroke (not memoised): a session's first ranking otherwise pays
+        for the first page reads of the coarse copy and the stroke indexes, and for starting
+        retrieval's worker threads and their first memory. The stroke is the coarse copy's
+        longest projected strand, so that it takes the long strokes' paths, which run on
+        those threads (measured on the editor benchmark's first stroke, 138 points, ranked
+        again in 37-42 ms: 58-69 ms the first time after the 4-point throwaway taken before,
+        which started no thread; 48-62 ms after this one, 6 ms less in each of 4 pairs of
+        runs)."""
         from hairgraph.hair.strokes import prepare_strokes
         from hairgraph_nodes.retrieve import rank_stroke
 
-        x, valid = self.strands(len(self.names) // 2)
-        if not valid.any():
+        uv = longest_strand(self.projected.uv, self.projected.valid)
+        if uv is None:
             return
-        uv = self.camera.project(x[int(np.flatnonzero(valid)[0])])[0]
         with contextlib.suppress(Exception):  # a warm-up only: a stroke will say what is wrong
             (stroke,) = prepare_strokes([uv], spacing_px=5.0, source="warm-up")
             rank_stroke(stroke, self.projected, None, self.params)
@@ -217,3 +219,12 @@ class StrokeMatcher:
     def strand_uv(self, example: int, strand: int) -> np.ndarray:
         """The full-resolution strand's projection (n, 2) px."""
         return self.camera.project(self.strands(example)[0][strand])[0]
+
+
+def longest_strand(uv: np.ndarray, valid: np.ndarray) -> np.ndarray | None:
+    """The valid strand of ``uv`` (E, S, n, 2) px (``valid`` (E, S) bool) whose polyline is
+    longest, (n, 2) px root to tip; None when no valid strand has a finite, positive length."""
+    length = np.linalg.norm(np.diff(np.asarray(uv, np.float32), axis=2), axis=3).sum(axis=2)
+    length[~np.asarray(valid, bool) | ~np.isfinite(length)] = -1.0
+    e, s = np.unravel_index(int(np.argmax(length)), length.shape)
+    return np.asarray(uv[e, s]) if length[e, s] > 0 else None
