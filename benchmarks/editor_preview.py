@@ -8,9 +8,11 @@ random examples (:func:`editor_retrieve.traced_strokes`) one by one. Each is wha
 does when a stroke is released: ``add_stroke`` (the new stroke's ranking, NearestExample's
 distances, the near-tie preference of every stroke) and then ``preview`` (the 8 mm
 combination, about 2,000 strands grown, the pictures from the photo's camera, the side and
-the back). Prints per stroke, in milliseconds, the retrieval, the preview and their sum
-(what a person waits for, less the page's own drawing), then the median and max of each and
-the session's start-up time. The browser test measures the same path on a small database.
+the back). Prints per stroke, in milliseconds, the new stroke's own ranking (Retrieve for
+it), the edit's whole retrieval (with NearestExample's choice and the preference), the
+preview, and retrieval plus preview (what a person waits for, less the page's own drawing),
+then the median and max of each and the session's start-up time. The browser test measures
+the same path on a small database.
 
 Plain script (no asserts):
 
@@ -59,20 +61,23 @@ def main(argv: list[str] | None = None) -> None:
     if args.after_warm_up and thread is not None:
         thread.join()
         print(f"warm-up done: {time.perf_counter() - start:.1f} s after start", flush=True)
-    retrieval, preview, total = [], [], []
+    rank, retrieval, preview, total = [], [], [], []
     for k, points in enumerate(traced_strokes(session.matcher, args.strokes, args.seed)):
         t0 = time.perf_counter()
-        session.add_stroke(points.tolist())
+        state = session.add_stroke(points.tolist())
         t1 = time.perf_counter()
         stages = session.preview()["stages"]
         t2 = time.perf_counter()
+        rank.append(state["strokes"][-1]["retrieve_ms"])
         retrieval.append(1000 * (t1 - t0))
         preview.append(1000 * (t2 - t1))
         total.append(1000 * (t2 - t0))
-        print(f"stroke {k + 1} ({len(points)} points): retrieval {retrieval[-1]:.0f} ms, "
-              f"preview {preview[-1]:.0f} ms, stroke -> preview {total[-1]:.0f} ms ("
+        print(f"stroke {k + 1} ({len(points)} points): its ranking {rank[-1]:.0f} ms, "
+              f"retrieval {retrieval[-1]:.0f} ms, preview {preview[-1]:.0f} ms, stroke -> "
+              f"preview {total[-1]:.0f} ms ("
               + ", ".join(f"{k} {1000 * v:.0f}" for k, v in stages.items()) + ")", flush=True)
-    for name, ms in (("retrieve", retrieval), ("preview", preview), ("total", total)):
+    for name, ms in (("rank", rank), ("retrieve", retrieval), ("preview", preview),
+                     ("total", total)):
         print(summary(name, ms))
     print(f"strokes at the end: {len(session.history.current)}; "
           f"load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}")

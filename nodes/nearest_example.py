@@ -85,10 +85,13 @@ def example_distances(stroke: np.ndarray, projected) -> np.ndarray:
     return coarse_distances(coarse_uv, projected) * scale
 
 
-def stroke_bounds(stroke: np.ndarray, projected):
+def stroke_bounds(stroke: np.ndarray, projected, ranked=None):
     """The :class:`~hairgraph.hair.nearest.StrokeBounds` of ``stroke`` (m, 2) px: what
     :func:`~hairgraph.hair.nearest.nearest_choice` needs to give this node's choice without
-    every example's distance."""
+    every example's distance. ``ranked``: Retrieve's coarse ranking of the stroke
+    (:func:`hairgraph_nodes.retrieve.coarse_ranking`, without the direction-aware variant),
+    which saves the bounds their own coarse search."""
     from hairgraph.hair.nearest import StrokeBounds
 
-    return StrokeBounds(*coarse_stroke(stroke), projected)
+    return StrokeBounds(*coarse_stroke(stroke), projected,
+                        None if ranked is None else [(c.example, c.distance) for c in ranked])

@@ -301,23 +301,35 @@ def load_projection(ctx: Context, parts: dict, db, camera, full_strands):
 # -------------------------------------------------------------------------------- retrieval
 
 
-def rank_stroke(stroke: np.ndarray, projected, pin: int | None, p: dict) -> list:
-    """The examples for one stroke, best first: ``retrieval.Candidate`` (example, strand, D at
-    the stroke's own m, level); at most ``keep``; the first is the pick."""
-    from hairgraph.hair.retrieval import Candidate, refine_examples, retrieve
+def coarse_ranking(stroke: np.ndarray, projected, p: dict) -> list:
+    """The coarse pass of :func:`rank_stroke`: the exact ``max(keep, refine)`` best examples
+    of the coarse copy for ``stroke`` (m, 2) px, best first: ``retrieval.Candidate``
+    (example, coarse strand's full-resolution root, D scaled to the stroke's own m,
+    "coarse")."""
+    from hairgraph.hair.retrieval import Candidate, retrieve
     from hairgraph.hair.strokes import resample_stroke
+
+    coarse_uv = resample_stroke(stroke, COARSE_SPACING_PX)
+    r = retrieve(coarse_uv, projected, keep=max(p["keep"], p["refine"]), refine=0,
+                 direction=p["direction"])
+    scale = len(stroke) / len(coarse_uv)
+    return [replace(c, distance=c.distance * scale)
+            for c in (Candidate(r.example, r.strand, r.distance, r.level), *r.candidates)]
+
+
+def rank_stroke(stroke: np.ndarray, projected, pin: int | None, p: dict,
+                coarse: list | None = None) -> list:
+    """The examples for one stroke, best first: ``retrieval.Candidate`` (example, strand, D at
+    the stroke's own m, level); at most ``keep``; the first is the pick. ``coarse``: the
+    stroke's :func:`coarse_ranking` when the caller has made it (unpinned strokes)."""
+    from hairgraph.hair.retrieval import Candidate, refine_examples, retrieve
 
     direction, refine = p["direction"], p["refine"]
     if pin is not None:
         r = retrieve(stroke, projected, keep=1, refine=min(refine, 1), pin=pin,
                      direction=direction)
         return [Candidate(r.example, r.strand, r.distance, r.level)]
-    coarse_uv = resample_stroke(stroke, COARSE_SPACING_PX)
-    keep = max(p["keep"], refine)
-    r = retrieve(coarse_uv, projected, keep=keep, refine=0, direction=direction)
-    scale = len(stroke) / len(coarse_uv)
-    ranked = [replace(c, distance=c.distance * scale)
-              for c in (Candidate(r.example, r.strand, r.distance, r.level), *r.candidates)]
+    ranked = coarse_ranking(stroke, projected, p) if coarse is None else coarse
     # Each refined example's search is seeded with its coarse pass's best strand (the result
     # is the exact best full-resolution strand whatever the seed: the same as a pinned
     # retrieve, without its own pinned coarse pass).

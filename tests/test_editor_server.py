@@ -125,6 +125,11 @@ def test_with_the_nearest_example_wired_the_editor_still_retrieves_what_the_grap
                                [m.distance_px for m in mine], rtol=1e-4)
     choice = json.loads((out / "nearest.ranking.json").read_text())["value"]["choice"]
     assert session.matcher.names[session.nearest] == choice
+    # each stroke's bounds started from its ranking's coarse pass (no search of their own)
+    m = session.matcher
+    assert len(m._bounds) == len(mine) and set(m._bounds) <= set(m._coarse)
+    for key, bounds in m._bounds.items():
+        assert bounds.exact[[c.example for c in m._coarse[key]]].all()
 
 
 def test_undo_redo_delete_and_pin(editor):

@@ -768,6 +768,34 @@ def test_nearest_choice_is_the_argmin_of_the_summed_distances():
     assert sum(int((~b.exact).sum()) for b in bounds) >= 10
 
 
+def test_bounds_started_from_a_ranking_give_the_same_choice():
+    """StrokeBounds from a coarse ranking (the editor's: Retrieve's exact best examples of
+    the stroke) start exact on those examples and at the last one's D elsewhere, true
+    bounds, and nearest_choice over them is NearestExample's argmin, as from a search."""
+    from hairgraph.hair.nearest import StrokeBounds, nearest_choice
+
+    sdb = SynthDB(43, invalid_fraction=0.1)
+    proj = sdb.project(CAMERAS[2], full=False)
+    rng = np.random.default_rng(8)
+    strokes = [_random_stroke(rng, proj, m=int(rng.integers(8, 40))) for _ in range(6)]
+    bounds, plain = [], []
+    for stroke in strokes:
+        r = retrieve(stroke, proj, keep=4, refine=0)
+        ranked = [(c.example, c.distance * 2.0) for c in (r, *r.candidates)]
+        b = StrokeBounds(stroke, 2.0, proj, ranked)
+        best = _brute_coarse(sdb, proj, stroke)[0] * 2.0
+        order = np.lexsort((np.arange(len(best)), best))[:4]
+        assert [e for e, _ in ranked] == order.tolist()  # the ranking is the exact top 4
+        assert np.flatnonzero(b.exact).tolist() == sorted(order.tolist())
+        assert np.all(b.lower <= best) and np.array_equal(b.lower[b.exact], best[b.exact])
+        assert np.all(b.lower[~b.exact] == best[order[-1]])
+        bounds.append(b)
+        plain.append(StrokeBounds(stroke, 2.0, proj))
+    for k in range(1, len(strokes) + 1):
+        want = int(np.argmin(_brute_totals(sdb, proj, strokes[:k])))
+        assert nearest_choice(bounds[:k]) == nearest_choice(plain[:k]) == want
+
+
 def test_nearest_choice_breaks_a_tie_by_the_lowest_index():
     """Example 9 a copy of example 3: strokes along example 3 tie them, and the lower index
     wins, as np.argmin gives NearestExample's choice; scaled bounds sum as scaled."""

@@ -79,6 +79,7 @@ class StrokeMatcher:
         self._memo: dict[tuple[bytes, int | None], Match] = {}
         self._pinned: dict[tuple[bytes, int], list] = {}
         self._bounds: dict = {}  # prepared stroke -> its StrokeBounds
+        self._coarse: dict = {}  # prepared stroke -> Retrieve's coarse ranking of it (Eq. 1)
         self._idle = threading.Event()  # set while no stroke is being ranked
         self._idle.set()
         self._busy_lock, self._busy_count = threading.Lock(), 0
@@ -154,7 +155,8 @@ class StrokeMatcher:
         """NearestExample's choice for these prepared strokes: the example whose Eq. 2
         distances summed over them are smallest, by branch and bound
         (:func:`hairgraph.hair.nearest.nearest_choice`) on per-stroke distance bounds kept
-        between edits."""
+        between edits. A stroke :meth:`match` has ranked starts its bounds from that ranking's
+        coarse pass (its best examples exact) instead of a coarse search of their own."""
         from hairgraph.hair.nearest import nearest_choice
         from hairgraph_nodes.nearest_example import stroke_bounds
 
@@ -165,7 +167,8 @@ class StrokeMatcher:
                 if key not in self._bounds:
                     if len(self._bounds) > 2048:
                         self._bounds.clear()
-                    self._bounds[key] = stroke_bounds(stroke, self.projected)
+                    self._bounds[key] = stroke_bounds(stroke, self.projected,
+                                                      self._coarse.get(key))
                 bounds.append(self._bounds[key])
             return nearest_choice(bounds)
 
@@ -194,18 +197,25 @@ class StrokeMatcher:
         ``number`` the 1-based stroke number for messages. :class:`StrokeRejected` when
         its best D/m is over Retrieve's ``max_mean_distance``."""
         from hairgraph.hair.retrieval import RetrievalError
-        from hairgraph_nodes.retrieve import far_stroke_problem, rank_stroke
+        from hairgraph_nodes.retrieve import coarse_ranking, far_stroke_problem, rank_stroke
 
-        key = (np.ascontiguousarray(stroke, np.float32).tobytes(), pin)
+        points = np.ascontiguousarray(stroke, np.float32).tobytes()
+        key = (points, pin)
         hit = self._memo.get(key)
         if hit is not None:
             return Match(hit.ranked, 0.0)
         start = time.perf_counter()
         try:
             with self._busy():
-                ranked = tuple(rank_stroke(stroke, self.projected, pin, self.params))
+                coarse = None if pin is not None else coarse_ranking(stroke, self.projected,
+                                                                     self.params)
+                ranked = tuple(rank_stroke(stroke, self.projected, pin, self.params, coarse))
         except RetrievalError as exc:
             raise StrokeRejected(f"stroke {number}: {exc}") from None
+        if coarse is not None and not self.params["direction"]:  # NearestExample's Eq. 1
+            if len(self._coarse) > 2048:
+                self._coarse.clear()
+            self._coarse[points] = coarse
         problem = far_stroke_problem(number - 1, ranked[0], len(stroke), self.names,
                                      self.params["max_mean_distance"])
         if problem is not None:  # Retrieve's own check, pinned or not (a drawn stroke)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,8 +21,6 @@ from .matcher import Match
 
 #: Points sent per matched strand for the page to draw.
 STRAND_POINTS_SHOWN = 64
-#: Runs NearestExample's choice beside the strokes' ranking.
-_NEAREST = ThreadPoolExecutor(max_workers=1, thread_name_prefix="editor-nearest")
 
 
 @dataclass(frozen=True)
@@ -94,18 +91,14 @@ class EditSession:
         the preview's fallback label, kept in ``self.nearest``)."""
         names = self.matcher.names
         out, prepared = [], self._prepared(strokes)
+        for k, (s, p) in enumerate(zip(strokes, prepared, strict=True)):
+            pin = names.index(s.pin) if s.pin is not None else None
+            out.append(self.matcher.match(p, pin, k + 1))
+        # After the rankings, not beside them: a new stroke's bounds then start from its
+        # ranking's coarse pass, and the ranking has both cores (measured in the session: a
+        # 131-point stroke ranked in 51-63 ms beside the choice, 32 ms alone).
         uses = self.parts.prefer or self.parts.fallback
-        # NearestExample's choice needs no ranking: on the other core while the strokes rank.
-        nearest = _NEAREST.submit(self.matcher.nearest, prepared) if uses and prepared else None
-        try:
-            for k, (s, p) in enumerate(zip(strokes, prepared, strict=True)):
-                pin = names.index(s.pin) if s.pin is not None else None
-                out.append(self.matcher.match(p, pin, k + 1))
-        except BaseException:
-            if nearest is not None:  # not left running on an edit that is undone
-                wait([nearest])
-            raise
-        self.nearest = nearest.result() if nearest is not None else None
+        self.nearest = self.matcher.nearest(prepared) if uses and prepared else None
         if self.parts.prefer and self.nearest is not None:
             out = [m if s.pin is not None else self.matcher.prefer(m, p, self.nearest)
                    for s, m, p in zip(strokes, out, prepared, strict=True)]

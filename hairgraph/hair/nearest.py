@@ -8,8 +8,9 @@ preference and the preview's fallback label both use it), and most examples are 
 some stroke: their sums cannot be the smallest, and proving that is cheap with a bound.
 
 Branch and bound over examples: per stroke, :class:`StrokeBounds` holds a lower bound of
-``D_k(e)`` for every example, exact where known. It starts from the stroke's best example
-(one coarse search; its D bounds every other example's from below). Each round takes the
+``D_k(e)`` for every example, exact where known. It starts from the stroke's best examples
+(Retrieve's coarse ranking of the stroke when the caller has it, else one coarse search for
+the best; the last one's D bounds every other example's from below). Each round takes the
 smallest exact sum as the incumbent and, for each example whose summed lower bound is not
 above it, searches each stroke's distance only up to what would still let that example win
 (:func:`hairgraph.hair.retrieval.coarse_distances` with a per-example limit): an example
@@ -39,19 +40,29 @@ class StrokeBounds:
     scale : m / m', the factor from the coarse distance to the stroke's own (as
         NearestExample scales it).
     projected : the photo's :class:`~hairgraph.hair.retrieval.ProjectedDatabase`.
+    ranked : optional ``[(example, D)]``, the exact best examples of a coarse pass of this
+        ``coarse_uv`` (Eq. 1, not the direction-aware variant; ``D`` the coarse distance
+        times ``scale``), best first, as many as that pass kept (e.g. Retrieve's ranking of
+        the stroke): those examples start exact and every other one at the last ``D``. None:
+        one coarse search for the best example is made here.
 
     Attributes
     ----------
     lower : (E,) float64 px, ``lower[e] <= D(e)``.  exact : (E,) bool, ``lower[e] == D(e)``.
     """
 
-    def __init__(self, coarse_uv: np.ndarray, scale: float, projected) -> None:
+    def __init__(self, coarse_uv: np.ndarray, scale: float, projected, ranked=None) -> None:
         self.coarse_uv, self.scale, self.projected = coarse_uv, float(scale), projected
-        best = retrieve(coarse_uv, projected, keep=1, refine=0)
-        d = best.distance * self.scale
-        self.lower = np.full(projected.examples, d)
+        if not ranked:
+            best = retrieve(coarse_uv, projected, keep=1, refine=0)
+            ranked = [(best.example, best.distance * self.scale)]
+        examples = np.array([int(e) for e, _ in ranked])
+        d = np.array([float(v) for _, v in ranked])
+        # Every example outside a pass's exact best has D >= the last of them (rounding by
+        # the same scale keeps the order).
+        self.lower = np.full(projected.examples, d.max())
         self.exact = np.zeros(projected.examples, dtype=bool)
-        self.lower[best.example], self.exact[best.example] = d, True
+        self.lower[examples], self.exact[examples] = d, True
 
     def tighten(self, which: np.ndarray, limit: np.ndarray) -> None:
         """Search the examples ``which`` (E,) bool up to ``limit`` (E,) px: each becomes exact
