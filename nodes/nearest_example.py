@@ -17,8 +17,8 @@ import numpy as np
 from hairgraph.errors import NodeFailure
 from hairgraph.node import Context, Input, Node, Output
 from hairgraph_nodes.retrieve import (
-    COARSE_SPACING_PX,
     _check_inputs,
+    coarse_stroke,
     load_projection,
     projection_parts,
 )
@@ -64,15 +64,6 @@ class NearestExample(Node):
                    "examples": [{"name": db.names[e], "index": int(e),
                                  "distance_px": float(totals[e])} for e in order]}
         return {"hair": hair, "ranking": ranking}
-
-
-def coarse_stroke(stroke: np.ndarray) -> tuple[np.ndarray, float]:
-    """The stroke (m, 2) px resampled for the coarse pass (m', 2), and m / m' (the factor
-    from a coarse distance to one at the stroke's own point count)."""
-    from hairgraph.hair.strokes import resample_stroke
-
-    coarse_uv = resample_stroke(stroke, COARSE_SPACING_PX)
-    return coarse_uv, len(stroke) / len(coarse_uv)
 
 
 def example_distances(stroke: np.ndarray, projected) -> np.ndarray:

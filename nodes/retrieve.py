@@ -301,18 +301,25 @@ def load_projection(ctx: Context, parts: dict, db, camera, full_strands):
 # -------------------------------------------------------------------------------- retrieval
 
 
+def coarse_stroke(stroke: np.ndarray) -> tuple[np.ndarray, float]:
+    """The stroke (m, 2) px resampled for the coarse pass (m', 2), and m / m' (the factor
+    from a coarse distance to one at the stroke's own point count)."""
+    from hairgraph.hair.strokes import resample_stroke
+
+    coarse_uv = resample_stroke(stroke, COARSE_SPACING_PX)
+    return coarse_uv, len(stroke) / len(coarse_uv)
+
+
 def coarse_ranking(stroke: np.ndarray, projected, p: dict) -> list:
     """The coarse pass of :func:`rank_stroke`: the exact ``max(keep, refine)`` best examples
     of the coarse copy for ``stroke`` (m, 2) px, best first: ``retrieval.Candidate``
     (example, coarse strand's full-resolution root, D scaled to the stroke's own m,
     "coarse")."""
     from hairgraph.hair.retrieval import Candidate, retrieve
-    from hairgraph.hair.strokes import resample_stroke
 
-    coarse_uv = resample_stroke(stroke, COARSE_SPACING_PX)
+    coarse_uv, scale = coarse_stroke(stroke)
     r = retrieve(coarse_uv, projected, keep=max(p["keep"], p["refine"]), refine=0,
                  direction=p["direction"])
-    scale = len(stroke) / len(coarse_uv)
     return [replace(c, distance=c.distance * scale)
             for c in (Candidate(r.example, r.strand, r.distance, r.level), *r.candidates)]
 
