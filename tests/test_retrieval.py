@@ -373,7 +373,7 @@ def test_sample_bound_never_exceeds_distances(seed, m, n, offset, spread, rad):
 @given(seed=hst.integers(0, 2**32 - 1), m=hst.integers(1, 60), n=hst.integers(1, 40),
        spread=hst.floats(0.01, 300), rad=hst.floats(0.0, 400))
 def test_grouped_sample_bound_equals_point_by_point(seed, m, n, spread, rad):
-    """The sample bound over stroke points four at a time gives the same touched strands and
+    """The sample bound over stroke points GROUP at a time gives the same touched strands and
     sums, bit for bit, as point by point."""
     from hairgraph.hair import retrieval as rt
     from hairgraph.hair.retrieval_kernels import (

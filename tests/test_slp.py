@@ -54,3 +54,13 @@ def test_the_eq1_kernel_is_vectorised():
     fresh = slp_njit(rk.strand_distances_eq1.signatures, nogil=True)(
         rk.strand_distances_eq1.py_func)
     assert _vector_ops(fresh) > 0
+
+
+def test_the_grouped_sample_bound_kernel_is_vectorised():
+    """The same for the sample bound over 8 stroke points a pass: its 8 distances and minima
+    share SIMD registers."""
+    from hairgraph.hair import retrieval_kernels as rk
+
+    fresh = slp_njit(rk.sample_bound_group_sums.signatures, nogil=True)(
+        rk.sample_bound_group_sums.py_func)
+    assert _vector_ops(fresh) > 0

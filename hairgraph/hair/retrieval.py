@@ -85,7 +85,7 @@ time there gave no gain.
 Chunks (coarse pass, built with the example bound): the examples' samples are also kept in
 chunks of whole examples of at most 16,384 strands, a grid each (:class:`_Chunks`), and a
 sample bound of over 1M pairs whose discs overlap runs chunk by chunk with the stroke points
-four at a time: a chunk's per-strand bests stay in a core's cache, and chunks of examples the
+eight at a time: a chunk's per-strand bests stay in a core's cache, and chunks of examples the
 example bound ruled out are skipped. The exact distances of large selections run on two
 threads, and the refinement (which starts from the coarse pass's best strand) skips the pilot.
 
@@ -198,17 +198,17 @@ _PILOT_BUDGET = 500_000
 _SPLIT_PAIRS = 200_000
 #: (strand, stroke point) pairs above which the exact distances run on two threads.
 _SPLIT_EVAL = 100_000
-#: :class:`_Chunks`: strands per chunk (the grouped sample bound's 16 bytes a strand then stay
-#: in a core's cache), cell size relative to the sample grid's, and the (point, sample) pairs
-#: from which the coarse pass takes the chunks rather than the one grid.
+#: :class:`_Chunks`: strands per chunk (the grouped sample bound's 32 bytes a strand, 512 KB,
+#: then stay in a core's 1 MB L2 cache), cell size relative to the sample grid's, and the
+#: (point, sample) pairs from which the coarse pass takes the chunks rather than the one grid.
 _CHUNK_STRANDS = 16_384
 _CHUNK_CELL = 2
 _CHUNK_PAIRS = 1_000_000
-#: The sample bound takes the stroke points GROUP (4) at a time when R is at least this many
+#: The sample bound takes the stroke points GROUP (8) at a time when R is at least this many
 #: times their median spacing (their discs then overlap enough for a group to visit fewer
 #: samples than its points one by one).
 _GROUP_SPACING = 1.0
-#: ... and when the set has at most this many strands (the group's bests, 16 bytes a strand,
+#: ... and when the set has at most this many strands (the group's bests, 32 bytes a strand,
 #: then stay in cache; over the coarse copy's 410,000 strands the grouped pass is slower).
 _GROUP_STRANDS = 65_536
 _POOL = ThreadPoolExecutor(max_workers=2, thread_name_prefix="retrieval")
@@ -625,7 +625,7 @@ class _Chunks:
     """The samples of a set's groups in chunks of whole groups of at most _CHUNK_STRANDS
     strands, each chunk its own grid (one geometry for all: the set's grid's corner, cells
     _CHUNK_CELL times as large). The sample bound of a long stroke then runs chunk by chunk
-    with the stroke points four at a time (:func:`sample_bound_group_sums`): a chunk's per-
+    with the stroke points eight at a time (:func:`sample_bound_group_sums`): a chunk's per-
     strand bests stay in cache, and chunks whose groups the example bound ruled out are
     skipped whole. Same touched strands and sums as :func:`_sample_bound` on the set."""
 

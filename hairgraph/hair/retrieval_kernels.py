@@ -98,8 +98,8 @@ def sample_bound_sums_into(gx, gy, gs, start, length, point, u, rad, alive, best
     return touched, lb
 
 
-#: Stroke points per group of :func:`sample_bound_group_sums`.
-GROUP = 4
+#: Stroke points per group of :func:`sample_bound_group_sums` (one SIMD register of float32).
+GROUP = 8
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -110,14 +110,37 @@ def _dist2(x, y, ux, uy):  # pragma: no cover
     return dx * dx + dy * dy
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
+def _point_or_far(u, p, size, q):  # pragma: no cover
+    """Point ``p + q`` of ``u`` (x, y), or a padding point far from every sample when the group
+    has ``size`` <= q points (its d^2 ~ 1e36 > R^2: never within R)."""
+    if q < size:
+        return u[p + q, 0], u[p + q, 1]
+    return np.float32(1e18), np.float32(1e18)
+
+
+def _readonly(dtype, ndim: int, layout: str = "A"):
+    """A numba array type that takes read-only (memory-mapped) and writable arrays alike."""
+    return types.Array(dtype, ndim, layout, readonly=True)
+
+
+_GROUP_SIGNATURE = types.Tuple((types.bool_[::1], types.float64[::1]))(
+    _readonly(types.float32, 1), _readonly(types.float32, 1), _readonly(types.int32, 1),
+    _readonly(types.int64, 1), _readonly(types.int64, 1), _readonly(types.int64, 1),
+    _readonly(types.float32, 2), types.float32, _readonly(types.bool_, 1))
+
+
+@slp_njit([_GROUP_SIGNATURE], cache=True, nogil=True)
 def sample_bound_group_sums(gx, gy, gs, start, length, group, u, rad, alive):  # pragma: no cover
     """:func:`sample_bound_sums` (the same ``touched`` and ``lb``, bit for bit) with the
-    stroke points taken GROUP = 4 at a time: the runs of a group cover the discs of its
+    stroke points taken GROUP = 8 at a time: the runs of a group cover the discs of its
     points (``group[j]`` = g for points ``GROUP g ..``), and each sample visited updates the
-    four points' bests of its strand, which sit side by side (one cache line). Consecutive
-    stroke points' discs overlap when R is larger than their spacing, so a group visits far
-    fewer samples than its points one by one.
+    eight points' bests of its strand, which sit side by side (32 bytes). Consecutive stroke
+    points' discs overlap when R is larger than their spacing, so a group visits far fewer
+    samples than its points one by one; the eight distances and minima, written as scalars,
+    are one SIMD register each (compiled with SLP: :mod:`hairgraph.hair.slp`). Measured
+    against 4 points a pass, 10 rankings each in one process: long strokes whose sample bound
+    reaches 20-50 px, 8-26 % faster (median), the editor benchmark's 29 strokes the same.
 
     Parameters
     ----------
@@ -128,7 +151,6 @@ def sample_bound_group_sums(gx, gy, gs, start, length, group, u, rad, alive):  #
     """
     n_pts, count = u.shape[0], len(alive)
     rad2 = rad * rad
-    far = np.float32(1e18)  # padding points: d^2 ~ 1e36 > R^2, never within R
     best = np.full(count * GROUP, rad2, dtype=np.float32)
     touched = np.zeros(count, dtype=np.bool_)
     lb = np.zeros(count)
@@ -138,14 +160,14 @@ def sample_bound_group_sums(gx, gy, gs, start, length, group, u, rad, alive):  #
         g = group[j]
         p0 = g * GROUP
         size = min(GROUP, n_pts - p0)
-        ux0 = u[p0, 0]
-        uy0 = u[p0, 1]
-        ux1 = u[p0 + 1, 0] if size > 1 else far
-        uy1 = u[p0 + 1, 1] if size > 1 else far
-        ux2 = u[p0 + 2, 0] if size > 2 else far
-        uy2 = u[p0 + 2, 1] if size > 2 else far
-        ux3 = u[p0 + 3, 0] if size > 3 else far
-        uy3 = u[p0 + 3, 1] if size > 3 else far
+        ux0, uy0 = _point_or_far(u, p0, size, 0)
+        ux1, uy1 = _point_or_far(u, p0, size, 1)
+        ux2, uy2 = _point_or_far(u, p0, size, 2)
+        ux3, uy3 = _point_or_far(u, p0, size, 3)
+        ux4, uy4 = _point_or_far(u, p0, size, 4)
+        ux5, uy5 = _point_or_far(u, p0, size, 5)
+        ux6, uy6 = _point_or_far(u, p0, size, 6)
+        ux7, uy7 = _point_or_far(u, p0, size, 7)
         n_written = 0
         while j < len(start) and group[j] == g:
             for k in range(start[j], start[j] + length[j]):
@@ -155,24 +177,25 @@ def sample_bound_group_sums(gx, gy, gs, start, length, group, u, rad, alive):  #
                 x = gx[k]
                 y = gy[k]
                 o = s * GROUP
-                # four scalars, not a loop: numba keeps them in registers
-                d0 = _dist2(x, y, ux0, uy0)
-                d1 = _dist2(x, y, ux1, uy1)
-                d2 = _dist2(x, y, ux2, uy2)
-                d3 = _dist2(x, y, ux3, uy3)
-                b0 = best[o]
-                b1 = best[o + 1]
-                b2 = best[o + 2]
-                b3 = best[o + 3]
-                # Listed once: the first sample within R of any of the points (all four
+                # eight scalars, not a loop: SLP packs them into one vector
+                d0, d1 = _dist2(x, y, ux0, uy0), _dist2(x, y, ux1, uy1)
+                d2, d3 = _dist2(x, y, ux2, uy2), _dist2(x, y, ux3, uy3)
+                d4, d5 = _dist2(x, y, ux4, uy4), _dist2(x, y, ux5, uy5)
+                d6, d7 = _dist2(x, y, ux6, uy6), _dist2(x, y, ux7, uy7)
+                b0, b1, b2, b3 = best[o], best[o + 1], best[o + 2], best[o + 3]
+                b4, b5, b6, b7 = best[o + 4], best[o + 5], best[o + 6], best[o + 7]
+                # Listed once: the first sample within R of any of the points (all eight
                 # bests are R^2 until then).
                 written[n_written] = s
-                n_written += (((b0 == rad2) & (b1 == rad2)) & ((b2 == rad2) & (b3 == rad2))) & (
-                    ((d0 < b0) | (d1 < b1)) | ((d2 < b2) | (d3 < b3)))
-                best[o] = min(b0, d0)
-                best[o + 1] = min(b1, d1)
-                best[o + 2] = min(b2, d2)
-                best[o + 3] = min(b3, d3)
+                fresh = (((b0 == rad2) & (b1 == rad2)) & ((b2 == rad2) & (b3 == rad2))) & (
+                    ((b4 == rad2) & (b5 == rad2)) & ((b6 == rad2) & (b7 == rad2)))
+                hit = (((d0 < b0) | (d1 < b1)) | ((d2 < b2) | (d3 < b3))) | (
+                    ((d4 < b4) | (d5 < b5)) | ((d6 < b6) | (d7 < b7)))
+                n_written += fresh & hit
+                best[o], best[o + 1] = min(b0, d0), min(b1, d1)
+                best[o + 2], best[o + 3] = min(b2, d2), min(b3, d3)
+                best[o + 4], best[o + 5] = min(b4, d4), min(b5, d5)
+                best[o + 6], best[o + 7] = min(b6, d6), min(b7, d7)
             j += 1
         for w in range(n_written):  # point by point, as sample_bound_sums adds them
             s = written[w]
@@ -289,11 +312,6 @@ def _block_terms(uv, s, ux, uy, q0, terms):  # pragma: no cover
     terms[q0 + 2], terms[q0 + 3] = np.sqrt(a2), np.sqrt(a3)
     terms[q0 + 4], terms[q0 + 5] = np.sqrt(a4), np.sqrt(a5)
     terms[q0 + 6], terms[q0 + 7] = np.sqrt(a6), np.sqrt(a7)
-
-
-def _readonly(dtype, ndim: int, layout: str = "A"):
-    """A numba array type that takes read-only (memory-mapped) and writable arrays alike."""
-    return types.Array(dtype, ndim, layout, readonly=True)
 
 
 _EQ1_SIGNATURE = types.float64[::1](
