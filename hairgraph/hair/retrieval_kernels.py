@@ -139,8 +139,8 @@ def sample_bound_group_sums(gx, gy, gs, start, length, group, u, rad, alive):  #
     points' discs overlap when R is larger than their spacing, so a group visits far fewer
     samples than its points one by one; the eight distances and minima, written as scalars,
     are one SIMD register each (compiled with SLP: :mod:`hairgraph.hair.slp`). Measured
-    against 4 points a pass, 10 rankings each in one process: long strokes whose sample bound
-    reaches 20-50 px, 8-26 % faster (median), the editor benchmark's 29 strokes the same.
+    against 4 points a pass (medians of 10 rankings, two pairs of runs): long strokes whose
+    sample bound reaches 20-50 px 0-12 % faster, the editor benchmark's 29 strokes the same.
 
     Parameters
     ----------
