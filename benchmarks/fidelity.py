@@ -1,6 +1,7 @@
 """The fidelity benchmark (ALGORITHMS §10): how close the 3D hair comes to held-out styles.
 
     python benchmarks/fidelity.py [--quick [--auto]] [--out fidelity] [--cache DIR] [--jobs 2]
+    python benchmarks/fidelity.py --rescore [--out fidelity] [--database DIR]
 
 1. Builds the benchmark's database without the held-out styles
    (``pipelines/build_database.yaml -p exclude=...``; cached, about 3 min the first time).
@@ -16,6 +17,9 @@
    per yaw, every case), plots ``OUT/per_*.png`` and a montage per style and view, of its
    12-stroke case (``OUT/montages/<case>.png``: photo | ground truth | baseline | full
    pipeline, through the photo's camera and from the side).
+
+``--rescore`` cooks and scores nothing: it rebuilds the results from ``OUT/cases`` (each case's
+cook report and the metrics it saved), with the times of the run in ``OUT/results.json``.
 """
 
 from __future__ import annotations
@@ -33,8 +37,11 @@ sys.path.insert(0, str(REPO))
 
 from hairgraph.atomic import atomic_write_text  # noqa: E402
 
-#: Variant -> (its layer in a case folder, the nodes whose seconds and memory it costs).
-STRUCTURE = ("retrieve", "combine", "grow", "cut")
+#: Variant -> (its layer in a case folder, the nodes whose seconds and memory it costs): every
+#: node of the method its layer depends on in pipelines/fidelity.yaml (checked by
+#: tests/test_fidelity_report.py). The structure takes NearestExample's ranking (Retrieve's
+#: prefer, Combine's fallback), so it costs the baseline's node too.
+STRUCTURE = ("baseline", "retrieve", "combine", "grow", "cut")
 VARIANT_LAYERS = {
     "baseline": ("baseline.hair.usdc", ("baseline",)),
     "structure": ("cut.hair.usdc", STRUCTURE),
@@ -118,6 +125,31 @@ def node_cost(node: dict, cache: Path) -> tuple[float, float]:
     return float(node["seconds"]), float(node["peak_memory_mb"])
 
 
+def variant_costs(report: dict, cache: Path) -> dict:
+    """Per variant of a case's cook report, ``{"seconds": summed over its nodes, "peak_mb": the
+    largest of theirs}``."""
+    out = {}
+    for variant, (_, nodes) in VARIANT_LAYERS.items():
+        cost = [node_cost(report["nodes"][n], cache) for n in nodes]
+        out[variant] = {"seconds": sum(c[0] for c in cost), "peak_mb": max(c[1] for c in cost)}
+    return out
+
+
+def saved_rows(folder: Path, cache: Path) -> tuple[list[dict] | None, dict, dict]:
+    """(the rows of the case folder's ``metrics.json`` if it scored this very cook, else None;
+    its stamp; the cook report), the rows' seconds and memory counted afresh from the report
+    (:func:`variant_costs`: how they are counted may have changed since)."""
+    report = json.loads((folder / "cook.json").read_text())
+    stamp = {"key": report["nodes"]["trim"]["key"], "scoring": SCORING_VERSION}
+    saved = folder / "metrics.json"
+    if saved.is_file():
+        previous = json.loads(saved.read_text())
+        if {k: previous.get(k) for k in stamp} == stamp:
+            costs = variant_costs(report, cache)
+            return [{**row, **costs[row["variant"]]} for row in previous["rows"]], stamp, report
+    return None, stamp, report
+
+
 def score_case(case, folder: Path, head: dict, cache: Path) -> tuple[list[dict], bool]:
     """The case's rows (one per variant), and whether they come from the ``metrics.json`` of
     an earlier run that scored this very cook."""
@@ -128,14 +160,10 @@ def score_case(case, folder: Path, head: dict, cache: Path) -> tuple[list[dict],
     from hairgraph.fidelity.metrics import order_accuracy
     from hairgraph.usd_io import read_strands
 
-    report = json.loads((folder / "cook.json").read_text())
-    key = report["nodes"]["trim"]["key"]
-    saved = folder / "metrics.json"
-    stamp = {"key": key, "scoring": SCORING_VERSION}
-    if saved.is_file():
-        previous = json.loads(saved.read_text())
-        if {k: previous.get(k) for k in stamp} == stamp:
-            return previous["rows"], True
+    rows, stamp, report = saved_rows(folder, cache)
+    if rows is not None:
+        return rows, True
+    costs = variant_costs(report, cache)
     camera = CAMERA.read(folder / "camera.camera.usda", [])
     view = (case.style, case.yaw, case.pitch)
     if view not in _TRUTHS:
@@ -144,25 +172,22 @@ def score_case(case, folder: Path, head: dict, cache: Path) -> tuple[list[dict],
         _TRUTHS[view] = truth_of(camera, read_strands(folder / "hair.hair.usdc"), head)
     truth = _TRUTHS[view]
     rows, orders = [], []
-    for variant, (layer, nodes) in VARIANT_LAYERS.items():
+    for variant, (layer, _) in VARIANT_LAYERS.items():
         strands = read_strands(folder / layer)
         digest = strands_digest(strands)
         if digest not in _SCORED:
             _SCORED[digest] = score_with_orders(truth, camera, strands, head)
         metrics, variant_orders = _SCORED[digest]
         orders.append(variant_orders)
-        cost = [node_cost(report["nodes"][n], cache) for n in nodes]
         rows.append({"case": case.id, "style": case.style, "yaw": case.yaw,
                      "pitch": case.pitch, "strokes": "auto" if case.auto else case.strokes,
-                     "variant": variant,
-                     **metrics, "seconds": sum(c[0] for c in cost),
-                     "peak_mb": max(c[1] for c in cost)})
+                     "variant": variant, **metrics, **costs[variant]})
     # depth order again on the pairs every variant covers: a variant that covers more of the
     # photo is otherwise judged on more, and harder, pairs than one that covers less
     common = np.logical_and.reduce([o >= 0 for o in orders])
     for row, variant_orders in zip(rows, orders, strict=True):
         row["depth_common_pct"] = order_accuracy(variant_orders, common)[0]
-    atomic_write_text(saved, json.dumps({**stamp, "rows": rows}, indent=1))
+    atomic_write_text(folder / "metrics.json", json.dumps({**stamp, "rows": rows}, indent=1))
     return rows, False
 
 
@@ -295,12 +320,19 @@ def main() -> int:
                         help="skip the automatic-stroke cases (one per view, after the matrix)")
     parser.add_argument("--auto", action="store_true",
                         help="with --quick: the 3 cases' automatic-stroke twins too")
+    parser.add_argument("--rescore", action="store_true",
+                        help="cook and score nothing: rebuild OUT/results.* from OUT/cases "
+                             "(each case's cook report and saved metrics), e.g. after a "
+                             "change to how a variant's seconds and memory are counted; the "
+                             "times are those of the run in OUT/results.json (--database: the "
+                             "one it used, for the notes, if results.json does not say)")
     args = parser.parse_args()
 
-    from hairgraph.fidelity import report
     from hairgraph.fidelity.cases import all_cases, auto_cases, quick_cases
 
     out, cache = args.out.resolve(), (args.cache or args.out / "cache").resolve()
+    if args.rescore:
+        return rescore(out, cache, args.database)
     out.mkdir(parents=True, exist_ok=True)
     jobs, montages = max(1, args.jobs), not args.no_montages
     start = time.perf_counter()
@@ -321,18 +353,38 @@ def main() -> int:
         rows, failed = rows + auto_rows, {**failed, **auto_failed}
         resumed += auto_resumed
     wall = time.perf_counter() - start
+    timing = {"wall_s": wall, "database_s": built, "matrix_s": matrix, "jobs": jobs,
+              "traced_cases": len(cases), "auto_cases": len(auto), "quick": args.quick,
+              "database": str(args.database) if args.database else None}
+    write_results(out, rows, failed, timing, resumed)
+    return 0
+
+
+def write_results(out: Path, rows: list, failed: dict, timing: dict, resumed: int,
+                  rescored: bool = False) -> None:
+    """``OUT/results.json``, ``OUT/results.md`` and the plots, for the rows of a run whose
+    times (and counts, database, jobs) ``timing`` holds."""
+    from hairgraph.fidelity import report
+
     atomic_write_text(out / "results.json", json.dumps(
-        {"rows": rows, "failed": failed, "wall_s": wall, "database_s": built,
-         "matrix_s": matrix, "jobs": jobs}, indent=1))
-    database_note = (f"on the database {args.database} built before" if args.database else
-                     f"the database {built / 60:.1f} min")
+        {"rows": rows, "failed": failed, **timing}, indent=1))
+    wall, built, matrix = timing["wall_s"], timing["database_s"], timing["matrix_s"]
+    database_note = (f"on the database {timing['database']} built before" if timing["database"]
+                     else f"the database {built / 60:.1f} min")
     database_note += " (without the held-out styles: hairgraph/fidelity/split.py)"
-    notes = [f"{len(cases)} cases with traced strokes in {matrix / 60:.1f} min on this machine "
-             f"({'--quick' if args.quick else 'the full matrix'}, {jobs} at once), "
-             f"{len(auto)} with automatic strokes in {(wall - built - matrix) / 60:.1f} min "
-             f"more, {database_note}. Seconds and peak memory per variant are the cook's own, "
-             "per node (for a node taken from the cache, what its cache entry recorded)."]
-    if resumed:
+    notes = [f"{timing['traced_cases']} cases with traced strokes in {matrix / 60:.1f} min on "
+             f"this machine ({'--quick' if timing['quick'] else 'the full matrix'}, "
+             f"{timing['jobs']} at once), {timing['auto_cases']} with automatic strokes in "
+             f"{(wall - built - matrix) / 60:.1f} min more, {database_note}. Seconds and peak "
+             "memory per variant are the cook's own, summed (seconds) or the largest (memory) "
+             "over the method's nodes its layer depends on: NearestExample's in every variant "
+             "(the baseline is that node; the others take its ranking), and for a node taken "
+             "from the cache, what its cache entry recorded."]
+    if rescored:
+        notes[0] += (" The rows were re-derived from the cases' cook reports and saved metrics "
+                     "(`--rescore`, nothing cooked): the times above are those of the run that "
+                     "cooked them.")
+    elif resumed:
         notes[0] += (f" {resumed} of the cases were scored by an earlier run on the same "
                      "cache (their metrics.json matched the cook): the times above are this "
                      "run's, not theirs.")
@@ -343,6 +395,32 @@ def main() -> int:
     report.plots(rows, out)
     print(f"results: {out / 'results.md'} ({wall / 60:.1f} min"
           + (f"; {len(failed)} case(s) failed, listed there)" if failed else ")"))
+
+
+def rescore(out: Path, cache: Path, database: Path | None) -> int:
+    """``--rescore``: the results of ``OUT/results.json`` rebuilt from its cases' folders (each
+    case's cook report and the metrics it saved), cooking and scoring nothing; its times kept.
+    An error naming the case when a folder's metrics do not belong to its cook. ``database``:
+    the one the run used, for the notes (when its results.json does not record it)."""
+    from hairgraph.fidelity.cases import all_cases
+
+    previous = json.loads((out / "results.json").read_text())
+    ids = list(dict.fromkeys(row["case"] for row in previous["rows"]))
+    rows = []
+    for case_id in ids:
+        found, _, _ = saved_rows(out / "cases" / case_id, cache)
+        if found is None:
+            sys.exit(f"fidelity: --rescore: {out / 'cases' / case_id}: its metrics.json is not "
+                     "its cook's (or is missing): run without --rescore")
+        rows += found
+    matrix = {c.id for c in all_cases()}
+    every = [*ids, *previous["failed"]]
+    traced = sum(1 for i in every if i in matrix)
+    timing = {"traced_cases": traced, "auto_cases": len(every) - traced,
+              "quick": traced < len(matrix),
+              **{k: v for k, v in previous.items() if k not in ("rows", "failed")}}
+    timing["database"] = str(database) if database else timing.get("database")
+    write_results(out, rows, previous["failed"], timing, 0, rescored=True)
     return 0
 
 

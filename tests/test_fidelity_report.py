@@ -10,6 +10,24 @@ from hairgraph.fidelity.cases import all_cases, auto_cases, quick_cases
 from hairgraph.fidelity.split import held_out_names
 
 REPO = Path(__file__).resolve().parents[1]
+#: Node types of the method (what a variant's seconds and memory count); the others make the
+#: case's inputs (database, style, camera, photo, strokes).
+METHOD_TYPES = {"NearestExample", "Retrieve", "Combine", "Grow", "Cut", "Deform2D", "HelixFit",
+                "Skin", "OrientationMap"}
+
+
+def _benchmark():
+    """benchmarks/fidelity.py as a module (a script, not a package)."""
+    import importlib.util
+    import sys
+
+    if "fidelity_benchmark" not in sys.modules:
+        spec = importlib.util.spec_from_file_location("fidelity_benchmark",
+                                                      REPO / "benchmarks" / "fidelity.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module  # its dataclasses look their module up there
+        spec.loader.exec_module(module)
+    return sys.modules["fidelity_benchmark"]
 
 
 def test_the_matrix_covers_every_style_view_and_stroke_count_once():
@@ -87,3 +105,39 @@ def test_plots_are_pngs(tmp_path):
     for f in files:
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not math.isnan(report.means(_rows())["full"]["silhouette_iou"])
+
+
+def test_each_variant_costs_every_method_node_its_layer_depends_on():
+    """A variant's seconds and memory count exactly the method's nodes upstream of its layer
+    in pipelines/fidelity.yaml, for traced strokes (ChooseStrokes then drops its auto input):
+    the structure takes NearestExample's ranking, so it counts the baseline's node."""
+    graph = yaml.safe_load((REPO / "pipelines" / "fidelity.yaml").read_text())["nodes"]
+
+    def upstream(name: str, seen: set) -> set:
+        if name not in seen:
+            seen.add(name)
+            for key, source in graph[name].get("inputs", {}).items():
+                if not (graph[name]["type"] == "ChooseStrokes" and key == "auto"):
+                    upstream(source.split(".")[0], seen)
+        return seen
+
+    layers = _benchmark().VARIANT_LAYERS
+    for variant, (layer, counted) in layers.items():
+        want = {n for n in upstream(layer.split(".")[0], set())
+                if graph[n]["type"] in METHOD_TYPES}
+        assert sorted(counted) == sorted(want), variant
+    assert "baseline" in layers["structure"][1]
+
+
+def test_variant_costs_sum_seconds_and_take_the_largest_memory(tmp_path):
+    bench = _benchmark()
+    names = {n for _, nodes in bench.VARIANT_LAYERS.values() for n in nodes}
+    report = {"nodes": {n: {"status": "cooked", "seconds": 1.0 + i,
+                            "peak_memory_mb": 100.0 * (i + 1)}
+                        for i, n in enumerate(sorted(names))}}
+    costs = bench.variant_costs(report, tmp_path)
+    for variant, (_, nodes) in bench.VARIANT_LAYERS.items():
+        mine = [report["nodes"][n] for n in nodes]
+        assert costs[variant]["seconds"] == sum(n["seconds"] for n in mine)
+        assert costs[variant]["peak_mb"] == max(n["peak_memory_mb"] for n in mine)
+    assert costs["full"]["seconds"] > costs["structure"]["seconds"] > costs["baseline"]["seconds"]
