@@ -329,6 +329,41 @@ def test_retrieval_time_is_reported_and_the_warm_up_stores_every_example(editor)
     assert len(m._memo) == len(session.history.current)
 
 
+def test_a_stroke_waits_for_the_warm_ups_throwaway_ranking(editor, monkeypatch):
+    """A stroke ranked while the warm-up's throwaway ranking runs starts after it, never
+    beside it (they would share retrieval's worker threads and first compiles)."""
+    import threading
+
+    import hairgraph_nodes.retrieve as node
+    from hairgraph.hair.strokes import prepare_stroke
+
+    w, session, _ = editor
+    m = session.matcher
+    m.warm_up_thread.join(timeout=300)
+    order, gate = [], threading.Event()
+
+    def throwaway():
+        order.append("throwaway starts")
+        gate.wait(timeout=60)
+        order.append("throwaway ends")
+
+    real = node.coarse_ranking
+    monkeypatch.setattr(m, "_first_ranking", throwaway)
+    monkeypatch.setattr(node, "coarse_ranking",
+                        lambda *a: order.append("stroke ranks") or real(*a))
+    m.start_warm_up()
+    stroke = prepare_stroke(w["strokes"][2], session.spacing)
+    ranking = threading.Thread(target=m.match, args=(stroke, None, 1))
+    ranking.start()
+    ranking.join(timeout=0.5)
+    assert ranking.is_alive() and "stroke ranks" not in order  # waiting for the throwaway
+    gate.set()
+    ranking.join(timeout=60)
+    assert not ranking.is_alive()
+    assert order[:3] == ["throwaway starts", "throwaway ends", "stroke ranks"]
+    m.warm_up_thread.join(timeout=300)
+
+
 def test_the_preferred_examples_ranking_is_memoised(world, monkeypatch):
     import hairgraph_nodes.retrieve as node
     from hairgraph.editor.session import EditSession

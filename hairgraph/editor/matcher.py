@@ -82,13 +82,18 @@ class StrokeMatcher:
         self._coarse: dict = {}  # prepared stroke -> Retrieve's coarse ranking of it (Eq. 1)
         self._idle = threading.Event()  # set while no stroke is being ranked
         self._idle.set()
+        self._thrown = threading.Event()  # set once the warm-up's throwaway ranking is done
+        self._thrown.set()
         self._busy_lock, self._busy_count = threading.Lock(), 0
         self.warm_up_thread: threading.Thread | None = None
         self.warmed = 0  # examples the warm-up has made sure are stored
 
     @contextlib.contextmanager
     def _busy(self):
-        """Retrieval running: the warm-up waits (several may nest across threads)."""
+        """Retrieval running: the warm-up waits (several may nest across threads). It starts
+        after the warm-up's throwaway ranking: beside it, the two would share retrieval's
+        worker threads (and, on a fresh install, compile its kernels at once)."""
+        self._thrown.wait()
         with self._busy_lock:
             self._busy_count += 1
             self._idle.clear()
@@ -106,13 +111,17 @@ class StrokeMatcher:
         line when it is done."""
         self.warm_up_thread = threading.Thread(target=self._warm_up, args=(log,), daemon=True,
                                                name="retrieval-warm-up")
+        self._thrown.clear()
         self.warm_up_thread.start()
         return self.warm_up_thread
 
     def _warm_up(self, log) -> None:
         # The throwaway ranking first, at normal priority: threads it starts (retrieval's
         # worker pool, which later strokes use) would inherit this thread's nice value.
-        self._first_ranking()
+        try:
+            self._first_ranking()
+        finally:
+            self._thrown.set()
         try:  # the thread's own nice value (Linux: a thread is a task)
             os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
         except (AttributeError, OSError):
