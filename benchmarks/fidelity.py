@@ -404,20 +404,23 @@ def rescore(out: Path, cache: Path, database: Path | None) -> int:
     the one the run used, for the notes (when its results.json does not record it)."""
     from hairgraph.fidelity.cases import all_cases
 
+    if not (out / "results.json").is_file():
+        sys.exit(f"fidelity: --rescore: {out / 'results.json'}: no earlier run to rebuild")
     previous = json.loads((out / "results.json").read_text())
     ids = list(dict.fromkeys(row["case"] for row in previous["rows"]))
     rows = []
     for case_id in ids:
-        found, _, _ = saved_rows(out / "cases" / case_id, cache)
+        folder = out / "cases" / case_id
+        found = saved_rows(folder, cache)[0] if (folder / "cook.json").is_file() else None
         if found is None:
-            sys.exit(f"fidelity: --rescore: {out / 'cases' / case_id}: its metrics.json is not "
-                     "its cook's (or is missing): run without --rescore")
+            sys.exit(f"fidelity: --rescore: {folder}: no cook report, or its metrics.json is "
+                     "not that cook's: run without --rescore")
         rows += found
-    matrix = {c.id for c in all_cases()}
+    matrix_ids = {c.id for c in all_cases()}
     every = [*ids, *previous["failed"]]
-    traced = sum(1 for i in every if i in matrix)
+    traced = sum(1 for i in every if i in matrix_ids)
     timing = {"traced_cases": traced, "auto_cases": len(every) - traced,
-              "quick": traced < len(matrix),
+              "quick": traced < len(matrix_ids),
               **{k: v for k, v in previous.items() if k not in ("rows", "failed")}}
     timing["database"] = str(database) if database else timing.get("database")
     write_results(out, rows, previous["failed"], timing, 0, rescored=True)
