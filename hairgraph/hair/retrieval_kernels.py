@@ -278,9 +278,7 @@ _BLOCK = 8
 @njit(nogil=True, inline="always")
 def _min_d2(best, x, y, ux, uy):  # pragma: no cover
     """min(best, squared distance of sample (x, y) to point (ux, uy)), float32."""
-    dx = x - ux
-    dy = y - uy
-    d2 = dx * dx + dy * dy
+    d2 = _dist2(x, y, ux, uy)
     return d2 if d2 < best else best
 
 
