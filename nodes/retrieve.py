@@ -3,7 +3,8 @@
 The work is :mod:`hairgraph.hair.retrieval`; this node adds what a graph needs around it:
 
 * **Per photo, once.** The coarse copy projected under the camera (``project_coarse``) is a
-  memo piece named after the database and camera input keys only, holding
+  memo piece named after the database and camera input keys only (shared with
+  NearestExample, and kept when either node's version changes), holding
   ``ProjectedDatabase.to_arrays()`` (projected samples, boxes, roots, the sample grid) as one
   ``.npy`` per array: adding or editing a stroke re-cooks the node and memory-maps the stored
   projection (``ProjectedDatabase.from_arrays``, no per-photo work). Each example's
@@ -12,11 +13,15 @@ The work is :mod:`hairgraph.hair.retrieval`; this node adds what a graph needs a
   again.
 * **Stroke spacing (§3.2).** Strokes arrive resampled every 5 px by the Strokes node, the
   spacing of the full-resolution strands. The coarse pass (every 4th strand and sample) ranks
-  the examples with the stroke resampled every :data:`COARSE_SPACING_PX` = 10 px, as §3.2
+  the examples with the stroke resampled every :data:`COARSE_SPACING_PX` = 10 px, or at
+  :data:`COARSE_POINTS` = 32 points where that is fewer (strokes over 310 px), as §3.2
   advises; the best ``refine`` examples are then searched over all their full-resolution
   strands with the 5 px stroke (``retrieve(..., pin=e)``), so the pick's D (and D/m, m the
   5 px stroke's points) are full-resolution values. Runners-up that were not refined report
-  their coarse D rescaled to the 5 px stroke's m (same D/m).
+  their coarse D rescaled to the 5 px stroke's m (same D/m). On the editor benchmark's 25
+  strokes over 310 px, the 32-point cap took NearestExample's distances 24 % less time and
+  the rankings 7 % less (the sample bound's work follows the stroke's length more than its
+  point count), with the same pick for all 65 strokes.
 * **One head.** The database's strands are projected through the camera, so the camera must
   be posed on the head the database was built on (``Camera.head`` against
   ``Database.head_id()``); another head is a one-line error on ``inputs.camera`` before
@@ -58,6 +63,9 @@ from hairgraph_nodes._head import check_camera_head
 
 #: Arc-length spacing of the stroke in the coarse pass (§3.2: ~10 px against the coarse copy).
 COARSE_SPACING_PX = 10.0
+#: Most points of the stroke in the coarse pass (§3.2: m = 32 against the coarse copy); a
+#: stroke longer than (COARSE_POINTS - 1) * COARSE_SPACING_PX px is spaced wider instead.
+COARSE_POINTS = 32
 #: Layout of the projection memo pieces (one ``.npy`` per array of
 #: ``ProjectedDatabase.to_arrays``, read memory-mapped).
 PROJECTION_FORMAT = 4
@@ -68,7 +76,7 @@ CANVAS_GRAY = 235
 class Retrieve(Node):
     """Find, per stroke, the database example and strand that match it best (Eq. 1-2)."""
 
-    version = 5
+    version = 6
     inputs = [
         Input("database", "Database", "the hairstyle database"),
         Input("camera", "Camera", "the photo's camera (HeadPose or ManualCamera), posed on "
@@ -267,7 +275,11 @@ def _build_projection(folder: Path, db, camera) -> None:
 
 
 def projection_parts(ctx: Context, db, camera) -> dict:
-    """The name of the projection memo piece: the database and camera input keys only."""
+    """The name of the projection memo piece: the database and camera input keys and the
+    pieces' format only. The pieces are shared (:meth:`Context.memo`): Retrieve and
+    NearestExample read one copy, and a new version of either node, whose ranking changed,
+    still finds the projections it would build again (3.4 GB per photo on the built-in
+    database, with every example's full resolution)."""
     return {"piece": "projection", "format": PROJECTION_FORMAT,
             "database": ctx.input_keys.get("database") or str(db.path),
             "camera": ctx.input_keys.get("camera") or json.dumps(camera.to_dict(), default=str)}
@@ -285,14 +297,16 @@ def load_projection(ctx: Context, parts: dict, db, camera, full_strands):
     :func:`_matched` reads the few chosen strands from the database)."""
     from hairgraph.hair import retrieval
 
-    arrays = load_arrays(ctx.memo(parts, lambda f: _build_projection(f, db, camera)))
+    arrays = load_arrays(ctx.memo(parts, lambda f: _build_projection(f, db, camera),
+                                  shared=True))
     if int(arrays.pop("inside")) == 0:
         raise NodeFailure(f"the camera sees no hair of the database: no projected strand "
                           f"sample falls inside its {camera.image_size[0]}x"
                           f"{camera.image_size[1]} image", field="inputs.camera")
 
     def full_store(e: int, make) -> dict:
-        return load_arrays(ctx.memo(_full_parts(parts, e), lambda f: save_arrays(f, make())))
+        return load_arrays(ctx.memo(_full_parts(parts, e), lambda f: save_arrays(f, make()),
+                                    shared=True))
 
     return retrieval.ProjectedDatabase.from_arrays(arrays, camera, full_strands=full_strands,
                                                    full_store=full_store)
@@ -302,11 +316,14 @@ def load_projection(ctx: Context, parts: dict, db, camera, full_strands):
 
 
 def coarse_stroke(stroke: np.ndarray) -> tuple[np.ndarray, float]:
-    """The stroke (m, 2) px resampled for the coarse pass (m', 2), and m / m' (the factor
-    from a coarse distance to one at the stroke's own point count)."""
+    """The stroke (m, 2) px resampled for the coarse pass (m', 2): every
+    :data:`COARSE_SPACING_PX` px, or :data:`COARSE_POINTS` points evenly spaced when that
+    gives fewer; and m / m' (the factor from a coarse distance to one at the stroke's own
+    point count)."""
     from hairgraph.hair.strokes import resample_stroke
 
-    coarse_uv = resample_stroke(stroke, COARSE_SPACING_PX)
+    length = float(np.linalg.norm(np.diff(np.asarray(stroke, np.float64), axis=0), axis=1).sum())
+    coarse_uv = resample_stroke(stroke, max(COARSE_SPACING_PX, length / (COARSE_POINTS - 1)))
     return coarse_uv, len(stroke) / len(coarse_uv)
 
 

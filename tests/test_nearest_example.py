@@ -116,3 +116,18 @@ def test_first_strokes_keeps_a_prefix(world):
     ranking = json.loads((out / "base.ranking.json").read_text())["value"]
     assert ranking["strokes"] == 1 and ranking["choice"] == "bob_chin"
     assert len(json.loads((out / "strokes.strokes.json").read_text())["strokes"]) == 1
+
+
+def test_retrieve_and_nearest_example_share_one_projection(world):
+    """Both nodes rank against the photo's projected coarse copy: one shared memo piece (named
+    by the database, camera and format, not by either node), so NearestExample does not store
+    a copy of its own and a new version of either node keeps the projections."""
+    from hairgraph.cache_admin import scan
+
+    tmp, db, cam = world
+    code, err, _ = _prefer(tmp, "shared", _bob_afro_afro(db, cam), 0.0)
+    assert code == 0, err
+    labels = [item.label for item in scan(tmp / "cache") if item.kind == "piece"]
+    assert labels.count("projection") == 1
+    assert not [label for label in labels if label.endswith(" projection")]
+    assert labels.count("full_projection") >= 1  # Retrieve's refined examples, shared too
