@@ -13,15 +13,15 @@ The work is :mod:`hairgraph.hair.retrieval`; this node adds what a graph needs a
   again.
 * **Stroke spacing (§3.2).** Strokes arrive resampled every 5 px by the Strokes node, the
   spacing of the full-resolution strands. The coarse pass (every 4th strand and sample) ranks
-  the examples with the stroke resampled every :data:`COARSE_SPACING_PX` = 10 px, or at
-  :data:`COARSE_POINTS` = 32 points where that is fewer (strokes over 310 px), as §3.2
+  the examples with the stroke resampled every :data:`COARSE_SPACING_PX` = 10 px, as §3.2
   advises; the best ``refine`` examples are then searched over all their full-resolution
   strands with the 5 px stroke (``retrieve(..., pin=e)``), so the pick's D (and D/m, m the
   5 px stroke's points) are full-resolution values. Runners-up that were not refined report
-  their coarse D rescaled to the 5 px stroke's m (same D/m). On the editor benchmark's 25
-  strokes over 310 px, the 32-point cap took NearestExample's distances 24 % less time and
-  the rankings 7 % less (the sample bound's work follows the stroke's length more than its
-  point count), with the same pick for all 65 strokes.
+  their coarse D rescaled to the 5 px stroke's m (same D/m). §3.2's other advice, at most
+  m = 32 points, was tried and not kept: on the 25 editor-benchmark strokes over 310 px it
+  took NearestExample 24 % and the rankings 7 % less time, but it moves near-ties of
+  NearestExample's sums, and on the fidelity benchmark it flipped one case's choice to an
+  example with a quarter of the recall (mean recall at 2 mm -0.32 points in every variant).
 * **One head.** The database's strands are projected through the camera, so the camera must
   be posed on the head the database was built on (``Camera.head`` against
   ``Database.head_id()``); another head is a one-line error on ``inputs.camera`` before
@@ -63,9 +63,6 @@ from hairgraph_nodes._head import check_camera_head
 
 #: Arc-length spacing of the stroke in the coarse pass (§3.2: ~10 px against the coarse copy).
 COARSE_SPACING_PX = 10.0
-#: Most points of the stroke in the coarse pass (§3.2: m = 32 against the coarse copy); a
-#: stroke longer than (COARSE_POINTS - 1) * COARSE_SPACING_PX px is spaced wider instead.
-COARSE_POINTS = 32
 #: Layout of the projection memo pieces (one ``.npy`` per array of
 #: ``ProjectedDatabase.to_arrays``, read memory-mapped).
 PROJECTION_FORMAT = 4
@@ -76,7 +73,7 @@ CANVAS_GRAY = 235
 class Retrieve(Node):
     """Find, per stroke, the database example and strand that match it best (Eq. 1-2)."""
 
-    version = 6
+    version = 5
     inputs = [
         Input("database", "Database", "the hairstyle database"),
         Input("camera", "Camera", "the photo's camera (HeadPose or ManualCamera), posed on "
@@ -277,9 +274,9 @@ def _build_projection(folder: Path, db, camera) -> None:
 def projection_parts(ctx: Context, db, camera) -> dict:
     """The name of the projection memo piece: the database and camera input keys and the
     pieces' format only. The pieces are shared (:meth:`Context.memo`): Retrieve and
-    NearestExample read one copy, and a new version of either node, whose ranking changed,
-    still finds the projections it would build again (3.4 GB per photo on the built-in
-    database, with every example's full resolution)."""
+    NearestExample read one copy, and a new version of either node still finds the
+    projections instead of building them again (3.4 GB per photo on the built-in database,
+    with every example's full resolution)."""
     return {"piece": "projection", "format": PROJECTION_FORMAT,
             "database": ctx.input_keys.get("database") or str(db.path),
             "camera": ctx.input_keys.get("camera") or json.dumps(camera.to_dict(), default=str)}
@@ -316,14 +313,11 @@ def load_projection(ctx: Context, parts: dict, db, camera, full_strands):
 
 
 def coarse_stroke(stroke: np.ndarray) -> tuple[np.ndarray, float]:
-    """The stroke (m, 2) px resampled for the coarse pass (m', 2): every
-    :data:`COARSE_SPACING_PX` px, or :data:`COARSE_POINTS` points evenly spaced when that
-    gives fewer; and m / m' (the factor from a coarse distance to one at the stroke's own
-    point count)."""
+    """The stroke (m, 2) px resampled for the coarse pass (m', 2), and m / m' (the factor
+    from a coarse distance to one at the stroke's own point count)."""
     from hairgraph.hair.strokes import resample_stroke
 
-    length = float(np.linalg.norm(np.diff(np.asarray(stroke, np.float64), axis=0), axis=1).sum())
-    coarse_uv = resample_stroke(stroke, max(COARSE_SPACING_PX, length / (COARSE_POINTS - 1)))
+    coarse_uv = resample_stroke(stroke, COARSE_SPACING_PX)
     return coarse_uv, len(stroke) / len(coarse_uv)
 
 

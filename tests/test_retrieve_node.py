@@ -510,19 +510,3 @@ def test_stored_arrays_come_back_memory_mapped_and_read_ahead(tmp_path, monkeypa
     if hasattr(os, "posix_fadvise"):
         assert sorted(advised) == sorted((str(tmp_path / f"{k}.npy"), os.POSIX_FADV_WILLNEED)
                                          for k in arrays)
-
-
-@pytest.mark.parametrize("length, points", [(200.0, 21), (310.0, 32), (1000.0, 32)])
-def test_the_coarse_pass_takes_10_px_steps_or_at_most_32_points(length, points):
-    """§3.2 against the coarse copy: the stroke every 10 px, or 32 points evenly spaced when
-    that is fewer; the scale takes a coarse distance back to the stroke's own point count."""
-    from hairgraph_nodes.retrieve import coarse_stroke
-
-    t = np.linspace(0.0, 1.0, int(length / 5) + 1)[:, None]
-    stroke = (np.array([[20.0, 30.0]]) + t * np.array([[0.6, 0.8]]) * length).astype(np.float32)
-    coarse, scale = coarse_stroke(stroke)
-    assert len(coarse) == points
-    np.testing.assert_allclose(coarse[[0, -1]], stroke[[0, -1]], atol=1e-4)
-    steps = np.linalg.norm(np.diff(coarse, axis=0), axis=1)
-    np.testing.assert_allclose(steps, max(10.0, length / 31), rtol=1e-3)
-    assert scale == pytest.approx(len(stroke) / points)
