@@ -45,7 +45,8 @@ class Item:
     ----------
     kind : ``"entry"`` or ``"piece"``.  key : its cache key.  path : its folder.
     label : what made it: the node type of an entry; the node type and piece name of a
-        memo piece (``"Retrieve full_projection"``).
+        memo piece, the piece name alone for a shared one (``"full_projection"``, which
+        Retrieve and NearestExample share).
     size : bytes on disk (file sizes).  last_used : s since the epoch (``entry.json``'s mtime).
     """
 
