@@ -60,6 +60,8 @@ def _rows():
                          "orientation_deg": 30.0 - 10 * good - (strokes == 12) * 4,
                          "silhouette_iou": 0.5 + 0.3 * good, "depth_accuracy_pct": 60.0,
                          "occupancy_iou": 0.2 + 0.2 * good, "chamfer_mm": 9.0 - 3 * good,
+                         "precision_pct": {"2": 20.0 + 10 * good, "5": 40.0, "10": 70.0},
+                         "recall_pct": {"2": 8.0 - 2 * good, "5": 25.0, "10": 55.0},
                          "fscore_pct": {"2": 10.0, "5": 30.0 + 20 * good, "10": 60.0},
                          "seconds": 1.0 + 9 * good, "peak_mb": 500.0,
                          "depth_coverage_pct": 90.0, "depth_common_pct": 70.0 + 5 * good})
@@ -72,7 +74,9 @@ def test_means_skip_nans_and_winners_know_which_way_is_better():
     assert means["full"]["orientation_deg"] == 18.0
     assert means["baseline"]["depth_accuracy_pct"] == 60.0  # the NaN is skipped
     assert means["full"]["fscore_5"] == 50.0
+    assert means["full"]["precision_2"] == 30.0 and means["baseline"]["recall_2"] == 8.0
     win = report.winners(means)
+    assert win["precision_2"] == "full" and win["recall_2"] == "baseline"
     assert win["orientation_deg"] == "full" and win["silhouette_iou"] == "full"
     assert win["chamfer_mm"] == "full" and win["seconds"] == "baseline"
     per_strokes = report.means([r for r in _rows() if r["variant"] == "full"], "strokes")
@@ -84,6 +88,7 @@ def test_markdown_has_the_tables_and_the_winners():
     assert text.startswith("# Fidelity") and "note" in text
     assert "| full (d)" in text and "| baseline (a)" in text
     assert "orient. err. °: **full**" in text and "s: **baseline**" in text
+    assert "R@2 mm %: **baseline**" in text and "P@2 mm %: **full**" in text
     assert "## Full pipeline per strokes" in text and "| a full |" in text
     assert "nan" not in text.lower()
 

@@ -28,9 +28,9 @@ METRICS = {
     "depth_accuracy_pct": ("depth acc. %", True),
     "depth_common_pct": ("depth acc. on common pairs %", True),
     "occupancy_iou": ("3D occ. IoU", True),
-    "fscore_2": ("F@2 mm %", True),
-    "fscore_5": ("F@5 mm %", True),
-    "fscore_10": ("F@10 mm %", True),
+    **{f"{kind}_{t}": (f"{letter}@{t} mm %", True)
+       for t in ("2", "5", "10")
+       for kind, letter in (("precision", "P"), ("recall", "R"), ("fscore", "F"))},
     "chamfer_mm": ("chamfer mm", False),
     "seconds": ("s", False),
     "peak_mb": ("peak MB", False),
@@ -38,10 +38,12 @@ METRICS = {
 
 
 def flat(row: dict) -> dict:
-    """``row`` with the per-threshold F-scores as ``fscore_2``, ``fscore_5``, ``fscore_10``."""
+    """``row`` with the per-threshold strand-point scores as ``precision_2`` ...
+    ``recall_5`` ... ``fscore_10``."""
     out = {k: v for k, v in row.items() if not isinstance(v, dict)}
-    for t, v in row.get("fscore_pct", {}).items():
-        out[f"fscore_{t}"] = v
+    for kind in ("precision", "recall", "fscore"):
+        for t, v in row.get(f"{kind}_pct", {}).items():
+            out[f"{kind}_{t}"] = v
     return out
 
 
