@@ -37,6 +37,9 @@ from ..errors import DataError
 #: is kept open: memory-mapped, so only the pages read take (reclaimable) memory, and a stroke
 #: never re-opens an example's ten arrays.
 FULL_CACHE = 32
+#: Entries each of the matcher's memos (rankings, pinned rankings, coarse rankings, bounds)
+#: holds before it is emptied.
+MEMO_LIMIT = 2048
 
 
 class StrokeRejected(DataError):
@@ -172,12 +175,10 @@ class StrokeMatcher:
         bounds = []
         with self._busy():
             for stroke in prepared:
-                key = np.ascontiguousarray(stroke, np.float32).tobytes()
+                key = stroke_key(stroke)
                 if key not in self._bounds:
-                    if len(self._bounds) > 2048:
-                        self._bounds.clear()
-                    self._bounds[key] = stroke_bounds(stroke, self.projected,
-                                                      self._coarse.get(key))
+                    remember(self._bounds, key, stroke_bounds(stroke, self.projected,
+                                                              self._coarse.get(key)))
                 bounds.append(self._bounds[key])
             return nearest_choice(bounds)
 
@@ -193,12 +194,10 @@ class StrokeMatcher:
         """Retrieve's ``rank_stroke`` for a pinned stroke, memoised per (stroke, pin)."""
         from hairgraph_nodes.retrieve import rank_stroke
 
-        key = (np.ascontiguousarray(stroke, np.float32).tobytes(), int(pin))
+        key = (stroke_key(stroke), int(pin))
         if key not in self._pinned:
-            if len(self._pinned) > 2048:
-                self._pinned.clear()
             with self._busy():
-                self._pinned[key] = rank_stroke(stroke, projected, pin, params)
+                remember(self._pinned, key, rank_stroke(stroke, projected, pin, params))
         return self._pinned[key]
 
     def match(self, stroke: np.ndarray, pin: int | None, number: int) -> Match:
@@ -208,7 +207,7 @@ class StrokeMatcher:
         from hairgraph.hair.retrieval import RetrievalError
         from hairgraph_nodes.retrieve import coarse_ranking, far_stroke_problem, rank_stroke
 
-        points = np.ascontiguousarray(stroke, np.float32).tobytes()
+        points = stroke_key(stroke)
         key = (points, pin)
         hit = self._memo.get(key)
         if hit is not None:
@@ -222,22 +221,31 @@ class StrokeMatcher:
         except RetrievalError as exc:
             raise StrokeRejected(f"stroke {number}: {exc}") from None
         if coarse is not None and not self.params["direction"]:  # NearestExample's Eq. 1
-            if len(self._coarse) > 2048:
-                self._coarse.clear()
-            self._coarse[points] = coarse
+            remember(self._coarse, points, coarse)
         problem = far_stroke_problem(number - 1, ranked[0], len(stroke), self.names,
                                      self.params["max_mean_distance"])
         if problem is not None:  # Retrieve's own check, pinned or not (a drawn stroke)
             raise StrokeRejected(problem + "; draw it over the hair, root to tip")
         found = Match(ranked, time.perf_counter() - start)
-        if len(self._memo) > 2048:
-            self._memo.clear()
-        self._memo[key] = found
+        remember(self._memo, key, found)
         return found
 
     def strand_uv(self, example: int, strand: int) -> np.ndarray:
         """The full-resolution strand's projection (n, 2) px."""
         return self.camera.project(self.strands(example)[0][strand])[0]
+
+
+def stroke_key(stroke: np.ndarray) -> bytes:
+    """The memo key of a prepared stroke (m, 2) px: its float32 points' bytes."""
+    return np.ascontiguousarray(stroke, np.float32).tobytes()
+
+
+def remember(memo: dict, key, value) -> None:
+    """``memo[key] = value``, the memo emptied first once it holds over :data:`MEMO_LIMIT`
+    entries (a long session's strokes do not pile up)."""
+    if len(memo) > MEMO_LIMIT:
+        memo.clear()
+    memo[key] = value
 
 
 def longest_strand(uv: np.ndarray, valid: np.ndarray) -> np.ndarray | None:
