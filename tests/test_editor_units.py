@@ -91,3 +91,18 @@ def test_the_warm_up_stroke_is_the_longest_valid_strand():
     assert np.array_equal(longest_strand(uv, valid), uv[1, 2])
     assert longest_strand(uv, np.zeros((2, 3), bool)) is None
     assert longest_strand(np.zeros((1, 2, 5, 2), np.float32), np.ones((1, 2), bool)) is None
+
+
+def test_the_matchers_memos_are_emptied_past_their_limit(monkeypatch):
+    from hairgraph.editor import matcher
+
+    monkeypatch.setattr(matcher, "MEMO_LIMIT", 3)
+    memo = {}
+    for k in range(4):
+        matcher.remember(memo, k, str(k))
+    assert memo == {k: str(k) for k in range(4)}  # at the limit: kept
+    matcher.remember(memo, 9, "9")
+    assert memo == {9: "9"}  # over it: emptied, then the new entry
+    a = np.array([[1.0, 2.0], [3.0, 4.0]])
+    assert matcher.stroke_key(a) == matcher.stroke_key(a.astype(np.float32)[::1].copy())
+    assert matcher.stroke_key(a) != matcher.stroke_key(a + 0.5)
