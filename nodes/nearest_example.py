@@ -27,7 +27,7 @@ from hairgraph_nodes.retrieve import (
 class NearestExample(Node):
     """Pick the one database example nearest all the strokes (summed Eq. 2): the baseline."""
 
-    version = 1
+    version = 2
     inputs = [
         Input("database", "Database", "the hairstyle database"),
         Input("camera", "Camera", "the photo's camera, posed on the database's head"),

@@ -64,8 +64,9 @@ from hairgraph_nodes._head import check_camera_head
 #: Arc-length spacing of the stroke in the coarse pass (§3.2: ~10 px against the coarse copy).
 COARSE_SPACING_PX = 10.0
 #: Layout of the projection memo pieces (one ``.npy`` per array of
-#: ``ProjectedDatabase.to_arrays``, read memory-mapped).
-PROJECTION_FORMAT = 4
+#: ``ProjectedDatabase.to_arrays``, read memory-mapped; 5: samples hidden behind the head
+#: left out, :func:`head_occlusion`).
+PROJECTION_FORMAT = 5
 #: Background of the overlay without a photo (sRGB level).
 CANVAS_GRAY = 235
 
@@ -73,7 +74,7 @@ CANVAS_GRAY = 235
 class Retrieve(Node):
     """Find, per stroke, the database example and strand that match it best (Eq. 1-2)."""
 
-    version = 5
+    version = 6
     inputs = [
         Input("database", "Database", "the hairstyle database"),
         Input("camera", "Camera", "the photo's camera (HeadPose or ManualCamera), posed on "
@@ -259,12 +260,27 @@ def _read_ahead(path: Path) -> None:
             os.close(fd)
 
 
-def _build_projection(folder: Path, db, camera) -> None:
+def head_occlusion(db, camera):
+    """The database's head seen by ``camera``, as retrieval's occluder (samples behind it are
+    left out of Eq. 1; :mod:`hairgraph.hair.occlusion`). The head is rasterised on first use
+    only."""
+    from hairgraph.hair.camera import head_depth_buffer
+    from hairgraph.hair.occlusion import HeadOcclusion
+
+    def depth_buffer():
+        head = db.head_mesh()
+        return head_depth_buffer(camera, head["points"], head["faces"])
+
+    return HeadOcclusion(depth_buffer)
+
+
+def _build_projection(folder: Path, db, camera, occlusion) -> None:
     from hairgraph.hair import retrieval
 
     coarse = db.coarse()
     pd = retrieval.project_coarse(camera, coarse.points, coarse.valid,
-                                  root_index=coarse.root_index, sample_index=coarse.sample_index)
+                                  root_index=coarse.root_index, sample_index=coarse.sample_index,
+                                  occlusion=occlusion)
     w, h = camera.image_size
     u, v = pd.uv[..., 0], pd.uv[..., 1]
     inside = pd.valid[..., None] & (u >= -0.5) & (u < w - 0.5) & (v >= -0.5) & (v < h - 0.5)
@@ -294,7 +310,8 @@ def load_projection(ctx: Context, parts: dict, db, camera, full_strands):
     :func:`_matched` reads the few chosen strands from the database)."""
     from hairgraph.hair import retrieval
 
-    arrays = load_arrays(ctx.memo(parts, lambda f: _build_projection(f, db, camera),
+    occlusion = head_occlusion(db, camera)
+    arrays = load_arrays(ctx.memo(parts, lambda f: _build_projection(f, db, camera, occlusion),
                                   shared=True))
     if int(arrays.pop("inside")) == 0:
         raise NodeFailure(f"the camera sees no hair of the database: no projected strand "
@@ -306,7 +323,7 @@ def load_projection(ctx: Context, parts: dict, db, camera, full_strands):
                                     shared=True))
 
     return retrieval.ProjectedDatabase.from_arrays(arrays, camera, full_strands=full_strands,
-                                                   full_store=full_store)
+                                                   full_store=full_store, occlusion=occlusion)
 
 
 # -------------------------------------------------------------------------------- retrieval

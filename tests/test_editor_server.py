@@ -119,10 +119,12 @@ def test_with_the_nearest_example_wired_the_editor_still_retrieves_what_the_grap
     mine = session.retrieval().matches
     assert [(c["example"], c["strand"]) for c in cooked] == [(m.example, m.strand)
                                                               for m in mine]
-    # the same sums, to float32 rounding (the preferred example's search may visit its
-    # strands in another order than the graph's)
-    np.testing.assert_allclose([c["distance_px"] for c in cooked],
-                               [m.distance_px for m in mine], rtol=1e-4)
+    # the same sums, to the rounding of the graph's strokes: the Strokes artifact stores the
+    # prepared points to 0.001 px, which moves each of a stroke's m points by at most
+    # 0.0005 √2 px and so its Eq. 1 sum by at most m times that (the editor keeps them exact)
+    lengths = [round(c["distance_px"] / c["mean_distance_px"]) for c in cooked]
+    for c, m, count in zip(cooked, mine, lengths, strict=True):
+        assert abs(c["distance_px"] - m.distance_px) <= count * 0.0005 * 2 ** 0.5 + 1e-4
     choice = json.loads((out / "nearest.ranking.json").read_text())["value"]["choice"]
     assert session.matcher.names[session.nearest] == choice
     # each stroke's bounds started from its ranking's coarse pass (no search of their own)

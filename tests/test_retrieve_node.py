@@ -61,27 +61,46 @@ def strokes_file(path: Path, strokes, size=(SIZE, SIZE)) -> Path:
     return path
 
 
-def pick_strands(db, cam, e, side, count=1):
+def pick_strands(db, cam, e, side, count=1, margin=1.1):
     """``count`` long projected strands of example e, inside the image, their roots on
-    ``side`` of x = 0 (away from the mirror image), kept in the coarse copy, each the clear
-    brute-force best of every strand of the database for a stroke drawn along it:
-    [(strand, (n, 2) px), ...]."""
+    ``side`` of x = 0 (away from the mirror image), kept in the coarse copy, mostly in view
+    (the samples the head hides, which Retrieve leaves out, only at the root or the tip), each
+    the brute-force best (by ``margin``) of every strand of the database as Retrieve sees
+    them, for a stroke drawn along its visible samples: [(strand, (m, 2) px), ...]."""
+    from hairgraph.hair.camera import head_depth_buffer
+    from hairgraph.hair.occlusion import HeadOcclusion, hidden_samples
     from hairgraph.hair.retrieval import stroke_distance
     from hairgraph.hair.strokes import prepare_stroke
 
+    head = db.head_mesh()
+    zbuf = head_depth_buffer(cam, head["points"], head["faces"])
+
+    def seen(i):  # example i's projected strands as Retrieve sees them
+        x, valid = db.strands(i)
+        uv, depth = cam.project(x)
+        uv = np.require(uv, np.float32, ["C", "W"])
+        return uv, valid & HeadOcclusion(lambda: zbuf).apply(uv, depth)
+
     x, valid = db.strands(e)
-    uv = cam.project(x)[0]
+    uv, depth = cam.project(x)
+    shown = ~hidden_samples(uv, depth, zbuf)
+    one_run = np.abs(np.diff(shown.astype(np.int8), axis=1)).sum(axis=1) <= 2
+    in_view = one_run & (shown.mean(axis=1) >= 0.8) & ~(~shown[:, 0] & ~shown[:, -1])
     inside = np.all((uv > 2) & (uv < SIZE - 3), axis=(1, 2))
     length = np.linalg.norm(np.diff(uv, axis=1), axis=2).sum(axis=1)
-    ok = valid & inside & (side * x[:, 0, 0] > 30.0) & (np.arange(len(x)) % COARSE_STEP == 0)
-    every = [cam.project(db.strands(i)[0])[0] for i in range(len(db))]
-    valids = np.concatenate([db.strands(i)[1] for i in range(len(db))])
+    ok = (valid & inside & in_view & (side * x[:, 0, 0] > 30.0)
+          & (np.arange(len(x)) % COARSE_STEP == 0))
+    every = [seen(i) for i in range(len(db))]
+    all_uv = np.concatenate([u for u, _ in every])
+    all_valid = np.concatenate([v for _, v in every])
     picks = []
-    for s in np.argsort(-np.where(ok, length, -1.0))[:40]:
-        d = stroke_distance(prepare_stroke(uv[s]), np.concatenate(every), valids)
+    longest = np.argsort(-length)
+    for s in longest[ok[longest]][:40]:  # only strands that pass every test above
+        stroke = uv[s][shown[s]]
+        d = stroke_distance(prepare_stroke(stroke), all_uv, all_valid)
         own = e * len(x) + s
-        if d[own] * 1.1 < np.delete(d, own).min():
-            picks.append((int(s), uv[s]))
+        if d[own] * margin < np.delete(d, own).min():
+            picks.append((int(s), stroke))
             if len(picks) == count:
                 return picks
     raise AssertionError(f"no {count} clear strands in example {e}")
@@ -458,7 +477,10 @@ def sweep(world, tmp_path_factory):
         cam = camera_from_dict(json.loads((out / f"cam{k}.camera.json").read_text()))
         strokes = []
         for e in range(len(db)):
-            for s, uv in pick_strands(db, cam, e, +1 if e % 2 == 0 else -1, PER_EXAMPLE):
+            # Retrieve refines all 4 examples, so its search is exact at full resolution: a
+            # 2 % margin is enough (fewer strands are clear by 10 % once hidden samples go)
+            for s, uv in pick_strands(db, cam, e, +1 if e % 2 == 0 else -1, PER_EXAMPLE,
+                                      margin=1.02):
                 picks.setdefault(k, []).append((e, s))
                 strokes.append(uv)
         path = strokes_file(tmp / f"sweep{k}.json", strokes)

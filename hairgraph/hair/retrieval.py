@@ -699,6 +699,10 @@ class ProjectedDatabase:
         ``full_store(e, make) -> arrays``: the arrays of example ``e``'s projection, calling
         ``make()`` (which projects ``full_strands(e)``) only when it has none stored yet
         (e.g. a memo piece per example and photo). None: projected in memory only.
+    occlusion : optional occluder (:class:`hairgraph.hair.occlusion.HeadOcclusion`) applied
+        to the full-resolution examples as :func:`project_coarse` applied it to the coarse
+        copy: samples hidden behind the head are left out of Eq. 1. None: every sample counts
+        (Eq. 1 as printed).
     """
 
     uv: np.ndarray
@@ -712,6 +716,7 @@ class ProjectedDatabase:
     full_strands: FullStrands | None = None
     full_cache: int = 8
     full_store: FullStore | None = None
+    occlusion: object | None = None
     _flat: _Set | None = field(default=None, repr=False)
     _full: OrderedDict = field(default_factory=OrderedDict, repr=False)
     _full_lock: threading.RLock = field(default_factory=threading.RLock, repr=False)
@@ -748,8 +753,8 @@ class ProjectedDatabase:
 
     @classmethod
     def from_arrays(cls, arrays, camera, full_strands: FullStrands | None = None,
-                    full_cache: int = 8, full_store: FullStore | None = None
-                    ) -> ProjectedDatabase:
+                    full_cache: int = 8, full_store: FullStore | None = None,
+                    occlusion=None) -> ProjectedDatabase:
         """The projection stored by :meth:`to_arrays`, reused as it is (views: memory-mapped
         arrays stay memory-mapped; only the (E S',) box columns are made contiguous).
 
@@ -757,7 +762,8 @@ class ProjectedDatabase:
         ----------
         arrays : mapping of :meth:`to_arrays`' keys to arrays (a dict, an ``NpzFile``).
         camera : the camera the projection was made with (for the refinement).
-        full_strands, full_cache, full_store : as in :class:`ProjectedDatabase`.
+        full_strands, full_cache, full_store, occlusion : as in :class:`ProjectedDatabase`
+            (``occlusion``: the one the stored projection was made with).
 
         Raises
         ------
@@ -778,7 +784,7 @@ class ProjectedDatabase:
         flat = _Set(uv.reshape(-1, n_count, 2), valid.reshape(-1), s_count, cols,
                     a["roots"].reshape(-1, 2), _Grid.from_arrays(a))
         pd = cls(uv, a["lo"], a["hi"], a["roots"], valid, a["root_index"], a["sample_index"],
-                 camera, full_strands, full_cache, full_store, _flat=flat)
+                 camera, full_strands, full_cache, full_store, occlusion, _flat=flat)
         if "h_s" in a:
             h = np.asarray(a["h_s"])
             pd._h = {e: h[e] for e in range(e_count) if not np.isnan(h[e]).all()}
@@ -790,7 +796,10 @@ class ProjectedDatabase:
         if x.ndim != 3 or x.shape[2] != 3 or np.shape(valid) != (len(x),):
             raise RetrievalError(f"example {e}: full strands {x.shape} / valid "
                                  f"{np.shape(valid)} are not (R, n, 3) / (R,)")
-        uv = self.camera.project(x)[0].astype(np.float32, copy=False)
+        uv, depth = self.camera.project(x)
+        uv = np.require(uv, np.float32, ["C", "W"])
+        if self.occlusion is not None:
+            valid = np.asarray(valid, dtype=bool) & self.occlusion.apply(uv, depth)
         sset = _Set.build(uv, valid, len(x))
         if _FULL_GRID:
             sset.grid = _Grid.build(sset.uv, sset.valid)
@@ -869,6 +878,7 @@ def project_coarse(
     sample_index: np.ndarray | None = None,
     full_strands: FullStrands | None = None,
     full_cache: int = 8,
+    occlusion=None,
 ) -> ProjectedDatabase:
     """§3.4 per photo: project the coarse copy, per-strand boxes and roots.
 
@@ -883,6 +893,9 @@ def project_coarse(
     full_strands : ``e -> (X (R, n, 3) mm, valid (R,))`` for the refinement (e.g.
         ``Database.strands``), or None.
     full_cache : projected full-resolution examples kept in memory.
+    occlusion : optional :class:`hairgraph.hair.occlusion.HeadOcclusion`: samples it hides
+        are left out of Eq. 1 (replaced by a visible sample of their strand), and strands with
+        no visible sample are invalid; the full-resolution examples get the same treatment.
 
     Returns
     -------
@@ -895,8 +908,11 @@ def project_coarse(
                              "(E, S', n', 3) / (E, S')")
     e_count, s_count, n_count = p.shape[:3]
     uv = np.empty((e_count, s_count, n_count, 2), dtype=np.float32)
+    v = v.copy()
     for e in range(e_count):
-        uv[e] = camera.project(p[e].astype(np.float32, copy=False))[0]
+        uv[e], depth = camera.project(p[e].astype(np.float32, copy=False))
+        if occlusion is not None:
+            v[e] &= occlusion.apply(uv[e], depth)
     flat = _Set.build(uv.reshape(-1, n_count, 2), v.reshape(-1), s_count)
     flat.grid = _Grid.build(flat.uv, flat.valid)
     uv = flat.uv.reshape(uv.shape)
@@ -909,7 +925,8 @@ def project_coarse(
         raise RetrievalError(f"coarse copy: root_index {ri.shape} / sample_index {si.shape} "
                              f"do not match S' = {s_count}, n' = {n_count}")
     return ProjectedDatabase(uv, lo, hi, flat.roots.reshape(shape2), flat.valid.reshape(v.shape),
-                             ri, si, camera, full_strands, full_cache, _flat=flat)
+                             ri, si, camera, full_strands, full_cache, occlusion=occlusion,
+                             _flat=flat)
 
 
 # ----------------------------------------------------------------------------------------------
