@@ -11,6 +11,14 @@ The work is :mod:`hairgraph.hair.retrieval`; this node adds what a graph needs a
   full-resolution strands, projected (with their own sample grid) the first time the example
   is refined, are a memo piece of their own, so a re-cook does not read or project them
   again.
+* **Only what the camera can see (§3.3, hairgraph's addition).** Strand samples hidden
+  behind the database's head under the camera (the depth test of §2.4, 2 mm tolerance) are
+  left out of Eq. 1 (:mod:`hairgraph.hair.occlusion`; strands with no visible sample are
+  left out altogether), in the coarse copy and the full-resolution examples alike. Eq. 1 as
+  printed lets a stroke drawn on the visible hair match strands on the far side of the head:
+  on the fidelity benchmark a bob seen from the side matched ``shaved_side_long``'s long
+  side, behind the head, and the result had almost no hair on the visible side (silhouette
+  IoU 0.09; 0.96 with the visible samples only). Hair hidden by other hair still counts.
 * **Stroke spacing (§3.2).** Strokes arrive resampled every 5 px by the Strokes node, the
   spacing of the full-resolution strands. The coarse pass (every 4th strand and sample) ranks
   the examples with the stroke resampled every :data:`COARSE_SPACING_PX` = 10 px, as §3.2

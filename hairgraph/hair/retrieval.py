@@ -12,6 +12,10 @@ the paper): ``D_dir = sum_i min_j (||u_i - s_j|| + lambda_o rho (1 - t_U,i . t_S
 + lambda_r ||u_1 - s_1||`` with directed unit tangents (central differences of the projected
 polylines, root -> tip), ``rho`` = stroke length / m, ``lambda_o = 0.5``, ``lambda_r = 1``.
 
+With an occluder (``project_coarse(..., occlusion=...)``, :mod:`hairgraph.hair.occlusion`),
+samples hidden behind the head are replaced by visible samples of their strand before
+anything else is built, so every D below is over the visible samples, exactly.
+
 Search (§3.4), exact on the data searched:
 
 1. per photo, :func:`project_coarse` projects the coarse copy once into a
