@@ -14,11 +14,14 @@ hair is not modelled: only the head occludes.
 strand (the nearest one before it, else the first one after it). Eq. 1's ``min_j`` then runs
 over the visible samples exactly, since a repeated sample cannot lower a minimum, and the
 retrieval's boxes, grids and bounds need no other change. A strand with no visible sample
-is reported, so the caller can mark it invalid.
+is reported, so the caller can mark it invalid. (The direction-aware variant of §3.3, off by
+default, is not exact in the same way: its tangents next to and at a replaced sample are
+those of the repeated positions.)
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -89,7 +92,7 @@ class HeadOcclusion:
     eps : mm, depth tolerance.
     """
 
-    depth_buffer: object
+    depth_buffer: Callable[[], np.ndarray]
     eps: float = HIDDEN_TOLERANCE_MM
     _zbuf: np.ndarray | None = field(default=None, repr=False)
 

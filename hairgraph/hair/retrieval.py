@@ -143,6 +143,7 @@ from scipy.spatial import cKDTree
 
 from hairgraph.errors import DataError
 from hairgraph.hair.example_bound import ExampleBound
+from hairgraph.hair.occlusion import HeadOcclusion
 from hairgraph.hair.retrieval_kernels import (
     GROUP,
     bucket_samples,
@@ -720,7 +721,7 @@ class ProjectedDatabase:
     full_strands: FullStrands | None = None
     full_cache: int = 8
     full_store: FullStore | None = None
-    occlusion: object | None = None
+    occlusion: HeadOcclusion | None = None
     _flat: _Set | None = field(default=None, repr=False)
     _full: OrderedDict = field(default_factory=OrderedDict, repr=False)
     _full_lock: threading.RLock = field(default_factory=threading.RLock, repr=False)
@@ -758,7 +759,7 @@ class ProjectedDatabase:
     @classmethod
     def from_arrays(cls, arrays, camera, full_strands: FullStrands | None = None,
                     full_cache: int = 8, full_store: FullStore | None = None,
-                    occlusion=None) -> ProjectedDatabase:
+                    occlusion: HeadOcclusion | None = None) -> ProjectedDatabase:
         """The projection stored by :meth:`to_arrays`, reused as it is (views: memory-mapped
         arrays stay memory-mapped; only the (E S',) box columns are made contiguous).
 
@@ -882,7 +883,7 @@ def project_coarse(
     sample_index: np.ndarray | None = None,
     full_strands: FullStrands | None = None,
     full_cache: int = 8,
-    occlusion=None,
+    occlusion: HeadOcclusion | None = None,
 ) -> ProjectedDatabase:
     """§3.4 per photo: project the coarse copy, per-strand boxes and roots.
 
