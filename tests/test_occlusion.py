@@ -6,7 +6,7 @@ import numpy as np
 
 from hairgraph.hair.camera import WeakPerspectiveCamera, camera_rotation, head_depth_buffer
 from hairgraph.hair.occlusion import HeadOcclusion, hidden_samples, hide_occluded_samples
-from hairgraph.hair.retrieval import project_coarse, retrieve, stroke_distance
+from hairgraph.hair.retrieval import project_coarse, project_visible, retrieve, stroke_distance
 
 #: Frontal orthographic camera, 1 px a mm: (x, y, z) mm -> (u, v) = (x, -y) px.
 CAMERA = WeakPerspectiveCamera(camera_rotation(0, 0, 0), [0, 0, 1000], 1.0, 0, 0, 640, 480)
@@ -102,6 +102,10 @@ def test_a_strand_behind_the_head_no_longer_matches_a_stroke_drawn_over_it():
         assert 5.0 * len(stroke) <= want
         np.testing.assert_allclose(result.distance, want, rtol=1e-5)
     assert not seen.valid[0, 0] and seen.valid[1, 0]
+    both = np.stack([behind, front])
+    assert project_visible(CAMERA, both)[1].tolist() == [True, True]
+    uv, visible = project_visible(CAMERA, both, HeadOcclusion(lambda: zbuf))
+    assert visible.tolist() == [False, True] and uv.dtype == np.float32
 
 
 def test_the_depth_buffer_is_made_once_and_only_when_used():

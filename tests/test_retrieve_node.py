@@ -67,23 +67,21 @@ def pick_strands(db, cam, e, side, count=1, margin=1.1):
     (the samples the head hides, which Retrieve leaves out, only at the root or the tip), each
     the brute-force best (by ``margin``) of every strand of the database as Retrieve sees
     them, for a stroke drawn along its visible samples: [(strand, (m, 2) px), ...]."""
-    from hairgraph.hair.camera import head_depth_buffer
-    from hairgraph.hair.occlusion import HeadOcclusion, hidden_samples
-    from hairgraph.hair.retrieval import stroke_distance
+    from hairgraph.hair.occlusion import hidden_samples
+    from hairgraph.hair.retrieval import project_visible, stroke_distance
     from hairgraph.hair.strokes import prepare_stroke
+    from hairgraph_nodes.retrieve import head_occlusion
 
-    head = db.head_mesh()
-    zbuf = head_depth_buffer(cam, head["points"], head["faces"])
+    occlusion = head_occlusion(db, cam)  # the head as Retrieve's projection sees it
 
     def seen(i):  # example i's projected strands as Retrieve sees them
         x, valid = db.strands(i)
-        uv, depth = cam.project(x)
-        uv = np.require(uv, np.float32, ["C", "W"])
-        return uv, valid & HeadOcclusion(lambda: zbuf).apply(uv, depth)
+        uv, visible = project_visible(cam, x, occlusion)
+        return uv, valid & visible
 
     x, valid = db.strands(e)
     uv, depth = cam.project(x)
-    shown = ~hidden_samples(uv, depth, zbuf)
+    shown = ~hidden_samples(uv, depth, occlusion.zbuf)
     one_run = np.abs(np.diff(shown.astype(np.int8), axis=1)).sum(axis=1) <= 2
     in_view = one_run & (shown.mean(axis=1) >= 0.8) & ~(~shown[:, 0] & ~shown[:, -1])
     inside = np.all((uv > 2) & (uv < SIZE - 3), axis=(1, 2))

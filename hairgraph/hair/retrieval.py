@@ -801,11 +801,8 @@ class ProjectedDatabase:
         if x.ndim != 3 or x.shape[2] != 3 or np.shape(valid) != (len(x),):
             raise RetrievalError(f"example {e}: full strands {x.shape} / valid "
                                  f"{np.shape(valid)} are not (R, n, 3) / (R,)")
-        uv, depth = self.camera.project(x)
-        uv = np.require(uv, np.float32, ["C", "W"])
-        if self.occlusion is not None:
-            valid = np.asarray(valid, dtype=bool) & self.occlusion.apply(uv, depth)
-        sset = _Set.build(uv, valid, len(x))
+        uv, seen = project_visible(self.camera, x, self.occlusion)
+        sset = _Set.build(uv, np.asarray(valid, dtype=bool) & seen, len(x))
         if _FULL_GRID:
             sset.grid = _Grid.build(sset.uv, sset.valid)
         return sset
@@ -874,6 +871,19 @@ class ProjectedDatabase:
         return self._h[e]
 
 
+def project_visible(camera, points: np.ndarray, occlusion: HeadOcclusion | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Strands as retrieval sees them: ``points`` (S, n, 3) mm projected to (S, n, 2) float32
+    px (C-contiguous, writable), with the samples ``occlusion`` hides replaced by visible ones
+    of their strand, and (S,) bool, the strands with a visible sample (all True without an
+    occluder). The coarse copy and the full-resolution examples are both projected so."""
+    uv, depth = camera.project(np.asarray(points, dtype=np.float32))
+    uv = np.require(uv, np.float32, ["C", "W"])
+    if occlusion is None:
+        return uv, np.ones(uv.shape[0], dtype=bool)
+    return uv, occlusion.apply(uv, depth)
+
+
 def project_coarse(
     camera,
     coarse_points: np.ndarray,
@@ -915,9 +925,8 @@ def project_coarse(
     uv = np.empty((e_count, s_count, n_count, 2), dtype=np.float32)
     v = v.copy()
     for e in range(e_count):
-        uv[e], depth = camera.project(p[e].astype(np.float32, copy=False))
-        if occlusion is not None:
-            v[e] &= occlusion.apply(uv[e], depth)
+        uv[e], seen = project_visible(camera, p[e], occlusion)
+        v[e] &= seen
     flat = _Set.build(uv.reshape(-1, n_count, 2), v.reshape(-1), s_count)
     flat.grid = _Grid.build(flat.uv, flat.valid)
     uv = flat.uv.reshape(uv.shape)
