@@ -8,6 +8,8 @@ from hairgraph.params import Param
 PREVIEW_STRIDE = 5
 #: ALGORITHMS §1.5: a strand grows at most 5 % longer than its example's (L_max).
 LENGTH_SLACK = 1.05
+#: An own prefix (``own_strands: prefixes``) is kept when it holds at least this many samples.
+MIN_PREFIX_SAMPLES = 2
 
 
 class Grow(Node):
@@ -32,11 +34,16 @@ class Grow(Node):
     example's strand at a root lies in voxels labelled with that example (or off the sites,
     which it leaves only next to the scalp), the field along it is the example's own, and the
     strand is the example's, its exact integral curve, instead of a regrowth through the
-    diffused field (:func:`hairgraph.hair.own_strands.runs_in_own_label`). Strands that cross
-    into another example's label are grown as before.
+    diffused field (:func:`hairgraph.hair.own_strands.runs_in_own_label`). With
+    ``own_strands: prefixes`` (the default), a strand whose example's own strand crosses into
+    another example's label is that own strand up to the last sample before it does (the
+    field is the example's there too), and from there is grown on through the combined field
+    along its last segment, within the strand's length limit (the turn and stopping rules of
+    the growth counting from that segment); a prefix of fewer than 2 samples, or a strand
+    whose example has no strand at the root, is grown from the root as before.
     """
 
-    version = 4
+    version = 5
     resources = Resources(memory_mb=2048)
     inputs = [
         Input("field", "Field3D", "the orientation field and hair volume to grow through "
@@ -58,10 +65,13 @@ class Grow(Node):
                   "longest strand where it has none there (ALGORITHMS §1.5 L_max), and never "
                   "over max_length_mm; fixed: max_length_mm for every strand (also what "
                   "examples means without labels)"),
-        Param("own_strands", "enum", default="examples", choices=("examples", "regrow"),
-              doc="examples: with labels, a strand whose example's own strand at its root runs "
-                  "through that example's labels all the way is that strand; regrow: every "
-                  "strand grown through the field (the paper's H_c)"),
+        Param("own_strands", "enum", default="prefixes",
+              choices=("prefixes", "examples", "regrow"),
+              doc="prefixes: with labels, a strand whose example's own strand at its root runs "
+                  "through that example's labels all the way is that strand, and one whose "
+                  "own strand leaves them is its part in them grown on through the field; "
+                  "examples: the first rule only, the others grown through the field from the "
+                  "root; regrow: every strand grown through the field (the paper's H_c)"),
         Param("preview", "bool", default=False,
               doc=f"grow every {PREVIEW_STRIDE}th standard root only (about 2,000 strands of "
                   "10,000), for the interactive mode"),
@@ -91,7 +101,7 @@ class Grow(Node):
         primvars = _strand_labels(labels, roots.positions[index])
         limit = p["max_length_mm"]
         by_length = labels is not None and p["length_limit"] == "examples"
-        own = labels is not None and p["own_strands"] == "examples"
+        own = labels is not None and p["own_strands"] != "regrow"
         if by_length or own:  # both read the labels' examples' strands
             _check_examples(labels, db)
         if by_length:
@@ -106,24 +116,32 @@ class Grow(Node):
 
             raise NodeFailure(f"no strand grew from the {index.size:,} roots: the field's hair "
                               "volume does not reach the scalp", field="inputs.field")
-        kept = 0
+        kept = spliced = 0
         if own:
             ctx.progress(0.85, "keeping the examples' own strands")
             table = np.array([t.example_index for t in labels.table], np.int64)
-            kept = keep_own_strands(grown, labels.volume, labels.grid, table, strands_of,
-                                    primvars["exampleId"], index)
+            grow_on = (tail_growth(ctx.inputs["field"], p["samples"], sdf.sample)
+                       if p["own_strands"] == "prefixes" else None)
+            kept, spliced = keep_own_strands(
+                grown, labels.volume, labels.grid, table, strands_of, primvars["exampleId"],
+                index, grow_on, np.broadcast_to(limit, index.shape))
         ctx.progress(0.9, "writing")
         primvars["rootIndex"] = index.astype(np.int32)
         hair = Strands.from_fixed(grown.points, grown.valid, primvars=primvars,
                                   metadata={"grow": {"preview": bool(p["preview"])}})
-        _write_report(ctx, grown, index.size, labels is not None, kept, time.time() - t0)
+        _write_report(ctx, grown, index.size, labels is not None, kept, spliced,
+                      time.time() - t0)
         return {"hair": hair}
 
 
-def keep_own_strands(grown, volume, grid, label_example, strands_of, example, index) -> int:
+def keep_own_strands(grown, volume, grid, label_example, strands_of, example, index,
+                     grow_on=None, limit=None) -> tuple[int, int]:
     """Replace, in ``grown`` (in place), each strand whose example's own strand at its root
-    runs in that example's labels all the way by that strand (resampled to grown's samples);
-    return how many were replaced (``own_strands: examples``; also the editor's preview).
+    runs in that example's labels all the way by that strand (resampled to grown's samples),
+    and, with ``grow_on``, each other strand whose example's own strand starts in them by that
+    strand's part in them (its own prefix) grown on through the field from where it leaves;
+    return (strands replaced, strands of an own prefix and a grown tail)
+    (``own_strands: examples`` / ``prefixes``; also the editor's preview).
 
     Parameters
     ----------
@@ -133,29 +151,85 @@ def keep_own_strands(grown, volume, grid, label_example, strands_of, example, in
     strands_of : ``e -> (X (R, n, 3) mm, valid (R,))``, example e on the standard roots
         (:meth:`hairgraph.database.Database.strands`).
     example : (R',) int, each strand's example (-1: none).  index : (R',) its standard root.
+    grow_on : ``(points (T, 3) mm, directions (T, 3), limits (T,) mm) -> GrownStrands``,
+        growth through the field from points along directions (``grow_strands(...,
+        start="along")``); None: strands that leave their label are left as grown.
+    limit : (R',) mm, each strand's length limit (Grow's), for the tails; with ``grow_on``.
     """
     import numpy as np
 
-    from hairgraph.hair.own_strands import runs_in_own_label
+    from hairgraph.hair.own_strands import own_label_prefix
     from hairgraph.hair.resample import fixed_strand_lengths, resample_fixed
 
     samples = grown.points.shape[1]
     kept = 0
+    prefixes = []  # (rows of grown, their example's strands, prefix sample counts)
     for e in np.unique(example[example >= 0]):
         rows = np.flatnonzero(example == e)
         x, valid = strands_of(int(e))
         x, valid = x[index[rows]], valid[index[rows]]
-        own = runs_in_own_label(x, valid, np.full(rows.size, e), volume, grid, label_example)
-        if not own.any():
-            continue
-        pts = x[own] if x.shape[1] == samples else resample_fixed(x[own], samples)
-        target = rows[own]
-        grown.points[target] = pts
-        grown.valid[target] = True
-        grown.length_mm[target] = fixed_strand_lengths(pts, np.ones(len(pts), bool))
-        grown.stop_reason[target] = 0
-        kept += int(own.sum())
-    return kept
+        prefix, on_site = own_label_prefix(x, valid, np.full(rows.size, e), volume, grid,
+                                           label_example)
+        own = (prefix == x.shape[1]) & on_site
+        if own.any():
+            pts = x[own] if x.shape[1] == samples else resample_fixed(x[own], samples)
+            target = rows[own]
+            grown.points[target] = pts
+            grown.valid[target] = True
+            grown.length_mm[target] = fixed_strand_lengths(pts, np.ones(len(pts), bool))
+            grown.stop_reason[target] = 0
+            kept += int(own.sum())
+        part = ~own & (prefix >= MIN_PREFIX_SAMPLES)
+        if grow_on is not None and part.any():
+            prefixes.append((rows[part], x[part], prefix[part]))
+    if not prefixes:
+        return kept, 0
+    return kept, _grow_on_prefixes(grown, prefixes, grow_on, np.asarray(limit, np.float64))
+
+
+def tail_growth(field, samples: int, sdf, step_mm: float = 1.0):
+    """The ``grow_on`` of :func:`keep_own_strands`: strands grown through ``field`` from
+    points along directions (``grow_strands(start="along")``, the node's rules, head ``sdf``),
+    ``samples`` points each, any length up to their limits (the tails of own prefixes)."""
+    from hairgraph.hair.grow import grow_strands
+
+    def grow_on(points, directions, limits):
+        return grow_strands(field, points, directions, samples=samples, step_mm=step_mm,
+                            sdf=sdf, max_length_mm=limits, min_length_mm=0.0, start="along")
+
+    return grow_on
+
+
+def _grow_on_prefixes(grown, prefixes, grow_on, limit) -> int:
+    """Replace the strands of ``prefixes`` [(rows (T,), own strands (T, n, 3), prefix sample
+    counts (T,))] in ``grown`` by their own prefix and a tail grown on from its last sample
+    along its last segment, at most the rest of the strand's ``limit`` (R',) mm long; return
+    how many."""
+    import numpy as np
+
+    from hairgraph.hair.resample import arc_lengths, resample_ragged
+
+    rows = np.concatenate([p[0] for p in prefixes])
+    k = np.concatenate([p[2] for p in prefixes])
+    own = np.concatenate([p[1] for p in prefixes]).astype(np.float64)
+    t = np.arange(len(rows))
+    last, before = own[t, k - 1], own[t, k - 2]
+    head_mm = np.take_along_axis(arc_lengths(own), (k - 1)[:, None], axis=1)[:, 0]
+    tails = grow_on(last, last - before, np.maximum(limit[rows] - head_mm, 1e-3))
+    tail_n = np.where(tails.valid, tails.points.shape[1] - 1, 0)  # the tail's first is last
+    keep_own = np.arange(own.shape[1])[None, :] < k[:, None]
+    keep_tail = np.arange(1, tails.points.shape[1])[None, :] <= tail_n[:, None]
+    flat = np.concatenate([own[keep_own].reshape(-1, 3),
+                           tails.points[:, 1:][keep_tail].reshape(-1, 3)])
+    # row-major masks keep each strand's points together only strand by strand: interleave
+    order = np.argsort(np.r_[np.repeat(t, k), np.repeat(t, tail_n)], kind="stable")
+    samples = grown.points.shape[1]
+    pts = resample_ragged(flat[order], k + tail_n, samples)
+    grown.points[rows] = pts
+    grown.valid[rows] = True
+    grown.length_mm[rows] = head_mm + np.where(tails.valid, tails.length_mm, 0.0)
+    grown.stop_reason[rows] = np.where(tails.valid, tails.stop_reason, 0)
+    return len(rows)
 
 
 def _check_examples(labels, db) -> None:
@@ -267,7 +341,7 @@ def nearest_sites(is_site, voxel, margin: int = 8):
 
 
 def _write_report(ctx: Context, grown, attempted: int, labelled: bool, own: int,
-                  seconds: float) -> None:
+                  spliced: int, seconds: float) -> None:
     import json
 
     import numpy as np
@@ -285,6 +359,7 @@ def _write_report(ctx: Context, grown, attempted: int, labelled: bool, own: int,
         "stop_reasons": {k: int(np.sum(grown.stop_reason == v)) for k, v in reasons.items()},
         "labelled": labelled,
         "own_strands_kept": int(own),
+        "own_prefixes_grown_on": int(spliced),
         "seconds": round(seconds, 3),
     }
     ctx.extra_file("report.json").write_text(json.dumps(report, indent=1) + "\n")

@@ -387,22 +387,39 @@ def test_the_preferred_examples_ranking_is_memoised(world, monkeypatch):
     assert first.ranked[0] == real(stroke, m.projected, other, m.params)[0]
 
 
-def test_the_preview_keeps_the_examples_own_strands_as_grow_does(editor):
-    """Grow's own_strands (examples, the default) in the preview: a preview strand whose
-    example's own strand runs in that example's labels all the way is that strand."""
+def test_the_preview_keeps_the_examples_own_strands_as_grow_does(editor, monkeypatch):
+    """Grow's own_strands in the preview (prefixes, the default): a preview strand whose
+    example's own strand runs in that example's labels all the way is that strand, the
+    others are regrown (regrow: all of them); with prefixes the preview hands Grow's tail
+    growth (through the preview's field, at its step) to Grow's keep_own_strands, which
+    tests/test_grow_cut_nodes.py tests on strands that leave their label (here every preview
+    strand is in its own label all the way)."""
+    import hairgraph_nodes.grow as grow_node
     from hairgraph.hair.resample import resample_fixed
 
     _, session, _ = editor
     builder = session.preview_builder
     retrieval = session.retrieval(session.history.current, list(session._matches))
-    assert builder.own_strands == "examples"
-    kept = builder.build(retrieval)
-    builder.own_strands = "regrow"
+    assert builder.own_strands == "prefixes"
+    handed = []
+    real = grow_node.keep_own_strands
+
+    def spy(*args):
+        handed.append(args[7])
+        return real(*args)
+
+    monkeypatch.setattr(grow_node, "keep_own_strands", spy)
+    built = {}
     try:
-        grown = builder.build(retrieval)
+        for mode in ("prefixes", "examples", "regrow"):
+            builder.own_strands = mode
+            built[mode] = builder.build(retrieval)
     finally:
-        builder.own_strands = "examples"
+        builder.own_strands = "prefixes"
+    assert len(handed) == 2 and callable(handed[0]) and handed[1] is None
+    kept, own_only, grown = built["prefixes"], built["examples"], built["regrow"]
     np.testing.assert_array_equal(kept.example, grown.example)
+    np.testing.assert_array_equal(kept.points, own_only.points)
     same = np.zeros(len(kept.valid), bool)
     for e in np.unique(kept.example[kept.example >= 0]):
         x, valid = builder.db.strands(int(e))

@@ -76,6 +76,34 @@ def test_uniform_flow_gives_straight_strands_with_the_normal_kink():
     np.testing.assert_allclose(g.points[0, :, [0, 2]], 0.0, atol=1e-4)
 
 
+def test_growing_on_along_a_direction_continues_it():
+    """start="along": a strand goes on from a point as if it had come along the given
+    direction: 2 steps along it, then the field, with the turn rules counting from it (a
+    90-degree turn is averaged into a 45-degree step); from a root, the scalp rule's d0 has
+    the field's direction already, and the strand turns at once."""
+    f = uniform_field(BOX, [0.0, 1.0, 0.0])
+    start, x = np.array([[0.0, -30.0, 0.0]]), np.array([[1.0, 0.0, 0.0]])
+    y, diagonal = np.array([0.0, 1.0, 0.0]), np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)
+    s = np.linspace(0.0, 20.0, 41)[:, None]
+    kink = start[0] + 2.0 * x[0]
+    along = np.where(s <= 2.0, start + s * x,
+                     np.where(s <= 3.0, kink + (s - 2.0) * diagonal,
+                              kink + diagonal + (s - 3.0) * y))
+    from_root = np.where(s <= 2.0, start + s * x, kink + (s - 2.0) * y)
+    g = grow_strands(f, start, 3.0 * x, samples=41, max_length_mm=20.0, start="along")
+    assert g.valid.all() and g.stop_reason[0] == STOP_LENGTH
+    np.testing.assert_allclose(g.length_mm, 20.0, atol=1e-3)
+    assert np.abs(g.points[0] - along).max() < 0.05
+    root = grow_strands(f, start, x, samples=41, max_length_mm=20.0)
+    assert np.abs(root.points[0] - from_root).max() < 0.05
+    # However short the limit, a tail is at least its first step (min_length_mm 0).
+    g = grow_strands(f, start, y[None], samples=5, max_length_mm=1e-3, min_length_mm=0.0,
+                     start="along")
+    assert g.valid.all() and 0.0 < g.length_mm[0] <= 1.0 + 1e-6
+    with pytest.raises(ValueError, match="start"):
+        grow_strands(f, start, x, start="tip")
+
+
 def test_circular_flow_reproduces_circles():
     grid = Grid(origin=[-80.0, -20.0, -80.0], spacing=2.0, dims=[81, 21, 81])
     f = circular_field(grid)

@@ -258,9 +258,10 @@ def test_labelled_strands_grow_no_longer_than_their_examples(run):
 
 
 def test_strands_in_their_own_examples_labels_are_that_examples_strands(run):
-    """own_strands examples (the default): where the label volume holds the example along the
-    example's whole strand, the strand is the example's own; where the strand crosses into
-    another example's label (here: example 3's, for x > 0), it is regrown through the field."""
+    """own_strands (prefixes, the default, as examples): where the label volume holds the
+    example along the example's whole strand, the strand is the example's own; regrow grows
+    every strand through the field. A strand crossing into another example's label (here:
+    example 3's, for x > 0) is not its own."""
     from hairgraph.artifacts.labels import Label, Labels
     from hairgraph.hair.own_strands import runs_in_own_label
 
@@ -322,6 +323,93 @@ def test_runs_in_own_label_known_answer():
     assert out[0]
     volume[:4] = -1
     assert not runs_in_own_label(strands, valid, example, volume, grid, np.array([5, 7]))[0]
+
+
+def test_own_label_prefix_known_answer():
+    """The prefix ends at the first sample on another example's site, or off the grid; samples
+    off the sites decide nothing; invalid strands and strands without an example have none."""
+    from hairgraph.hair.grid import Grid
+    from hairgraph.hair.own_strands import own_label_prefix
+
+    grid = Grid(origin=np.zeros(3), spacing=2.0, dims=(10, 4, 4))
+    volume = np.full(grid.shape, -1, np.int16)
+    volume[1:4] = 0  # 1 <= x < 7 mm: label 0 (example 5); x < 1 mm: off the sites
+    volume[4:8] = 1  # 7 <= x < 15 mm: label 1 (example 7)
+    line = np.arange(7.0)[:, None] * [2.0, 0.0, 0.0]  # samples at x = x0, x0 + 2, .. x0 + 12
+    strands = np.stack([[0.0, 2.0, 2.0] + line] * 5 + [[8.0, 2.0, 2.0] + line])
+    example = np.array([5, 7, 5, 5, -1, 7])
+    valid = np.array([True, True, True, False, True, True])
+    prefix, on_site = own_label_prefix(strands, valid, example, volume, grid,
+                                       np.array([5, 7]))
+    # x = 0, 2, 4, 6 are off the sites or label 0; x = 8 is label 1's. Example 7's strand
+    # from x = 0: x = 0 is off the sites, x = 2 is label 0's. From x = 8 it leaves the grid
+    # at x = 20 (its 7th sample: 8 + 12).
+    np.testing.assert_array_equal(prefix, [4, 1, 4, 0, 0, 6])
+    np.testing.assert_array_equal(on_site, [True, False, True, False, False, True])
+
+
+def test_strands_leaving_their_label_keep_their_own_prefix_and_grow_on(run):
+    """own_strands prefixes (the default): a strand whose example's own strand leaves that
+    example's labels is the own strand up to there, then grown on through the field from its
+    last sample along its last segment; strands in their label all the way are their own, as
+    with ``examples``, and the others are as ``examples`` grows them."""
+    from hairgraph.artifacts.labels import Label, Labels
+    from hairgraph.hair.own_strands import own_label_prefix
+    from hairgraph.hair.resample import arc_lengths
+
+    grow, _ = node_types(run)
+    f = artifact_type("Field3D").read(run.files["field"]["field"], [])
+    x_mm = f.grid.axis_coords(0)[:, None, None]
+    volume = np.broadcast_to(np.where(x_mm < 0, 0, 1), f.grid.shape).astype(np.int16).copy()
+    table = [Label("a", 0, 10, 0), Label("b", 0, 10, 0)]  # the database has example 0 only
+    labels = Labels(grid=f.grid, volume=volume, table=table)
+    inputs = {"field": f, "database": run.db, "labels": labels}
+    kept, rep = compute(run, grow, inputs, like="grow_labelled", samples=SAMPLES)
+    assert rep["own_prefixes_grown_on"] == 0  # every strand runs in example 0's labels
+    # Through the node's own keep_own_strands: example 0's labels above the strands' median
+    # height, and example 3's below (the database lacks it; its strands are never read), so
+    # that strands falling from the crown leave their label half way.
+    from hairgraph.hair.grow import grow_strands
+    from hairgraph_nodes.grow import keep_own_strands, tail_growth
+
+    roots = run.db.roots()
+    x0, valid0 = run.db.strands(0)
+    y_mm = f.grid.axis_coords(1)[None, :, None]
+    cut_y = float(np.median(x0[valid0][..., 1]))
+    volume = np.broadcast_to(np.where(y_mm > cut_y, 0, 1), f.grid.shape).astype(np.int16).copy()
+    limit = np.full(ROOTS, 1000.0)
+    grown = grow_strands(f, roots.positions, roots.normals, samples=SAMPLES, sdf=run.sdf.sample,
+                         max_length_mm=limit)
+    before = grown.points.copy()
+    example, index = np.zeros(ROOTS, int), np.arange(ROOTS)
+    own_n, spliced = keep_own_strands(grown, volume, f.grid, np.array([0, 3]), run.db.strands,
+                                      example, index, tail_growth(f, SAMPLES, run.sdf.sample),
+                                      limit)
+    prefix, on_site = own_label_prefix(x0, valid0, example, volume, f.grid, np.array([0, 3]))
+    whole = (prefix == x0.shape[1]) & on_site
+    part = ~whole & (prefix >= 2)
+    assert own_n == whole.sum() and spliced == part.sum() and 10 < spliced < ROOTS - 10
+    np.testing.assert_allclose(grown.points[whole], x0[whole], atol=1e-4)
+    np.testing.assert_array_equal(grown.points[~whole & ~part], before[~whole & ~part])
+    for i in np.flatnonzero(part)[:20]:
+        k = prefix[i]
+        own_len = arc_lengths(x0[i:i + 1])[0, k - 1]
+        new = grown.points[i].astype(np.float64)
+        s = arc_lengths(new[None])[0]
+        assert grown.length_mm[i] >= own_len - 1e-3
+        # Up to the end of the prefix the strand lies on its own polyline (the samples are
+        # uniform in arc length along prefix and tail).
+        at = np.linspace(0.0, grown.length_mm[i], SAMPLES)
+        on = new[at <= own_len - 1e-2]
+        seg_a, seg_b = x0[i, :k - 1], x0[i, 1:k]
+        t = np.clip(np.einsum("pkc,kc->pk", on[:, None] - seg_a[None], seg_b - seg_a)
+                    / np.einsum("kc,kc->k", seg_b - seg_a, seg_b - seg_a), 0, 1)
+        gap = np.linalg.norm(on[:, None] - (seg_a + t[..., None] * (seg_b - seg_a)), axis=2)
+        assert gap.min(axis=1).max() < 1e-3
+        assert np.linalg.norm(new[0] - x0[i, 0]) < 1e-4 and np.isfinite(new).all()
+        # No jump where the tail starts: the strand is no longer than its prefix and tail
+        # (resampling to 16 samples cuts corners: a little shorter).
+        assert 0.9 * grown.length_mm[i] < s[-1] <= grown.length_mm[i] + 1e-3
 
 
 def test_labels_naming_an_example_the_database_lacks_are_a_node_failure(run):

@@ -126,7 +126,12 @@ class PreviewBuilder:
         from hairgraph.hair.field import OrientationField
         from hairgraph.hair.grow import grow_strands
         from hairgraph_nodes.combine import common_fields, label_strands
-        from hairgraph_nodes.grow import example_length_limits, keep_own_strands, root_labels
+        from hairgraph_nodes.grow import (
+            example_length_limits,
+            keep_own_strands,
+            root_labels,
+            tail_growth,
+        )
 
         t0 = time.perf_counter()
         extra = [] if fallback is None else [fallback]
@@ -149,13 +154,15 @@ class PreviewBuilder:
             limit = example_length_limits(self.strand_lengths, example, self.index,
                                           self.max_length)
         t1 = time.perf_counter()
+        step = self.step_mm or PREVIEW_STEP_VOXELS * grid.spacing
         grown = grow_strands(combined, self.roots, self.normals, samples=self.samples,
-                             step_mm=self.step_mm or PREVIEW_STEP_VOXELS * grid.spacing,
-                             sdf=self.sdf.sample, max_length_mm=limit)
+                             step_mm=step, sdf=self.sdf.sample, max_length_mm=limit)
         t2 = time.perf_counter()
-        if self.own_strands == "examples":
+        if self.own_strands != "regrow":
+            grow_on = (tail_growth(combined, self.samples, self.sdf.sample, step)
+                       if self.own_strands == "prefixes" else None)
             keep_own_strands(grown, result.labels, grid, table, self.db.strands, example,
-                             self.index)
+                             self.index, grow_on, np.broadcast_to(limit, self.index.shape))
         return PreviewStrands(grown.points, grown.valid, example,
                               {"combine": t1 - t0, "grow": t2 - t1,
                                "own_strands": time.perf_counter() - t2})

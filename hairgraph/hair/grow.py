@@ -265,6 +265,7 @@ def grow_strands(
     directed: bool = True,
     collision_eps_mm: float = 1.0,
     compact_every: int = 50,
+    start: str = "root",
 ) -> GrownStrands:
     """Grow one strand per root through the field (§1.5 growth, §4.6 interpolation rule).
 
@@ -305,6 +306,10 @@ def grow_strands(
         previous direction.
     collision_eps_mm : head clearance eps, mm.
     compact_every : drop dead strands from the working set every this many steps.
+    start : ``"root"``: strands start on the scalp as above; ``"along"``: each strand goes on
+        from a point of an existing one, ``normals`` its direction there: its first 2 steps
+        and its initial direction d0 are along it (no scalp rule; e.g. a strand's tail grown
+        on through the field from where it leaves its own example's label).
 
     Returns
     -------
@@ -313,6 +318,8 @@ def grow_strands(
     roots, normals, l_max = _check_inputs(
         roots, normals, samples, step_mm, max_length_mm, compact_every
     )
+    if start not in ("root", "along"):
+        raise ValueError(f"grow_strands: start must be 'root' or 'along', got {start!r}")
     n_roots = roots.shape[0]
     if n_roots == 0:
         return _no_strands(samples)
@@ -323,7 +330,7 @@ def grow_strands(
     ncol = int(np.ceil(l_max.max() / step_mm)) + 3
     sampler = _Sampler(field, n_roots)
     gr = _Growth(n_roots, ncol, compact_every, rules.h)
-    _start(sampler, gr, roots, normals, l_max)
+    _start(sampler, gr, roots, normals, l_max, start == "along")
     _step_loop(sampler, gr, rules, ncol - 2)
     gr.finish()
     return _finish(gr, roots, samples, min_length_mm)
@@ -360,17 +367,20 @@ def _no_strands(samples: int) -> GrownStrands:
                         z.astype(np.int8))
 
 
-def _start(sampler: _Sampler, gr: _Growth, roots, normals, l_max) -> None:
+def _start(sampler: _Sampler, gr: _Growth, roots, normals, l_max, along: bool) -> None:
     """Root and first point along the unit normal go to ``gr.buf``; the pending point is a
-    second step along it and the initial direction ``d0 = normalise(F - (F.n) n + 0.3 n)``
-    (roots, normals (R, 3) float32 mm; l_max (R,) float64 mm)."""
+    second step along it and the initial direction ``d0 = normalise(F - (F.n) n + 0.3 n)``,
+    or n itself when ``along`` (roots, normals (R, 3) float32 mm; l_max (R,) float64 mm)."""
     h = gr.h
     rt = np.ascontiguousarray(roots.T)
     nt = np.ascontiguousarray(normals.T)
     nt *= _inv(_norm(nt))
-    f0 = sampler.sample(rt)[0][:3]
-    d = f0 - _dot(f0, nt) * nt + np.float32(0.3) * nt
-    d *= _inv(_norm(d))
+    if along:
+        d = nt.copy()
+    else:
+        f0 = sampler.sample(rt)[0][:3]
+        d = f0 - _dot(f0, nt) * nt + np.float32(0.3) * nt
+        d *= _inv(_norm(d))
     gr.buf[:, 0] = roots
     gr.buf[:, 1] = (rt + h * nt).T
     gr.start(rt + 2 * h * nt, d, (l_max * (1 + 1e-6)).astype(np.float32))
