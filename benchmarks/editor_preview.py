@@ -46,6 +46,7 @@ def main(argv: list[str] | None = None) -> None:
                              "stored) before drawing; default: draw at once, as a person "
                              "does, with the warm-up running beside")
     args = parser.parse_args(argv)
+    from hairgraph.editor.matcher import StrokeRejected
     from hairgraph.editor.session import EditSession
 
     def log(text: str) -> None:
@@ -64,7 +65,11 @@ def main(argv: list[str] | None = None) -> None:
     rank, retrieval, preview, total = [], [], [], []
     for k, points in enumerate(traced_strokes(session.matcher, args.strokes, args.seed)):
         t0 = time.perf_counter()
-        state = session.add_stroke(points.tolist())
+        try:
+            state = session.add_stroke(points.tolist())
+        except StrokeRejected as exc:  # traced along a strand the camera cannot see
+            print(f"stroke {k + 1} ({len(points)} points): rejected ({exc})", flush=True)
+            continue
         t1 = time.perf_counter()
         stages = session.preview()["stages"]
         t2 = time.perf_counter()

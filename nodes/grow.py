@@ -109,22 +109,28 @@ class Grow(Node):
                                           primvars["exampleId"], index,
                                           p["max_length_mm"])
         ctx.progress(0.1, f"growing {index.size:,} strands")
-        grown = grow_strands(ctx.inputs["field"], roots.positions[index], roots.normals[index],
-                             samples=p["samples"], sdf=sdf.sample, max_length_mm=limit)
+        positions, normals = roots.positions[index], roots.normals[index]
+        limits = np.broadcast_to(limit, index.shape)
+
+        def grow(rows):
+            return grow_strands(ctx.inputs["field"], positions[rows], normals[rows],
+                                samples=p["samples"], sdf=sdf.sample, max_length_mm=limits[rows])
+
+        kept = spliced = 0
+        if own:
+            table = np.array([t.example_index for t in labels.table], np.int64)
+            grow_on = (tail_growth(ctx.inputs["field"], p["samples"], sdf.sample)
+                       if p["own_strands"] == "prefixes" else None)
+            grown, kept, spliced = grow_keeping_own_strands(
+                grow, p["samples"], labels.volume, labels.grid, table, strands_of,
+                primvars["exampleId"], index, grow_on, limits)
+        else:
+            grown = grow(np.arange(index.size))
         if not grown.valid.any():
             from hairgraph.errors import NodeFailure
 
             raise NodeFailure(f"no strand grew from the {index.size:,} roots: the field's hair "
                               "volume does not reach the scalp", field="inputs.field")
-        kept = spliced = 0
-        if own:
-            ctx.progress(0.85, "keeping the examples' own strands")
-            table = np.array([t.example_index for t in labels.table], np.int64)
-            grow_on = (tail_growth(ctx.inputs["field"], p["samples"], sdf.sample)
-                       if p["own_strands"] == "prefixes" else None)
-            kept, spliced = keep_own_strands(
-                grown, labels.volume, labels.grid, table, strands_of, primvars["exampleId"],
-                index, grow_on, np.broadcast_to(limit, index.shape))
         ctx.progress(0.9, "writing")
         primvars["rootIndex"] = index.astype(np.int32)
         hair = Strands.from_fixed(grown.points, grown.valid, primvars=primvars,
@@ -134,18 +140,21 @@ class Grow(Node):
         return {"hair": hair}
 
 
-def keep_own_strands(grown, volume, grid, label_example, strands_of, example, index,
-                     grow_on=None, limit=None) -> tuple[int, int]:
-    """Replace, in ``grown`` (in place), each strand whose example's own strand at its root
-    runs in that example's labels all the way by that strand (resampled to grown's samples),
-    and, with ``grow_on``, each other strand whose example's own strand starts in them by that
-    strand's part in them (its own prefix) grown on through the field from where it leaves;
-    return (strands replaced, strands of an own prefix and a grown tail)
-    (``own_strands: examples`` / ``prefixes``; also the editor's preview).
+def grow_keeping_own_strands(grow, samples: int, volume, grid, label_example, strands_of,
+                             example, index, grow_on=None, limit=None):
+    """The strands at roots ``index``: each whose example's own strand at its root runs in
+    that example's labels all the way is that strand (resampled to ``samples``); with
+    ``grow_on``, each other one whose example's own strand starts in them is that strand's
+    part in them (its own prefix) grown on through the field from where it leaves; the rest
+    are ``grow`` from the root. Only the rest are grown (growth is per strand, so a strand
+    grows the same in any subset): most strands are their own (``own_strands: examples`` /
+    ``prefixes``; also the editor's preview).
 
     Parameters
     ----------
-    grown : :class:`~hairgraph.hair.grow.GrownStrands` (R', samples).
+    grow : ``rows (T,) int -> GrownStrands`` (T, samples), the strands of those rows of
+        ``index`` grown from the root (e.g. :func:`~hairgraph.hair.grow.grow_strands`).
+    samples : points per strand.
     volume, grid : the label volume (label index, -1 off the sites) and its grid.
     label_example : (K,) int, the example of each label.
     strands_of : ``e -> (X (R, n, 3) mm, valid (R,))``, example e on the standard roots
@@ -153,15 +162,24 @@ def keep_own_strands(grown, volume, grid, label_example, strands_of, example, in
     example : (R',) int, each strand's example (-1: none).  index : (R',) its standard root.
     grow_on : ``(points (T, 3) mm, directions (T, 3), limits (T,) mm) -> GrownStrands``,
         growth through the field from points along directions (``grow_strands(...,
-        start="along")``); None: strands that leave their label are left as grown.
+        start="along")``); None: strands that leave their label are grown from the root.
     limit : (R',) mm, each strand's length limit (Grow's), for the tails; with ``grow_on``.
+
+    Returns
+    -------
+    (GrownStrands (R', samples), strands that are their own, strands of an own prefix and a
+    grown tail).
     """
     import numpy as np
 
+    from hairgraph.hair.grow import GrownStrands
     from hairgraph.hair.own_strands import own_label_prefix
     from hairgraph.hair.resample import fixed_strand_lengths, resample_fixed
 
-    samples = grown.points.shape[1]
+    n = len(index)
+    grown = GrownStrands(np.zeros((n, samples, 3), np.float32), np.zeros(n, bool),
+                         np.zeros(n, np.float32), np.zeros(n, np.int8))
+    from_root = np.ones(n, bool)
     kept = 0
     prefixes = []  # (rows of grown, their example's strands, prefix sample counts)
     for e in np.unique(example[example >= 0]):
@@ -177,18 +195,25 @@ def keep_own_strands(grown, volume, grid, label_example, strands_of, example, in
             grown.points[target] = pts
             grown.valid[target] = True
             grown.length_mm[target] = fixed_strand_lengths(pts, np.ones(len(pts), bool))
-            grown.stop_reason[target] = 0
+            from_root[target] = False
             kept += int(own.sum())
         part = ~own & (prefix >= MIN_PREFIX_SAMPLES)
         if grow_on is not None and part.any():
             prefixes.append((rows[part], x[part], prefix[part]))
+            from_root[rows[part]] = False
+    rows = np.flatnonzero(from_root)
+    if rows.size:
+        rest = grow(rows)
+        grown.points[rows], grown.valid[rows] = rest.points, rest.valid
+        grown.length_mm[rows], grown.stop_reason[rows] = rest.length_mm, rest.stop_reason
     if not prefixes:
-        return kept, 0
-    return kept, _grow_on_prefixes(grown, prefixes, grow_on, np.asarray(limit, np.float64))
+        return grown, kept, 0
+    spliced = _grow_on_prefixes(grown, prefixes, grow_on, np.asarray(limit, np.float64))
+    return grown, kept, spliced
 
 
 def tail_growth(field, samples: int, sdf, step_mm: float = 1.0):
-    """The ``grow_on`` of :func:`keep_own_strands`: strands grown through ``field`` from
+    """The ``grow_on`` of :func:`grow_keeping_own_strands`: strands grown through ``field`` from
     points along directions (``grow_strands(start="along")``, the node's rules, head ``sdf``),
     ``samples`` points each, any length up to their limits (the tails of own prefixes)."""
     from hairgraph.hair.grow import grow_strands

@@ -166,7 +166,7 @@ def test_preview_pictures_change_with_the_strokes(editor):
     second = client.get("/api/preview").json()
     assert second["version"] == first["version"] + 1
     assert second["front"] != first["front"] and second["side"] != first["side"]
-    assert set(second["stages"]) == {"combine", "grow", "own_strands", "render"}
+    assert set(second["stages"]) == {"combine", "grow", "render"}
     import base64
 
     strands = client.get("/api/preview3d").json()
@@ -390,10 +390,11 @@ def test_the_preferred_examples_ranking_is_memoised(world, monkeypatch):
 def test_the_preview_keeps_the_examples_own_strands_as_grow_does(editor, monkeypatch):
     """Grow's own_strands in the preview (prefixes, the default): a preview strand whose
     example's own strand runs in that example's labels all the way is that strand, the
-    others are regrown (regrow: all of them); with prefixes the preview hands Grow's tail
-    growth (through the preview's field, at its step) to Grow's keep_own_strands, which
-    tests/test_grow_cut_nodes.py tests on strands that leave their label (here every preview
-    strand is in its own label all the way)."""
+    others are regrown (regrow: all of them), each as it grows among all of them; with
+    prefixes the preview hands Grow's tail growth (through the preview's field, at its
+    step) to Grow's grow_keeping_own_strands, which tests/test_grow_cut_nodes.py tests on
+    strands that leave their label (here every preview strand is in its own label all the
+    way)."""
     import hairgraph_nodes.grow as grow_node
     from hairgraph.hair.resample import resample_fixed
 
@@ -402,13 +403,13 @@ def test_the_preview_keeps_the_examples_own_strands_as_grow_does(editor, monkeyp
     retrieval = session.retrieval(session.history.current, list(session._matches))
     assert builder.own_strands == "prefixes"
     handed = []
-    real = grow_node.keep_own_strands
+    real = grow_node.grow_keeping_own_strands
 
     def spy(*args):
-        handed.append(args[7])
+        handed.append(args[8])
         return real(*args)
 
-    monkeypatch.setattr(grow_node, "keep_own_strands", spy)
+    monkeypatch.setattr(grow_node, "grow_keeping_own_strands", spy)
     built = {}
     try:
         for mode in ("prefixes", "examples", "regrow"):

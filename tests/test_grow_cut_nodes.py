@@ -366,11 +366,11 @@ def test_strands_leaving_their_label_keep_their_own_prefix_and_grow_on(run):
     inputs = {"field": f, "database": run.db, "labels": labels}
     kept, rep = compute(run, grow, inputs, like="grow_labelled", samples=SAMPLES)
     assert rep["own_prefixes_grown_on"] == 0  # every strand runs in example 0's labels
-    # Through the node's own keep_own_strands: example 0's labels above the strands' median
-    # height, and example 3's below (the database lacks it; its strands are never read), so
-    # that strands falling from the crown leave their label half way.
+    # Through the node's own grow_keeping_own_strands: example 0's labels above the strands'
+    # median height, and example 3's below (the database lacks it; its strands are never
+    # read), so that strands falling from the crown leave their label half way.
     from hairgraph.hair.grow import grow_strands
-    from hairgraph_nodes.grow import keep_own_strands, tail_growth
+    from hairgraph_nodes.grow import grow_keeping_own_strands, tail_growth
 
     roots = run.db.roots()
     x0, valid0 = run.db.strands(0)
@@ -378,19 +378,32 @@ def test_strands_leaving_their_label_keep_their_own_prefix_and_grow_on(run):
     cut_y = float(np.median(x0[valid0][..., 1]))
     volume = np.broadcast_to(np.where(y_mm > cut_y, 0, 1), f.grid.shape).astype(np.int16).copy()
     limit = np.full(ROOTS, 1000.0)
-    grown = grow_strands(f, roots.positions, roots.normals, samples=SAMPLES, sdf=run.sdf.sample,
-                         max_length_mm=limit)
-    before = grown.points.copy()
+    before = grow_strands(f, roots.positions, roots.normals, samples=SAMPLES, sdf=run.sdf.sample,
+                          max_length_mm=limit)
+    asked = []
+
+    def grow(rows):
+        asked.append(rows)
+        return grow_strands(f, roots.positions[rows], roots.normals[rows], samples=SAMPLES,
+                            sdf=run.sdf.sample, max_length_mm=limit[rows])
+
     example, index = np.zeros(ROOTS, int), np.arange(ROOTS)
-    own_n, spliced = keep_own_strands(grown, volume, f.grid, np.array([0, 3]), run.db.strands,
-                                      example, index, tail_growth(f, SAMPLES, run.sdf.sample),
-                                      limit)
+    grown, own_n, spliced = grow_keeping_own_strands(
+        grow, SAMPLES, volume, f.grid, np.array([0, 3]), run.db.strands, example, index,
+        tail_growth(f, SAMPLES, run.sdf.sample), limit)
     prefix, on_site = own_label_prefix(x0, valid0, example, volume, f.grid, np.array([0, 3]))
     whole = (prefix == x0.shape[1]) & on_site
     part = ~whole & (prefix >= 2)
     assert own_n == whole.sum() and spliced == part.sum() and 10 < spliced < ROOTS - 10
     np.testing.assert_allclose(grown.points[whole], x0[whole], atol=1e-4)
-    np.testing.assert_array_equal(grown.points[~whole & ~part], before[~whole & ~part])
+    # Only the strands that are neither their own nor an own prefix are grown from the root,
+    # each as it grows among all the roots.
+    assert len(asked) == 1
+    np.testing.assert_array_equal(asked[0], np.flatnonzero(~whole & ~part))
+    rest = ~whole & ~part
+    np.testing.assert_array_equal(grown.points[rest], before.points[rest])
+    np.testing.assert_array_equal(grown.valid[rest], before.valid[rest])
+    np.testing.assert_array_equal(grown.stop_reason[rest], before.stop_reason[rest])
     for i in np.flatnonzero(part)[:20]:
         k = prefix[i]
         own_len = arc_lengths(x0[i:i + 1])[0, k - 1]

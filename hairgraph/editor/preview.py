@@ -34,7 +34,7 @@ class PreviewStrands:
     points : (R, n, 3) float32, mm, frame H.
     valid : (R,) bool.
     example : (R,) int32, the example of the label at each root (colours).
-    seconds : {"combine": s, "grow": s, "own_strands": s} wall time.
+    seconds : {"combine": s, "grow": s} wall time (grow: the own strands and the grown ones).
     """
 
     points: np.ndarray
@@ -128,7 +128,7 @@ class PreviewBuilder:
         from hairgraph_nodes.combine import common_fields, label_strands
         from hairgraph_nodes.grow import (
             example_length_limits,
-            keep_own_strands,
+            grow_keeping_own_strands,
             root_labels,
             tail_growth,
         )
@@ -155,14 +155,20 @@ class PreviewBuilder:
                                           self.max_length)
         t1 = time.perf_counter()
         step = self.step_mm or PREVIEW_STEP_VOXELS * grid.spacing
-        grown = grow_strands(combined, self.roots, self.normals, samples=self.samples,
-                             step_mm=step, sdf=self.sdf.sample, max_length_mm=limit)
-        t2 = time.perf_counter()
-        if self.own_strands != "regrow":
+        limits = np.broadcast_to(limit, self.index.shape)
+
+        def grow(rows):
+            return grow_strands(combined, self.roots[rows], self.normals[rows],
+                                samples=self.samples, step_mm=step, sdf=self.sdf.sample,
+                                max_length_mm=limits[rows])
+
+        if self.own_strands == "regrow":
+            grown = grow(np.arange(len(self.roots)))
+        else:
             grow_on = (tail_growth(combined, self.samples, self.sdf.sample, step)
                        if self.own_strands == "prefixes" else None)
-            keep_own_strands(grown, result.labels, grid, table, self.db.strands, example,
-                             self.index, grow_on, np.broadcast_to(limit, self.index.shape))
+            grown = grow_keeping_own_strands(grow, self.samples, result.labels, grid, table,
+                                             self.db.strands, example, self.index, grow_on,
+                                             limits)[0]
         return PreviewStrands(grown.points, grown.valid, example,
-                              {"combine": t1 - t0, "grow": t2 - t1,
-                               "own_strands": time.perf_counter() - t2})
+                              {"combine": t1 - t0, "grow": time.perf_counter() - t1})
