@@ -104,6 +104,38 @@ def test_growing_on_along_a_direction_continues_it():
         grow_strands(f, start, x, start="tip")
 
 
+def test_a_root_grows_the_same_strand_among_any_other_roots():
+    """Grow relies on it to grow only the strands it does not keep: strands with different
+    limits and stop rules (the grid's edge, the sphere, a turn, their lengths) come out
+    bit for bit the same grown alone, in a subset or all together, in any order (their
+    lengths to float32 rounding)."""
+    rng = np.random.default_rng(3)
+    f = circular_field(BOX)
+    n = 64
+    angle = rng.uniform(0.0, 2.0 * np.pi, n)
+    radius = rng.uniform(8.0, 45.0, n)  # some circles leave the grid
+    roots = np.stack([radius * np.cos(angle), rng.uniform(-8.0, 8.0, n),
+                      radius * np.sin(angle)], axis=1)
+    normals = rng.normal(size=(n, 3))
+    limits = rng.uniform(5.0, 300.0, n)
+    sdf = sphere_sdf(10.0, centre=(0.0, 0.0, 25.0))  # in some circles' way
+
+    def grow(rows):
+        return grow_strands(f, roots[rows], normals[rows], samples=32, sdf=sdf,
+                            max_length_mm=limits[rows], compact_every=7)
+
+    every = grow(np.arange(n))
+    assert {STOP_GRID, STOP_HEAD, STOP_LENGTH} <= set(every.stop_reason.tolist())
+    for rows in (rng.permutation(n)[:17], np.array([5]), rng.permutation(n)):
+        some = grow(rows)
+        np.testing.assert_array_equal(some.points, every.points[rows])
+        np.testing.assert_array_equal(some.valid, every.valid[rows])
+        # The lengths are sums over as many columns as the set's longest limit asks:
+        # equal to float32 rounding.
+        np.testing.assert_allclose(some.length_mm, every.length_mm[rows], rtol=1e-6)
+        np.testing.assert_array_equal(some.stop_reason, every.stop_reason[rows])
+
+
 def test_circular_flow_reproduces_circles():
     grid = Grid(origin=[-80.0, -20.0, -80.0], spacing=2.0, dims=[81, 21, 81])
     f = circular_field(grid)

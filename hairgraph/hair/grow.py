@@ -287,7 +287,9 @@ def grow_strands(
     * ``|F| < 0.05`` at the current point (nothing to follow).
 
     Strands shorter than ``min_length_mm`` become invalid; the others are resampled to
-    ``samples`` points uniform in arc length.
+    ``samples`` points uniform in arc length. Each strand grows on its own: a root grows the
+    same strand among any other roots, bit for bit (its ``length_mm`` to float32 rounding);
+    Grow grows only the strands it does not keep.
 
     Parameters
     ----------
