@@ -278,12 +278,14 @@ def run_cases(cases, database: Path, out: Path, cache: Path, jobs: int, montages
               keep_layers: bool = False):
     """(every case's rows, {case id: error} of the cases whose cook failed, how many were
     scored by an earlier run), the views spread over ``jobs`` worker processes (each cook is
-    a process of its own, mostly on one core); prints a line per case as it lands."""
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from multiprocessing import get_context
+    a process of its own, mostly on one core; a killed run's workers end with it); prints
+    a line per case as it lands."""
+    from concurrent.futures import as_completed
+
+    from hairgraph.parallel import process_pool
 
     rows, failed, k, resumed = [], {}, 0, 0
-    with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
+    with process_pool(jobs) as pool:
         futures = [pool.submit(run_view, view, database, out, cache, montages, keep_layers)
                    for view in by_view(cases)]
         for future in as_completed(futures):

@@ -7,15 +7,24 @@ finished and the next cook builds only the rest.
 
 A cook whose context selects pieces (``ctx.pieces``, a farm task's share of a fan-out node)
 builds only those and stops with :class:`PiecesBuilt`.
+
+Workers end with the process that started them (:func:`process_pool`): a cook killed on the
+farm or by hand (SIGTERM, SIGKILL) leaves no worker building on for nobody.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing
+import os
 import shutil
+import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
+
+#: How often a worker checks that the process that started it is still there, s.
+PARENT_CHECK_S = 0.5
 
 
 class PiecesBuilt(Exception):  # noqa: N818 - a signal, not an error
@@ -32,6 +41,26 @@ class PiecesBuilt(Exception):  # noqa: N818 - a signal, not an error
                          f"({len(selected) - built} stored already) of {total}")
         self.selected, self.built, self.total, self.skipped = selected, built, total, skipped
         self.stored = len(selected) - built
+
+
+def process_pool(workers: int) -> cf.ProcessPoolExecutor:
+    """``workers`` spawned worker processes that end within :data:`PARENT_CHECK_S` of the
+    process that started them, however it ends (a killed parent cannot stop its pool:
+    without this its workers would cook on, re-parented, until their task list ran out)."""
+    return cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                                  initializer=_end_with_parent, initargs=(os.getpid(),))
+
+
+def _end_with_parent(parent: int) -> None:
+    """Worker initializer: a daemon thread that ends the worker once its parent is gone
+    (its parent process id is then another's)."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_CHECK_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="hairgraph-parent-watch", daemon=True).start()
 
 
 def _run(fn: Callable[..., None], folder: str, args: tuple) -> str:
@@ -81,8 +110,7 @@ def _built(fn, folders: dict[int, Path], pieces, todo: list[int], workers: int):
             _run(fn, str(folders[i]), pieces[i][1])
             yield i
         return
-    context = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(workers, mp_context=context) as pool:
+    with process_pool(workers) as pool:
         futures = {pool.submit(_run, fn, str(folders[i]), pieces[i][1]): i for i in todo}
         for future in cf.as_completed(futures):
             future.result()

@@ -90,3 +90,60 @@ def test_a_shared_piece_is_one_copy_for_every_node_type(tmp_path):
         folders.append(ctx.memo({"piece": "head", "version": 2}, built.append, shared=True))
         assert ctx.memo_folder({"piece": "head", "version": 2}) != folders[-1]  # not shared
     assert folders[0] == folders[1] and len(built) == 1
+
+
+PARENT = """
+import time
+
+from hairgraph.parallel import process_pool
+
+if __name__ == "__main__":
+    pool = process_pool(2)
+    for _ in range(4):
+        pool.submit(time.sleep, 120)  # a long cook's pieces
+    time.sleep(1.0)  # both workers started
+    print("ready", flush=True)
+    time.sleep(120)
+"""
+
+
+def _ended(proc) -> bool:
+    import psutil
+
+    try:
+        return proc.status() == psutil.STATUS_ZOMBIE  # ended, not reaped yet
+    except psutil.NoSuchProcess:
+        return True
+
+
+def test_workers_end_with_the_process_that_started_them(tmp_path):
+    """A cook killed outright (SIGKILL: none of its code runs) leaves no worker building on:
+    each ends within a few of its parent checks."""
+    import subprocess
+    import sys
+    import time
+
+    import psutil
+
+    from hairgraph.parallel import PARENT_CHECK_S
+
+    script = tmp_path / "parent.py"
+    script.write_text(PARENT)
+    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    workers = []
+    try:
+        assert parent.stdout.readline().strip() == "ready"
+        workers = [p for p in psutil.Process(parent.pid).children(recursive=True)
+                   if "spawn_main" in " ".join(p.cmdline())]
+        assert len(workers) == 2 and not any(_ended(w) for w in workers)
+        parent.kill()
+        parent.wait()
+        deadline = time.monotonic() + 20 * PARENT_CHECK_S + 5.0
+        while time.monotonic() < deadline and not all(_ended(w) for w in workers):
+            time.sleep(0.1)
+        assert all(_ended(w) for w in workers)
+    finally:
+        parent.kill()
+        for w in workers:
+            if not _ended(w):
+                w.kill()
