@@ -14,9 +14,9 @@
    (d) the full pipeline -- against the case's ground truth with
    :func:`hairgraph.fidelity.evaluate.score`, and writes ``OUT/results.json``,
    ``OUT/results.md`` (means per variant with the winner of each metric, per stroke count,
-   per yaw, every case), plots ``OUT/per_*.png`` and a montage per style and view, of its
-   12-stroke case (``OUT/montages/<case>.png``: photo | ground truth | baseline | full
-   pipeline, through the photo's camera and from the side).
+   per yaw, every case), plots ``OUT/per_*.png`` and a montage per case
+   (``OUT/montages/<case>.png``: photo | ground truth | baseline | full pipeline, through
+   the photo's camera and from the side, at half the photo's size).
 
 ``--rescore`` cooks and scores nothing: it rebuilds the results from ``OUT/cases`` (each case's
 cook report and the metrics it saved), with the times of the run in ``OUT/results.json``.
@@ -191,8 +191,16 @@ def score_case(case, folder: Path, head: dict, cache: Path) -> tuple[list[dict],
     return rows, False
 
 
+#: Size of a montage panel, as a fraction of the photo's (the panels are rendered at it).
+MONTAGE_SCALE = 0.5
+#: Where the side view puts the head's origin in a 768 px photo's frame, px.
+SIDE_HEAD_PX = (383.5, 350.0)
+
+
 def montage(case, folder: Path, head: dict, path: Path) -> None:
-    """photo | ground truth | baseline | full, through the photo's camera and from the side."""
+    """photo | ground truth | baseline | full, through the photo's camera and from the side,
+    each panel rendered at :data:`MONTAGE_SCALE` of the photo's size."""
+    import cv2
     import numpy as np
 
     from hairgraph.artifacts.camera import ARTIFACT as CAMERA
@@ -202,19 +210,30 @@ def montage(case, folder: Path, head: dict, path: Path) -> None:
     from hairgraph.image_io import read_image, write_png
     from hairgraph.usd_io import read_strands
 
-    camera = CAMERA.read(folder / "camera.camera.usda", [])
-    side = manual_camera(camera.image_size, 90.0, 0.0, 0.0, camera.scale, (383.5, 350.0))
+    camera = scaled_camera(CAMERA.read(folder / "camera.camera.usda", []), MONTAGE_SCALE)
+    head_px = [(c + 0.5) * MONTAGE_SCALE - 0.5 for c in SIDE_HEAD_PX]
+    side = manual_camera(camera.image_size, 90.0, 0.0, 0.0, camera.scale, head_px)
     layers = ("hair.hair.usdc", VARIANT_LAYERS["baseline"][0], VARIANT_LAYERS["full"][0])
     strands = [read_strands(folder / name) for name in layers]
-    photo = np.round(read_image(folder / "photo.photo.png").pixels[..., :3] * 255)
+    photo = read_image(folder / "photo.photo.png").pixels[..., :3]
+    photo = np.round(cv2.resize(photo, camera.image_size, interpolation=cv2.INTER_AREA) * 255)
     rows = []
     for cam in (camera, side):
         shots = [linear_to_display(render_through(cam, s, head).image) for s in strands]
         first = photo.astype(np.uint8) if cam is camera else np.full_like(shots[0], 255)
         rows.append(np.concatenate([first, *shots], axis=1))
     path.parent.mkdir(parents=True, exist_ok=True)
-    grid = np.concatenate(rows, axis=0)
-    write_png(path, np.ascontiguousarray(grid[::2, ::2]))
+    write_png(path, np.ascontiguousarray(np.concatenate(rows, axis=0)))
+
+
+def scaled_camera(camera, f: float):
+    """A weak-perspective ``camera`` for an image ``f`` times its size: the same view (pixel
+    centres on integers, as :class:`~hairgraph.hair.camera.WeakPerspectiveCamera` has them)."""
+    from hairgraph.hair.camera import WeakPerspectiveCamera
+
+    w, h = camera.image_size
+    return WeakPerspectiveCamera(camera.R, camera.t, camera.scale * f, (camera.tu + 0.5) * f - 0.5,
+                                 (camera.tv + 0.5) * f - 0.5, round(w * f), round(h * f))
 
 
 #: What a scored case folder keeps without ``--keep-layers``: its reports and pictures (the
@@ -247,7 +266,6 @@ def run_view(cases, database: Path, out: Path, cache: Path, montages: bool,
     """Cook and score the cases of one view (a worker's job: they share its ground truth)."""
     from hairgraph.database import Database
     from hairgraph.errors import DataError
-    from hairgraph.fidelity.cases import STROKE_COUNTS
 
     head = Database(database).head_mesh()
     done = []
@@ -258,8 +276,9 @@ def run_view(cases, database: Path, out: Path, cache: Path, montages: bool,
             done.append(CaseResult(case, 0.0, error=str(exc)))  # it wrote no case folder
             continue
         rows, resumed = score_case(case, folder, head, cache)
-        if montages and case.strokes == max(STROKE_COUNTS) and not case.auto:  # one a view
-            montage(case, folder, head, out / "montages" / f"{case.id}.png")
+        picture = out / "montages" / f"{case.id}.png"
+        if montages and not (resumed and picture.exists()):
+            montage(case, folder, head, picture)
         if not keep_layers:
             prune(folder)
         done.append(CaseResult(case, seconds, rows, resumed))
@@ -351,7 +370,7 @@ def main() -> int:
         auto = [] if args.no_auto else auto_cases()
     if auto:
         auto_rows, auto_failed, auto_resumed = run_cases(auto, database, out, cache, jobs,
-                                                         False, args.keep_layers)
+                                                         montages, args.keep_layers)
         rows, failed = rows + auto_rows, {**failed, **auto_failed}
         resumed += auto_resumed
     wall = time.perf_counter() - start

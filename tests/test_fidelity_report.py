@@ -146,3 +146,21 @@ def test_variant_costs_sum_seconds_and_take_the_largest_memory(tmp_path):
         assert costs[variant]["seconds"] == sum(n["seconds"] for n in mine)
         assert costs[variant]["peak_mb"] == max(n["peak_memory_mb"] for n in mine)
     assert costs["full"]["seconds"] > costs["structure"]["seconds"] > costs["baseline"]["seconds"]
+
+
+def test_a_montage_camera_at_half_size_sees_what_the_photo_camera_sees():
+    """scaled_camera: a point at pixel centre (u, v) of the photo lands on (u + 0.5) f - 0.5
+    of the image f times the size (the same pixel, its centre), and the image is f times
+    the size."""
+    import numpy as np
+
+    from hairgraph.hair.pose import manual_camera
+
+    camera = manual_camera((768, 640), 30.0, -10.0, 5.0, 2.2, (380.0, 300.0))
+    half = _benchmark().scaled_camera(camera, 0.5)
+    assert half.image_size == (384, 320)
+    points = np.random.default_rng(0).uniform(-120.0, 120.0, (50, 3))
+    uv, depth = camera.project(points)
+    uv_half, depth_half = half.project(points)
+    np.testing.assert_allclose(uv_half, (uv + 0.5) * 0.5 - 0.5, atol=1e-9)
+    np.testing.assert_allclose(depth_half, depth)
