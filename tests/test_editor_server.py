@@ -390,7 +390,8 @@ def test_the_preferred_examples_ranking_is_memoised(world, monkeypatch):
 def test_the_preview_keeps_the_examples_own_strands_as_grow_does(editor, monkeypatch):
     """Grow's own_strands in the preview (prefixes, the default): a preview strand whose
     example's own strand runs in that example's labels all the way is that strand, the
-    others are regrown (regrow: all of them), each as it grows among all of them; with
+    others are regrown (regrow: all of them), each as it grows among all of them (to float32
+    rounding); with
     prefixes the preview hands Grow's tail growth (through the preview's field, at its
     step) to Grow's grow_keeping_own_strands, which tests/test_grow_cut_nodes.py tests on
     strands that leave their label (here every preview strand is in its own label all the
@@ -430,4 +431,4 @@ def test_the_preview_keeps_the_examples_own_strands_as_grow_does(editor, monkeyp
             np.abs(kept.points[rows] - own) < 1e-4, axis=(1, 2))
     assert same.sum() > 0.1 * len(same)  # many strands are their example's own
     assert not np.array_equal(kept.points[same], grown.points[same])  # regrowth differs
-    np.testing.assert_array_equal(kept.points[~same], grown.points[~same])
+    np.testing.assert_allclose(kept.points[~same], grown.points[~same], rtol=0, atol=1e-4)

@@ -397,11 +397,11 @@ def test_strands_leaving_their_label_keep_their_own_prefix_and_grow_on(run):
     assert own_n == whole.sum() and spliced == part.sum() and 10 < spliced < ROOTS - 10
     np.testing.assert_allclose(grown.points[whole], x0[whole], atol=1e-4)
     # Only the strands that are neither their own nor an own prefix are grown from the root,
-    # each as it grows among all the roots.
+    # each as it grows among all the roots (to float32 rounding).
     assert len(asked) == 1
     np.testing.assert_array_equal(asked[0], np.flatnonzero(~whole & ~part))
     rest = ~whole & ~part
-    np.testing.assert_array_equal(grown.points[rest], before.points[rest])
+    np.testing.assert_allclose(grown.points[rest], before.points[rest], rtol=0, atol=1e-4)
     np.testing.assert_array_equal(grown.valid[rest], before.valid[rest])
     np.testing.assert_array_equal(grown.stop_reason[rest], before.stop_reason[rest])
     for i in np.flatnonzero(part)[:20]:

@@ -288,8 +288,8 @@ def grow_strands(
 
     Strands shorter than ``min_length_mm`` become invalid; the others are resampled to
     ``samples`` points uniform in arc length. Each strand grows on its own: a root grows the
-    same strand among any other roots, bit for bit (its ``length_mm`` to float32 rounding);
-    Grow grows only the strands it does not keep.
+    same strand among any other roots, to float32 rounding (the working set's size can move
+    a sample or a length by an ulp); Grow grows only the strands it does not keep.
 
     Parameters
     ----------
