@@ -1,6 +1,8 @@
 """Grow: the combined hairstyle H_c, grown from the database's standard roots through a 3D
 orientation field (ALGORITHMS §1.5 growth, §4.6)."""
 
+from dataclasses import dataclass
+
 from hairgraph.node import Context, Input, Node, Output, Resources
 from hairgraph.params import Param
 
@@ -83,7 +85,6 @@ class Grow(Node):
 
         import numpy as np
 
-        from hairgraph.hair.grow import grow_strands
         from hairgraph.hair.resample import fixed_strand_lengths
         from hairgraph.strands import Strands
 
@@ -109,23 +110,14 @@ class Grow(Node):
                                           primvars["exampleId"], index,
                                           p["max_length_mm"])
         ctx.progress(0.1, f"growing {index.size:,} strands")
-        positions, normals = roots.positions[index], roots.normals[index]
-        limits = np.broadcast_to(limit, index.shape)
-
-        def grow(rows):
-            return grow_strands(ctx.inputs["field"], positions[rows], normals[rows],
-                                samples=p["samples"], sdf=sdf.sample, max_length_mm=limits[rows])
-
-        kept = spliced = 0
-        if own:
-            table = np.array([t.example_index for t in labels.table], np.int64)
-            grow_on = (tail_growth(ctx.inputs["field"], p["samples"], sdf.sample)
-                       if p["own_strands"] == "prefixes" else None)
-            grown, kept, spliced = grow_keeping_own_strands(
-                grow, p["samples"], labels.volume, labels.grid, table, strands_of,
-                primvars["exampleId"], index, grow_on, limits)
-        else:
-            grown = grow(np.arange(index.size))
+        mode = p["own_strands"] if own else "regrow"
+        owners = (None if not own else
+                  LabelledRoots(labels.volume, labels.grid,
+                                np.array([t.example_index for t in labels.table], np.int64),
+                                strands_of, primvars["exampleId"], index))
+        grown, kept, spliced = grow_hair(
+            ctx.inputs["field"], roots.positions[index], roots.normals[index], limit,
+            samples=p["samples"], sdf=sdf.sample, own_strands=mode, owners=owners)
         if not grown.valid.any():
             from hairgraph.errors import NodeFailure
 
@@ -138,6 +130,47 @@ class Grow(Node):
         _write_report(ctx, grown, index.size, labels is not None, kept, spliced,
                       time.time() - t0)
         return {"hair": hair}
+
+
+@dataclass(frozen=True)
+class LabelledRoots:
+    """Whose own strands the roots may keep: the label ``volume`` (label index, -1 off the
+    sites) on ``grid``, each label's example ``label_example`` (K,), ``strands_of`` (``e ->
+    (X (R, n, 3) mm, valid (R,))``, example e on the standard roots), each root's ``example``
+    (R',) (-1: none) and its standard root ``index`` (R',)."""
+
+    volume: object
+    grid: object
+    label_example: object
+    strands_of: object
+    example: object
+    index: object
+
+
+def grow_hair(field, positions, normals, limit, *, samples: int, sdf, step_mm: float = 1.0,
+              own_strands: str = "regrow", owners: LabelledRoots | None = None):
+    """Grow's strands (and the editor preview's): one per root ``positions`` (R', 3) mm with
+    ``normals``, through ``field`` with head ``sdf``, each at most ``limit`` mm (a number or
+    (R',)); with ``owners`` and ``own_strands`` ``examples`` or ``prefixes``, the examples'
+    own strands and prefixes kept (:func:`grow_keeping_own_strands`), ``regrow``: all grown.
+    Returns (GrownStrands, strands that are their own, own prefixes grown on)."""
+    import numpy as np
+
+    from hairgraph.hair.grow import grow_strands
+
+    limits = np.broadcast_to(np.asarray(limit, np.float64), (len(positions),))
+
+    def grow(rows):
+        return grow_strands(field, positions[rows], normals[rows], samples=samples,
+                            step_mm=step_mm, sdf=sdf, max_length_mm=limits[rows])
+
+    if own_strands == "regrow" or owners is None:
+        return grow(np.arange(len(positions))), 0, 0
+    grow_on = (tail_growth(field, samples, sdf, step_mm) if own_strands == "prefixes"
+               else None)
+    o = owners
+    return grow_keeping_own_strands(grow, samples, o.volume, o.grid, o.label_example,
+                                    o.strands_of, o.example, o.index, grow_on, limits)
 
 
 def grow_keeping_own_strands(grow, samples: int, volume, grid, label_example, strands_of,

@@ -124,13 +124,12 @@ class PreviewBuilder:
         ``fallback``, at its ``fallback_mm``) and grow the preview strands."""
         from hairgraph.hair.combine import combine_fields
         from hairgraph.hair.field import OrientationField
-        from hairgraph.hair.grow import grow_strands
         from hairgraph_nodes.combine import common_fields, label_strands
         from hairgraph_nodes.grow import (
+            LabelledRoots,
             example_length_limits,
-            grow_keeping_own_strands,
+            grow_hair,
             root_labels,
-            tail_growth,
         )
 
         t0 = time.perf_counter()
@@ -154,21 +153,11 @@ class PreviewBuilder:
             limit = example_length_limits(self.strand_lengths, example, self.index,
                                           self.max_length)
         t1 = time.perf_counter()
-        step = self.step_mm or PREVIEW_STEP_VOXELS * grid.spacing
-        limits = np.broadcast_to(limit, self.index.shape)
-
-        def grow(rows):
-            return grow_strands(combined, self.roots[rows], self.normals[rows],
-                                samples=self.samples, step_mm=step, sdf=self.sdf.sample,
-                                max_length_mm=limits[rows])
-
-        if self.own_strands == "regrow":
-            grown = grow(np.arange(len(self.roots)))
-        else:
-            grow_on = (tail_growth(combined, self.samples, self.sdf.sample, step)
-                       if self.own_strands == "prefixes" else None)
-            grown = grow_keeping_own_strands(grow, self.samples, result.labels, grid, table,
-                                             self.db.strands, example, self.index, grow_on,
-                                             limits)[0]
+        owners = LabelledRoots(result.labels, grid, table, self.db.strands, example,
+                               self.index)
+        grown = grow_hair(combined, self.roots, self.normals, limit, samples=self.samples,
+                          sdf=self.sdf.sample,
+                          step_mm=self.step_mm or PREVIEW_STEP_VOXELS * grid.spacing,
+                          own_strands=self.own_strands, owners=owners)[0]
         return PreviewStrands(grown.points, grown.valid, example,
                               {"combine": t1 - t0, "grow": time.perf_counter() - t1})
