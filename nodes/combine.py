@@ -66,7 +66,7 @@ LOAD_THREADS = 2
 class Combine(Node):
     """Combine the retrieved examples into one directed 3D field by the MRF of Eq. 3-5."""
 
-    version = 6
+    version = 7  # 7: dominated labels pruned from the coarse solve's moves
     resources = Resources(memory_mb=2560)
     inputs = [
         Input("retrieval", "Retrieval", "per stroke the retrieved example and strand (the "

@@ -146,7 +146,7 @@ def test_two_examples_use_both_and_energy_decreases(env):
         energies = [rep["initial_energy"], *rep["cycle_energies"]]
         assert all(b <= a + 1e-6 for a, b in zip(energies, energies[1:], strict=False))
         assert rep["moves_accepted"] <= rep["moves_tried"]
-        assert set(rep["phase_seconds"]) <= {"energy", "move", "maxflow", "accept"}
+        assert set(rep["phase_seconds"]) <= {"prune", "energy", "move", "maxflow", "accept"}
         assert sum(rep["phase_seconds"].values()) <= rep["seconds"] + 1e-6
     assert report["energy"] <= report["energy_upsampled"] + 1e-6
     assert report["sites"] == int((labels.volume >= 0).sum()) and report["seconds"]["total"] > 0

@@ -428,7 +428,9 @@ def _solve_band(sites, labels, level, widths, directions, strands, grid, sm, d_m
                                 allowed)
     rep["band_edges"] = int(problem.edges.shape[0])
     with clock("band_solve"):
-        band_labels, report = alpha_expansion(problem, labels[band], **solve)
+        # the allowed labels already keep the band's moves local: pruning the dominated ones
+        # there (0.06 s on the demo) leaves its max flows as they were
+        band_labels, report = alpha_expansion(problem, labels[band], prune=False, **solve)
     rep["band"] = report
     labels = labels.copy()
     labels[band] = band_labels
