@@ -45,7 +45,7 @@ class Grow(Node):
     whose example has no strand at the root, is grown from the root as before.
     """
 
-    version = 5
+    version = 6  # 6: the tails of own prefixes grown with the strands from the root
     resources = Resources(memory_mb=2048)
     inputs = [
         Input("field", "Field3D", "the orientation field and hair volume to grow through "
@@ -156,47 +156,57 @@ def grow_hair(field, positions, normals, limit, *, samples: int, sdf, step_mm: f
     Returns (GrownStrands, strands that are their own, own prefixes grown on)."""
     import numpy as np
 
-    from hairgraph.hair.grow import grow_strands
+    from hairgraph.hair.grow import MIN_LENGTH_MM, grow_strands
 
     limits = np.broadcast_to(np.asarray(limit, np.float64), (len(positions),))
 
-    def grow(rows):
-        return grow_strands(field, positions[rows], normals[rows], samples=samples,
-                            step_mm=step_mm, sdf=sdf, max_length_mm=limits[rows])
+    no_tails = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
+
+    def grow(rows, tails=None):
+        # the tails in the same call: one step loop for both, which is most of their cost
+        # when they are few (the editor's preview: 0.4 -> 0.25 s for 199 strands)
+        t_points, t_dirs, t_limits = no_tails if tails is None else tails
+        along = np.r_[np.zeros(len(rows), bool), np.ones(len(t_points), bool)]
+        both = grow_strands(field, np.r_[positions[rows], t_points],
+                            np.r_[normals[rows], t_dirs], samples=samples, step_mm=step_mm,
+                            sdf=sdf, max_length_mm=np.r_[limits[rows], t_limits],
+                            min_length_mm=np.where(along, 0.0, MIN_LENGTH_MM), start=along)
+        return both.take(~along), (both.take(along) if tails is not None else None)
 
     if own_strands == "regrow" or owners is None:
-        return grow(np.arange(len(positions))), 0, 0
-    grow_on = (tail_growth(field, samples, sdf, step_mm) if own_strands == "prefixes"
-               else None)
+        return grow(np.arange(len(positions)))[0], 0, 0
     o = owners
     return grow_keeping_own_strands(grow, samples, o.volume, o.grid, o.label_example,
-                                    o.strands_of, o.example, o.index, grow_on, limits)
+                                    o.strands_of, o.example, o.index,
+                                    own_strands == "prefixes", limits)
 
 
 def grow_keeping_own_strands(grow, samples: int, volume, grid, label_example, strands_of,
-                             example, index, grow_on=None, limit=None):
+                             example, index, prefixes: bool = False, limit=None):
     """The strands at roots ``index``: each whose example's own strand at its root runs in
     that example's labels all the way is that strand (resampled to ``samples``); with
-    ``grow_on``, each other one whose example's own strand starts in them is that strand's
+    ``prefixes``, each other one whose example's own strand starts in them is that strand's
     part in them (its own prefix) grown on through the field from where it leaves; the rest
-    are ``grow`` from the root. Only the rest are grown (growth is per strand, so a strand
-    grows the same in any subset): most strands are their own (``own_strands: examples`` /
-    ``prefixes``; also the editor's preview).
+    are grown from the root. Only the rest and the tails are grown (growth is per strand, so
+    a strand grows the same in any subset, to float32 rounding): most strands are their own
+    (``own_strands: examples`` / ``prefixes``; also the editor's preview).
 
     Parameters
     ----------
-    grow : ``rows (T,) int -> GrownStrands`` (T, samples), the strands of those rows of
-        ``index`` grown from the root (e.g. :func:`~hairgraph.hair.grow.grow_strands`).
+    grow : ``(rows (T,) int, tails) -> (GrownStrands (T, samples), GrownStrands (U, samples)
+        or None)``: the strands of those rows of ``index`` grown from the root and, with
+        ``tails`` = (points (U, 3) mm, directions (U, 3), limits (U,) mm), strands grown on
+        through the field from those points along those directions (``grow_strands(...,
+        start="along")``, any length up to the limits), in one growth (``grow_hair``'s).
     samples : points per strand.
     volume, grid : the label volume (label index, -1 off the sites) and its grid.
     label_example : (K,) int, the example of each label.
     strands_of : ``e -> (X (R, n, 3) mm, valid (R,))``, example e on the standard roots
         (:meth:`hairgraph.database.Database.strands`).
     example : (R',) int, each strand's example (-1: none).  index : (R',) its standard root.
-    grow_on : ``(points (T, 3) mm, directions (T, 3), limits (T,) mm) -> GrownStrands``,
-        growth through the field from points along directions (``grow_strands(...,
-        start="along")``); None: strands that leave their label are grown from the root.
-    limit : (R',) mm, each strand's length limit (Grow's), for the tails; with ``grow_on``.
+    prefixes : keep own prefixes and grow them on; False: strands that leave their label are
+        grown from the root.
+    limit : (R',) mm, each strand's length limit (Grow's), for the tails; with ``prefixes``.
 
     Returns
     -------
@@ -214,7 +224,7 @@ def grow_keeping_own_strands(grow, samples: int, volume, grid, label_example, st
                          np.zeros(n, np.float32), np.zeros(n, np.int8))
     from_root = np.ones(n, bool)
     kept = 0
-    prefixes = []  # (rows of grown, their example's strands, prefix sample counts)
+    parts = []  # (rows of grown, their example's strands, prefix sample counts)
     for e in np.unique(example[example >= 0]):
         rows = np.flatnonzero(example == e)
         x, valid = strands_of(int(e))
@@ -231,63 +241,73 @@ def grow_keeping_own_strands(grow, samples: int, volume, grid, label_example, st
             from_root[target] = False
             kept += int(own.sum())
         part = ~own & (prefix >= MIN_PREFIX_SAMPLES)
-        if grow_on is not None and part.any():
-            prefixes.append((rows[part], x[part], prefix[part]))
+        if prefixes and part.any():
+            parts.append((rows[part], x[part], prefix[part]))
             from_root[rows[part]] = False
     rows = np.flatnonzero(from_root)
-    if rows.size:
-        rest = grow(rows)
-        grown.points[rows], grown.valid[rows] = rest.points, rest.valid
-        grown.length_mm[rows], grown.stop_reason[rows] = rest.length_mm, rest.stop_reason
-    if not prefixes:
+    heads = _OwnPrefixes.of(parts, np.asarray(limit, np.float64)) if parts else None
+    if rows.size == 0 and heads is None:
         return grown, kept, 0
-    spliced = _grow_on_prefixes(grown, prefixes, grow_on, np.asarray(limit, np.float64))
-    return grown, kept, spliced
+    rest, tails = grow(rows, None if heads is None else heads.tail_starts)
+    grown.points[rows], grown.valid[rows] = rest.points, rest.valid
+    grown.length_mm[rows], grown.stop_reason[rows] = rest.length_mm, rest.stop_reason
+    if heads is None:
+        return grown, kept, 0
+    heads.splice(grown, tails)
+    return grown, kept, len(heads.rows)
 
 
-def tail_growth(field, samples: int, sdf, step_mm: float = 1.0):
-    """The ``grow_on`` of :func:`grow_keeping_own_strands`: strands grown through ``field`` from
-    points along directions (``grow_strands(start="along")``, the node's rules, head ``sdf``),
-    ``samples`` points each, any length up to their limits (the tails of own prefixes)."""
-    from hairgraph.hair.grow import grow_strands
+@dataclass(eq=False)
+class _OwnPrefixes:
+    """Own prefixes to grow on: the strands ``rows`` (T,) of Grow's result, their own strands
+    ``own`` (T, n, 3) float64 mm, the prefix sample counts ``k`` (T,), the prefixes' arc
+    lengths ``head_mm`` (T,) and where their tails start: ``tail_starts`` = (last prefix
+    samples (T, 3) mm, last segments' directions (T, 3), the rest of each strand's length
+    limit (T,) mm)."""
 
-    def grow_on(points, directions, limits):
-        return grow_strands(field, points, directions, samples=samples, step_mm=step_mm,
-                            sdf=sdf, max_length_mm=limits, min_length_mm=0.0, start="along")
+    rows: object
+    own: object
+    k: object
+    head_mm: object
+    tail_starts: tuple
 
-    return grow_on
+    @classmethod
+    def of(cls, parts, limit) -> "_OwnPrefixes":
+        """From [(rows (T,), own strands (T, n, 3), prefix sample counts (T,))] and the
+        strands' length limits ``limit`` (R',) mm."""
+        import numpy as np
 
+        from hairgraph.hair.resample import arc_lengths
 
-def _grow_on_prefixes(grown, prefixes, grow_on, limit) -> int:
-    """Replace the strands of ``prefixes`` [(rows (T,), own strands (T, n, 3), prefix sample
-    counts (T,))] in ``grown`` by their own prefix and a tail grown on from its last sample
-    along its last segment, at most the rest of the strand's ``limit`` (R',) mm long; return
-    how many."""
-    import numpy as np
+        rows = np.concatenate([p[0] for p in parts])
+        k = np.concatenate([p[2] for p in parts])
+        own = np.concatenate([p[1] for p in parts]).astype(np.float64)
+        t = np.arange(len(rows))
+        last, before = own[t, k - 1], own[t, k - 2]
+        head_mm = np.take_along_axis(arc_lengths(own), (k - 1)[:, None], axis=1)[:, 0]
+        return cls(rows, own, k, head_mm,
+                   (last, last - before, np.maximum(limit[rows] - head_mm, 1e-3)))
 
-    from hairgraph.hair.resample import arc_lengths, resample_ragged
+    def splice(self, grown, tails) -> None:
+        """Replace the strands ``rows`` of ``grown`` by their own prefix and their tail
+        (``tails``, grown from ``tail_starts``), resampled to ``grown``'s samples."""
+        import numpy as np
 
-    rows = np.concatenate([p[0] for p in prefixes])
-    k = np.concatenate([p[2] for p in prefixes])
-    own = np.concatenate([p[1] for p in prefixes]).astype(np.float64)
-    t = np.arange(len(rows))
-    last, before = own[t, k - 1], own[t, k - 2]
-    head_mm = np.take_along_axis(arc_lengths(own), (k - 1)[:, None], axis=1)[:, 0]
-    tails = grow_on(last, last - before, np.maximum(limit[rows] - head_mm, 1e-3))
-    tail_n = np.where(tails.valid, tails.points.shape[1] - 1, 0)  # the tail's first is last
-    keep_own = np.arange(own.shape[1])[None, :] < k[:, None]
-    keep_tail = np.arange(1, tails.points.shape[1])[None, :] <= tail_n[:, None]
-    flat = np.concatenate([own[keep_own].reshape(-1, 3),
-                           tails.points[:, 1:][keep_tail].reshape(-1, 3)])
-    # row-major masks keep each strand's points together only strand by strand: interleave
-    order = np.argsort(np.r_[np.repeat(t, k), np.repeat(t, tail_n)], kind="stable")
-    samples = grown.points.shape[1]
-    pts = resample_ragged(flat[order], k + tail_n, samples)
-    grown.points[rows] = pts
-    grown.valid[rows] = True
-    grown.length_mm[rows] = head_mm + np.where(tails.valid, tails.length_mm, 0.0)
-    grown.stop_reason[rows] = np.where(tails.valid, tails.stop_reason, 0)
-    return len(rows)
+        from hairgraph.hair.resample import resample_ragged
+
+        k, own, t = self.k, self.own, np.arange(len(self.rows))
+        tail_n = np.where(tails.valid, tails.points.shape[1] - 1, 0)  # its first is `last`
+        keep_own = np.arange(own.shape[1])[None, :] < k[:, None]
+        keep_tail = np.arange(1, tails.points.shape[1])[None, :] <= tail_n[:, None]
+        flat = np.concatenate([own[keep_own].reshape(-1, 3),
+                               tails.points[:, 1:][keep_tail].reshape(-1, 3)])
+        # row-major masks keep each strand's points together only strand by strand: interleave
+        order = np.argsort(np.r_[np.repeat(t, k), np.repeat(t, tail_n)], kind="stable")
+        pts = resample_ragged(flat[order], k + tail_n, grown.points.shape[1])
+        grown.points[self.rows] = pts
+        grown.valid[self.rows] = True
+        grown.length_mm[self.rows] = self.head_mm + np.where(tails.valid, tails.length_mm, 0.0)
+        grown.stop_reason[self.rows] = np.where(tails.valid, tails.stop_reason, 0)
 
 
 def _check_examples(labels, db) -> None:

@@ -392,8 +392,8 @@ def test_the_preview_keeps_the_examples_own_strands_as_grow_does(editor, monkeyp
     example's own strand runs in that example's labels all the way is that strand, the
     others are regrown (regrow: all of them), each as it grows among all of them (to float32
     rounding); with
-    prefixes the preview hands Grow's tail growth (through the preview's field, at its
-    step) to Grow's grow_keeping_own_strands, which tests/test_grow_cut_nodes.py tests on
+    prefixes the preview asks Grow's grow_keeping_own_strands for the own prefixes (grown on
+    through the preview's field, at its step), which tests/test_grow_cut_nodes.py tests on
     strands that leave their label (here every preview strand is in its own label all the
     way)."""
     import hairgraph_nodes.grow as grow_node
@@ -418,7 +418,7 @@ def test_the_preview_keeps_the_examples_own_strands_as_grow_does(editor, monkeyp
             built[mode] = builder.build(retrieval)
     finally:
         builder.own_strands = "prefixes"
-    assert len(handed) == 2 and callable(handed[0]) and handed[1] is None
+    assert handed == [True, False]  # prefixes grown on; examples: none
     kept, own_only, grown = built["prefixes"], built["examples"], built["regrow"]
     np.testing.assert_array_equal(kept.example, grown.example)
     np.testing.assert_array_equal(kept.points, own_only.points)

@@ -134,6 +134,41 @@ def test_a_root_grows_the_same_strand_among_any_other_roots():
         np.testing.assert_array_equal(some.stop_reason, every.stop_reason[rows])
 
 
+def test_roots_and_along_starts_grow_together_as_apart():
+    """A mixed ``start`` (an (R,) bool array) grows each strand as its own kind grows alone,
+    with its own min_length_mm, to float32 rounding."""
+    rng = np.random.default_rng(4)
+    f = circular_field(BOX)
+    n = 40
+    angle = rng.uniform(0.0, 2.0 * np.pi, n)
+    radius = rng.uniform(8.0, 45.0, n)
+    points = np.stack([radius * np.cos(angle), rng.uniform(-8.0, 8.0, n),
+                       radius * np.sin(angle)], axis=1)
+    directions = rng.normal(size=(n, 3))
+    limits = rng.uniform(2.0, 200.0, n)
+    along = rng.random(n) < 0.5
+    # 4.5, not 5 mm: strands leaving the grid after 5 steps of 1 mm are exactly 5 mm long,
+    # and an ulp of the working set's size would decide their validity
+    min_length = np.where(along, 0.0, 4.5)
+    kw = dict(samples=24, sdf=sphere_sdf(10.0, centre=(0.0, 0.0, 25.0)))
+    mixed = grow_strands(f, points, directions, max_length_mm=limits, start=along,
+                         min_length_mm=min_length, **kw)
+    for kind, rows in (("along", along), ("root", ~along)):
+        apart = grow_strands(f, points[rows], directions[rows], max_length_mm=limits[rows],
+                             start=kind, min_length_mm=min_length[rows][0], **kw)
+        got = mixed.take(rows)
+        np.testing.assert_allclose(got.points, apart.points, rtol=0, atol=1e-4)
+        np.testing.assert_array_equal(got.valid, apart.valid)
+        np.testing.assert_array_equal(got.stop_reason, apart.stop_reason)
+    assert {STOP_GRID, STOP_HEAD, STOP_LENGTH} <= set(mixed.stop_reason.tolist())
+    with pytest.raises(ValueError, match="start must be"):
+        grow_strands(f, points, directions, start=along[:-1], **kw)
+    with pytest.raises(ValueError, match="start must be"):
+        grow_strands(f, points, directions, start=along.astype(int), **kw)
+    with pytest.raises(ValueError, match="min_length_mm"):
+        grow_strands(f, points, directions, min_length_mm=min_length[:3], **kw)
+
+
 def test_circular_flow_reproduces_circles():
     grid = Grid(origin=[-80.0, -20.0, -80.0], spacing=2.0, dims=[81, 21, 81])
     f = circular_field(grid)

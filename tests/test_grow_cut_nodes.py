@@ -370,7 +370,7 @@ def test_strands_leaving_their_label_keep_their_own_prefix_and_grow_on(run):
     # median height, and example 3's below (the database lacks it; its strands are never
     # read), so that strands falling from the crown leave their label half way.
     from hairgraph.hair.grow import grow_strands
-    from hairgraph_nodes.grow import grow_keeping_own_strands, tail_growth
+    from hairgraph_nodes.grow import grow_hair, grow_keeping_own_strands
 
     roots = run.db.roots()
     x0, valid0 = run.db.strands(0)
@@ -382,15 +382,29 @@ def test_strands_leaving_their_label_keep_their_own_prefix_and_grow_on(run):
                           max_length_mm=limit)
     asked = []
 
-    def grow(rows):
-        asked.append(rows)
-        return grow_strands(f, roots.positions[rows], roots.normals[rows], samples=SAMPLES,
+    def grow(rows, tails):  # grow_keeping_own_strands' growth: the rows and the tails at once
+        asked.append((rows, tails))
+        rest = grow_strands(f, roots.positions[rows], roots.normals[rows], samples=SAMPLES,
                             sdf=run.sdf.sample, max_length_mm=limit[rows])
+        tail = None if tails is None else grow_strands(
+            f, tails[0], tails[1], samples=SAMPLES, sdf=run.sdf.sample, max_length_mm=tails[2],
+            min_length_mm=0.0, start="along")
+        return rest, tail
 
     example, index = np.zeros(ROOTS, int), np.arange(ROOTS)
-    grown, own_n, spliced = grow_keeping_own_strands(
-        grow, SAMPLES, volume, f.grid, np.array([0, 3]), run.db.strands, example, index,
-        tail_growth(f, SAMPLES, run.sdf.sample), limit)
+    args = (SAMPLES, volume, f.grid, np.array([0, 3]), run.db.strands, example, index, True,
+            limit)
+    grown, own_n, spliced = grow_keeping_own_strands(grow, *args)
+    # grow_hair grows the rows and the tails in one working set: the same to float32 rounding
+    from hairgraph_nodes.grow import LabelledRoots
+
+    owners = LabelledRoots(volume, f.grid, np.array([0, 3]), run.db.strands, example, index)
+    together, *counts = grow_hair(f, roots.positions, roots.normals, limit, samples=SAMPLES,
+                                  sdf=run.sdf.sample, own_strands="prefixes", owners=owners)
+    assert counts == [own_n, spliced]
+    np.testing.assert_array_equal(together.valid, grown.valid)
+    np.testing.assert_array_equal(together.stop_reason, grown.stop_reason)
+    np.testing.assert_allclose(together.points, grown.points, rtol=0, atol=1e-4)
     prefix, on_site = own_label_prefix(x0, valid0, example, volume, f.grid, np.array([0, 3]))
     whole = (prefix == x0.shape[1]) & on_site
     part = ~whole & (prefix >= 2)
@@ -399,7 +413,8 @@ def test_strands_leaving_their_label_keep_their_own_prefix_and_grow_on(run):
     # Only the strands that are neither their own nor an own prefix are grown from the root,
     # each as it grows among all the roots (to float32 rounding).
     assert len(asked) == 1
-    np.testing.assert_array_equal(asked[0], np.flatnonzero(~whole & ~part))
+    np.testing.assert_array_equal(asked[0][0], np.flatnonzero(~whole & ~part))
+    assert len(asked[0][1][0]) == part.sum()
     rest = ~whole & ~part
     np.testing.assert_allclose(grown.points[rest], before.points[rest], rtol=0, atol=1e-4)
     np.testing.assert_array_equal(grown.valid[rest], before.valid[rest])

@@ -39,6 +39,9 @@ STOP_HEAD = 4  # inside the head after one projection, or pushed against it (sta
 STOP_TURN = 5  # turn angle > 150 degrees
 STOP_WEAK = 6  # |F| < 0.05: undefined field
 
+#: Strands shorter than this (mm) are invalid (grow_strands' default min_length_mm).
+MIN_LENGTH_MM = 5.0
+
 _COS_STOP = np.float32(np.cos(np.radians(150.0)))
 _COS_SMOOTH = np.float32(np.cos(np.radians(60.0)))
 _NEAREST_BELOW = np.float32(0.3)  # §4.6: weaker interpolated vectors use the nearest corner
@@ -63,6 +66,11 @@ class GrownStrands:
     valid: np.ndarray
     length_mm: np.ndarray
     stop_reason: np.ndarray
+
+    def take(self, rows) -> GrownStrands:
+        """The strands ``rows`` (indices or an (R,) bool mask)."""
+        return GrownStrands(self.points[rows], self.valid[rows], self.length_mm[rows],
+                            self.stop_reason[rows])
 
 
 class _Sampler:
@@ -260,7 +268,7 @@ def grow_strands(
     step_mm: float = 1.0,
     max_length_mm: float | np.ndarray = 1000.0,
     sdf: SdfFn | None = None,
-    min_length_mm: float = 5.0,
+    min_length_mm: float | np.ndarray = MIN_LENGTH_MM,
     occupancy_threshold: float = 0.5,
     directed: bool = True,
     collision_eps_mm: float = 1.0,
@@ -302,7 +310,8 @@ def grow_strands(
         an (R,) array of per-root limits (e.g. for length variation).
     sdf : head signed distance ``points (N, 3) -> (d (N,), grad (N, 3))``, mm, positive
         outside; called once per step on the working set (plus once on projected points).
-    min_length_mm : shorter strands become invalid.
+    min_length_mm : shorter strands become invalid, mm: a number or an (R,) array (e.g. 0
+        for the tails of a mixed ``start``).
     occupancy_threshold : stop when trilinear occupancy falls below it.
     directed : False for line fields: every sampled vector is flipped to agree with the
         previous direction.
@@ -311,7 +320,9 @@ def grow_strands(
     start : ``"root"``: strands start on the scalp as above; ``"along"``: each strand goes on
         from a point of an existing one, ``normals`` its direction there: its first 2 steps
         and its initial direction d0 are along it (no scalp rule; e.g. a strand's tail grown
-        on through the field from where it leaves its own example's label).
+        on through the field from where it leaves its own example's label); or an (R,) bool
+        array, True where a strand starts ``"along"`` (both kinds in one working set: one
+        step loop instead of two, which is most of the cost when there are a few hundred).
 
     Returns
     -------
@@ -320,8 +331,8 @@ def grow_strands(
     roots, normals, l_max = _check_inputs(
         roots, normals, samples, step_mm, max_length_mm, compact_every
     )
-    if start not in ("root", "along"):
-        raise ValueError(f"grow_strands: start must be 'root' or 'along', got {start!r}")
+    along = _start_mask(start, roots.shape[0])
+    min_length = _per_root(min_length_mm, roots.shape[0], "min_length_mm")
     n_roots = roots.shape[0]
     if n_roots == 0:
         return _no_strands(samples)
@@ -332,10 +343,32 @@ def grow_strands(
     ncol = int(np.ceil(l_max.max() / step_mm)) + 3
     sampler = _Sampler(field, n_roots)
     gr = _Growth(n_roots, ncol, compact_every, rules.h)
-    _start(sampler, gr, roots, normals, l_max, start == "along")
+    _start(sampler, gr, roots, normals, l_max, along)
     _step_loop(sampler, gr, rules, ncol - 2)
     gr.finish()
-    return _finish(gr, roots, samples, min_length_mm)
+    return _finish(gr, roots, samples, min_length)
+
+
+def _start_mask(start, n: int) -> np.ndarray:
+    """(n,) bool, True where a strand starts along its direction (``start`` of
+    :func:`grow_strands`); ValueError for anything else."""
+    if isinstance(start, str):
+        if start not in ("root", "along"):
+            raise ValueError(f"grow_strands: start must be 'root' or 'along', got {start!r}")
+        return np.full(n, start == "along")
+    mask = np.asarray(start)
+    if mask.dtype != bool or mask.shape != (n,):
+        raise ValueError(f"grow_strands: start must be 'root', 'along' or an ({n},) bool "
+                         f"array, got {mask.dtype} {mask.shape}")
+    return mask
+
+
+def _per_root(value, n: int, name: str) -> np.ndarray:
+    """``value`` (a number or (n,) array) as (n,) float64; ValueError otherwise."""
+    try:
+        return np.broadcast_to(np.asarray(value, np.float64), (n,))
+    except ValueError as exc:
+        raise ValueError(f"grow_strands: {name} must be a number or ({n},) array") from exc
 
 
 def _check_inputs(roots, normals, samples, step_mm, max_length_mm, compact_every):
@@ -369,20 +402,21 @@ def _no_strands(samples: int) -> GrownStrands:
                         z.astype(np.int8))
 
 
-def _start(sampler: _Sampler, gr: _Growth, roots, normals, l_max, along: bool) -> None:
+def _start(sampler: _Sampler, gr: _Growth, roots, normals, l_max, along) -> None:
     """Root and first point along the unit normal go to ``gr.buf``; the pending point is a
     second step along it and the initial direction ``d0 = normalise(F - (F.n) n + 0.3 n)``,
-    or n itself when ``along`` (roots, normals (R, 3) float32 mm; l_max (R,) float64 mm)."""
+    or n itself where ``along`` (R,) bool (roots, normals (R, 3) float32 mm; l_max (R,)
+    float64 mm)."""
     h = gr.h
     rt = np.ascontiguousarray(roots.T)
     nt = np.ascontiguousarray(normals.T)
     nt *= _inv(_norm(nt))
-    if along:
-        d = nt.copy()
-    else:
+    d = nt.copy()
+    if not along.all():
         f0 = sampler.sample(rt)[0][:3]
-        d = f0 - _dot(f0, nt) * nt + np.float32(0.3) * nt
-        d *= _inv(_norm(d))
+        d0 = f0 - _dot(f0, nt) * nt + np.float32(0.3) * nt
+        d0 *= _inv(_norm(d0))
+        d[:, ~along] = d0[:, ~along]
     gr.buf[:, 0] = roots
     gr.buf[:, 1] = (rt + h * nt).T
     gr.start(rt + 2 * h * nt, d, (l_max * (1 + 1e-6)).astype(np.float32))
