@@ -21,8 +21,9 @@ of Eq. 3-5 (ALGORITHMS §4), solved coarse-to-fine; the solver is
   boundaries is re-solved at 2 mm. A label is allowed in the band only within ``band`` coarse
   voxels of its coarse region; each level stops when a cycle gains less than 1e-4 of the
   energy. With ``grid_scale``, E_d is multiplied by h / grid_mm (4
-  at 8 mm). ``preview`` solves the 8 mm fields directly (sites dilated by one 8 mm voxel,
-  the 2 mm schedule's 2-voxel dilation rounded up) and outputs the 8 mm field.
+  at 8 mm). ``preview`` solves the 8 mm fields by the same schedule one level down
+  (:data:`PREVIEW_FACTOR`: 16 mm blocks, then the band at 8 mm; sites dilated by one 8 mm
+  voxel, the 2 mm schedule's 2-voxel dilation rounded up) and outputs the 8 mm field.
 * **Edge reading of Eq. 3.** ``pair_factor`` 1 counts each unordered neighbour pair once
   (costs 0 / 5 / 100 per edge); 2 is the literal sum over ordered pairs (0 / 10 / 200).
 * **Fallback label (not in the paper).** With the ``fallback`` input (NearestExample's
@@ -57,6 +58,13 @@ DIM_OUTSIDE = 0.45
 #: Background of the slices (linear grey), off the sites.
 BACKGROUND = 0.02
 #: Bytes per voxel per distinct example (direction float32 x 3, occupancy) plus the outputs.
+#: ``preview``'s block factor on the 8 mm fields: solved at 16 mm, then the band at 8 mm.
+#: On the editor's 12- and 13-stroke previews (built-in database) that takes 0.14-0.19 s
+#: against 0.47-0.66 s for the 8 mm grid solved directly, at an Eq. 3 energy 0.008 % and
+#: 0.10 % higher (0.4 % and 2 % of the labels differ).
+PREVIEW_FACTOR = 2
+#: ``preview``'s site dilation, in 8 mm voxels.
+PREVIEW_DILATE_VOX = 1.0
 BYTES_PER_VOXEL_EXAMPLE = 13
 BYTES_PER_VOXEL_COMMON = 40
 #: Threads reading the examples' fields.
@@ -66,7 +74,7 @@ LOAD_THREADS = 2
 class Combine(Node):
     """Combine the retrieved examples into one directed 3D field by the MRF of Eq. 3-5."""
 
-    version = 7  # 7: dominated labels pruned from the coarse solve's moves
+    version = 8  # 7: dominated labels pruned; 8: preview from 16 mm blocks
     resources = Resources(memory_mb=2560)
     inputs = [
         Input("retrieval", "Retrieval", "per stroke the retrieved example and strand (the "
@@ -100,7 +108,8 @@ class Combine(Node):
         Param("band", "float", default=1.5, minimum=0.0, maximum=64.0, unit="coarse voxels",
               doc="half-width of the 2 mm re-solve band around the coarse label boundaries"),
         Param("preview", "bool", default=False,
-              doc="solve on the 8 mm grid only (the interactive mode); the field is 8 mm"),
+              doc="solve the 8 mm fields only, from 16 mm blocks (the interactive mode); the "
+                  "field is 8 mm"),
         Param("fallback_mm", "float", default=20.0, minimum=0.0, maximum=300.0, unit="mm",
               doc="with the fallback input: E_d of the fallback label at every site (the "
                   "hair farther than this from every stroke's strand goes to it)"),
@@ -141,8 +150,8 @@ class Combine(Node):
         ctx.progress(0.1, f"MRF: {len(strands)} labels on {grid.shape} voxels")
         result = combine_fields(
             directions, occupancies, strands, grid, head_inside=head_inside, smooth=smooth,
-            factor=1 if p["preview"] else factor, band_coarse_vox=p["band"],
-            dilate_vox=1.0 if p["preview"] else 2.0, grid_scale=p["grid_scale"],
+            factor=PREVIEW_FACTOR if p["preview"] else factor, band_coarse_vox=p["band"],
+            dilate_vox=PREVIEW_DILATE_VOX if p["preview"] else 2.0, grid_scale=p["grid_scale"],
             reference_mm=float(build["grid_mm"]), max_cycles=p["max_cycles"])
         report = json_report(result.report, grid, p)
         ctx.extra_file("report.json").write_text(json.dumps(report, indent=1) + "\n")

@@ -171,7 +171,10 @@ def test_preview_solves_on_the_coarse_grid(env):
     field = FIELD3D.read(out / "combine.field.npz", [])
     assert field.grid.spacing == 16.0 and field.occupancy.any()
     report = json.loads((out / "combine.report.json").read_text())
-    assert report["preview"] and report["band"] is None
+    # solved from 32 mm blocks (PREVIEW_FACTOR 2), then the band on the 16 mm preview grid
+    assert report["preview"] and report["band"] is not None
+    assert 0 < report["band_sites"] <= report["sites"]
+    assert report["coarse_sites"] < report["sites"]
 
 
 @pytest.mark.parametrize("case,needle", [

@@ -1,5 +1,6 @@
-"""The editor's preview: the strokes' examples combined on the 8 mm fields and grown from
-every 5th standard root (about 2,000 strands), in process.
+"""The editor's preview: the strokes' examples combined on the 8 mm fields (from 16 mm
+blocks, as Combine's preview) and grown from every 5th standard root (about 2,000 strands),
+in process.
 
 This is the graph's ``Combine {preview: true}`` -> ``Grow {preview: true}`` with the graph's
 own Combine and Grow params, on the same inputs: :func:`hairgraph_nodes.combine.common_fields`
@@ -88,6 +89,7 @@ class PreviewBuilder:
         self.smooth = Smoothness(costs=tuple(float(c) for c in p["costs"]), tau=p["tau"],
                                  signed=p["signed"], pair_factor=float(p["pair_factor"]))
         self.grid_scale, self.max_cycles = bool(p["grid_scale"]), int(p["max_cycles"])
+        self.band = float(p["band"])
         self.fallback_mm = float(p["fallback_mm"])
         from hairgraph_nodes.grow import Grow
 
@@ -124,7 +126,12 @@ class PreviewBuilder:
         ``fallback``, at its ``fallback_mm``) and grow the preview strands."""
         from hairgraph.hair.combine import combine_fields
         from hairgraph.hair.field import OrientationField
-        from hairgraph_nodes.combine import common_fields, label_strands
+        from hairgraph_nodes.combine import (
+            PREVIEW_DILATE_VOX,
+            PREVIEW_FACTOR,
+            common_fields,
+            label_strands,
+        )
         from hairgraph_nodes.grow import (
             LabelledRoots,
             example_length_limits,
@@ -139,7 +146,8 @@ class PreviewBuilder:
         strands = label_strands(self.db, retrieval) + [self.fallback_mm] * len(extra)
         result = combine_fields(
             directions, occupancies, strands, grid, head_inside=self.head_interior(grid),
-            smooth=self.smooth, factor=1, dilate_vox=1.0, grid_scale=self.grid_scale,
+            smooth=self.smooth, factor=PREVIEW_FACTOR, band_coarse_vox=self.band,
+            dilate_vox=PREVIEW_DILATE_VOX, grid_scale=self.grid_scale,
             reference_mm=self.reference_mm, max_cycles=self.max_cycles, report_energy=False)
         occ = result.occupancy
         combined = OrientationField(grid, result.direction, occ, occ.copy(),
