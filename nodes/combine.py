@@ -127,13 +127,11 @@ class Combine(Node):
         from hairgraph.artifacts.labels import Label, Labels
         from hairgraph.hair.combine import combine_fields
         from hairgraph.hair.field import OrientationField
-        from hairgraph.hair.mrf import Smoothness
 
         p = ctx.params
         retrieval, db = ctx.inputs["retrieval"], ctx.inputs["database"]
         check_retrieval(retrieval, db)
         build = db.manifest["build"]
-        factor = int(build["coarse_factor"])
         ctx.progress(0.0, "example fields")
         table = [Label(m.example, m.example_index, m.strand, m.stroke)
                  for m in retrieval.matches]
@@ -145,14 +143,9 @@ class Combine(Node):
             db, retrieval, p["preview"], ctx.node,
             extra=[t.example_index for t in table[len(retrieval.matches):]])
         head_inside = head_interior(ctx, db, grid)
-        smooth = Smoothness(costs=tuple(float(c) for c in p["costs"]), tau=p["tau"],
-                            signed=p["signed"], pair_factor=float(p["pair_factor"]))
         ctx.progress(0.1, f"MRF: {len(strands)} labels on {grid.shape} voxels")
-        result = combine_fields(
-            directions, occupancies, strands, grid, head_inside=head_inside, smooth=smooth,
-            factor=PREVIEW_FACTOR if p["preview"] else factor, band_coarse_vox=p["band"],
-            dilate_vox=PREVIEW_DILATE_VOX if p["preview"] else 2.0, grid_scale=p["grid_scale"],
-            reference_mm=float(build["grid_mm"]), max_cycles=p["max_cycles"])
+        result = combine_fields(directions, occupancies, strands, grid,
+                                head_inside=head_inside, **solver_options(p, build))
         report = json_report(result.report, grid, p)
         ctx.extra_file("report.json").write_text(json.dumps(report, indent=1) + "\n")
         write_slices(ctx, result.labels, result.occupancy)
@@ -161,6 +154,22 @@ class Combine(Node):
                                  occ.astype(np.float32))
         ctx.progress(1.0, f"energy {report.get('energy', float('nan')):.6g}")
         return {"field": field, "labels": Labels(grid, result.labels, table, report)}
+
+
+def solver_options(p: dict, build: dict) -> dict:
+    """The keyword arguments of :func:`~hairgraph.hair.combine.combine_fields` for Combine's
+    params ``p`` (``preview`` included) and a database's ``build`` manifest: Eq. 5's
+    smoothness and the coarse-to-fine schedule (the editor's preview solves with these too)."""
+    from hairgraph.hair.mrf import Smoothness
+
+    smooth = Smoothness(costs=tuple(float(c) for c in p["costs"]), tau=p["tau"],
+                        signed=p["signed"], pair_factor=float(p["pair_factor"]))
+    preview = bool(p["preview"])
+    return dict(smooth=smooth, band_coarse_vox=float(p["band"]),
+                factor=PREVIEW_FACTOR if preview else int(build["coarse_factor"]),
+                dilate_vox=PREVIEW_DILATE_VOX if preview else 2.0,
+                grid_scale=bool(p["grid_scale"]), reference_mm=float(build["grid_mm"]),
+                max_cycles=int(p["max_cycles"]))
 
 
 # ----------------------------------------------------------------------------- inputs

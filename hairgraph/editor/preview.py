@@ -79,17 +79,12 @@ class PreviewBuilder:
 
     def __init__(self, ctx, db, combine_params: dict, grow_params: dict, stride: int,
                  step_mm: float | None = None, strands=None) -> None:
-        from hairgraph.hair.mrf import Smoothness
-
         self.db = _FieldCache(db, strands)
         self.head, _, self.sdf = db.standard_geometry(ctx)
-        from hairgraph_nodes.combine import Combine
+        from hairgraph_nodes.combine import Combine, solver_options
 
-        p = {**{d.name: d.default for d in Combine.params}, **combine_params}
-        self.smooth = Smoothness(costs=tuple(float(c) for c in p["costs"]), tau=p["tau"],
-                                 signed=p["signed"], pair_factor=float(p["pair_factor"]))
-        self.grid_scale, self.max_cycles = bool(p["grid_scale"]), int(p["max_cycles"])
-        self.band = float(p["band"])
+        p = {**{d.name: d.default for d in Combine.params}, **combine_params, "preview": True}
+        self.solver = solver_options(p, db.manifest["build"])  # Combine {preview: true}'s
         self.fallback_mm = float(p["fallback_mm"])
         from hairgraph_nodes.grow import Grow
 
@@ -102,7 +97,6 @@ class PreviewBuilder:
         roots = db.roots()
         self.index = np.arange(len(roots.positions))[::stride]
         self.roots, self.normals = roots.positions[self.index], roots.normals[self.index]
-        self.reference_mm = float(db.manifest["build"]["grid_mm"])
         self._inside: dict[tuple, np.ndarray] = {}
 
     def strand_lengths(self, e: int) -> np.ndarray:
@@ -126,12 +120,7 @@ class PreviewBuilder:
         ``fallback``, at its ``fallback_mm``) and grow the preview strands."""
         from hairgraph.hair.combine import combine_fields
         from hairgraph.hair.field import OrientationField
-        from hairgraph_nodes.combine import (
-            PREVIEW_DILATE_VOX,
-            PREVIEW_FACTOR,
-            common_fields,
-            label_strands,
-        )
+        from hairgraph_nodes.combine import common_fields, label_strands
         from hairgraph_nodes.grow import (
             LabelledRoots,
             example_length_limits,
@@ -144,11 +133,9 @@ class PreviewBuilder:
         grid, directions, occupancies = common_fields(self.db, retrieval, True, "editor",
                                                       extra=extra)
         strands = label_strands(self.db, retrieval) + [self.fallback_mm] * len(extra)
-        result = combine_fields(
-            directions, occupancies, strands, grid, head_inside=self.head_interior(grid),
-            smooth=self.smooth, factor=PREVIEW_FACTOR, band_coarse_vox=self.band,
-            dilate_vox=PREVIEW_DILATE_VOX, grid_scale=self.grid_scale,
-            reference_mm=self.reference_mm, max_cycles=self.max_cycles, report_energy=False)
+        result = combine_fields(directions, occupancies, strands, grid,
+                                head_inside=self.head_interior(grid), report_energy=False,
+                                **self.solver)
         occ = result.occupancy
         combined = OrientationField(grid, result.direction, occ, occ.copy(),
                                     occ.astype(np.float32))
