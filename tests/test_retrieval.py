@@ -432,6 +432,97 @@ def test_eq1_kernel_equals_the_general_kernel(seed, m, n, spread, stop):
     assert np.all(np.isfinite(got[d <= thr]))  # a strand within its threshold is finished
 
 
+@settings(max_examples=60, deadline=None)
+@given(seed=hst.integers(0, 2**32 - 1), m=hst.integers(1, 60), count=hst.integers(1, 45),
+       offset=_coord, spread=hst.floats(0.01, 300), stop=hst.floats(0.0, 2.0))
+def test_box_bound_kernel_sums_every_point_and_stops_at_the_threshold(seed, m, count, offset,
+                                                                      spread, stop):
+    """box_bound_sums is the box bound over all m stroke points (numpy's sum to float
+    rounding), never above a strand's D; a strand whose bound passes its threshold gets inf
+    (the others their bound, bit for bit), and a negative threshold skips the strand."""
+    from hairgraph.hair import retrieval as rt
+    from hairgraph.hair.retrieval_kernels import box_bound_sums
+
+    rng = np.random.default_rng(seed)
+    u = (offset + spread * rng.normal(size=(m, 2))).astype(np.float32)
+    s = np.cumsum(spread * 0.3 * rng.normal(size=(count, 12, 2)), axis=1).astype(np.float32)
+    s += rng.uniform(-spread, spread, (count, 1, 2)).astype(np.float32) + np.float32(offset)
+    lo, hi = s.min(axis=1), s.max(axis=1)
+    cols = tuple(np.ascontiguousarray(c) for c in (lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
+    order = rt._as_stroke(u, False, 0.0, 0.0).order
+    every = box_bound_sums(u, order, *cols, np.full(count, np.inf))
+    np.testing.assert_allclose(every, rt._lb_sum(u, *cols), rtol=1e-5, atol=1e-3)
+    assert np.all(every <= stroke_distance(u, s) * (1 + 1e-12))
+    thr = np.where(rng.random(count) < 0.2, -1.0, stop * every)
+    got = box_bound_sums(u, order, *cols, thr)
+    over = every * (1 - 1e-5) > thr
+    assert np.all(np.isinf(got[over]))
+    np.testing.assert_array_equal(got[~over], every[~over])
+
+
+def test_bundles_hold_each_valid_strand_once_in_their_groups_box(db):
+    """Each valid strand is in one bundle of its own group, inside the bundle's box; bundles
+    of strands sorted by their boxes are tighter than bundles of consecutive strands."""
+    from hairgraph.hair import retrieval as rt
+
+    proj = db.project(CAMERAS[1], full=False)
+    proj.add_stroke_indexes()
+    sset = proj.coarse_set()
+    b = sset.bundles
+    assert b.strands.shape[1] == rt.BUNDLE
+    members = b.strands[b.strands >= 0]
+    np.testing.assert_array_equal(np.sort(members), np.flatnonzero(sset.valid))
+    rows, _ = np.nonzero(b.strands >= 0)
+    np.testing.assert_array_equal(members // sset.block, b.group[rows])
+    lox, loy, hix, hiy = sset.cols
+    assert np.all(b.cols[0][rows] <= lox[members]) and np.all(b.cols[1][rows] <= loy[members])
+    assert np.all(b.cols[2][rows] >= hix[members]) and np.all(b.cols[3][rows] >= hiy[members])
+
+    def area(strands):
+        ok = strands >= 0
+        x0 = np.where(ok, lox[np.maximum(strands, 0)], np.inf).min(axis=1)
+        x1 = np.where(ok, hix[np.maximum(strands, 0)], -np.inf).max(axis=1)
+        y0 = np.where(ok, loy[np.maximum(strands, 0)], np.inf).min(axis=1)
+        y1 = np.where(ok, hiy[np.maximum(strands, 0)], -np.inf).max(axis=1)
+        return float(np.mean((x1 - x0) * (y1 - y0)))
+
+    consecutive = np.flatnonzero(sset.valid)
+    consecutive = consecutive[: len(consecutive) // rt.BUNDLE * rt.BUNDLE]
+    assert area(b.strands) < 0.7 * area(consecutive.reshape(-1, rt.BUNDLE))
+
+
+@pytest.mark.parametrize("keep", [3, 12])
+def test_coarse_box_bound_path_gives_the_brute_force_result(keep, monkeypatch):
+    """The coarse pass through the bundles' box bound over every stroke point (the path of
+    long strokes) ranks as brute force does, for near and far strokes and the direction-aware
+    variant, and its distances up to per-example limits are exact."""
+    from hairgraph.hair import retrieval as rt
+
+    monkeypatch.setattr(rt, "_COARSE_BOX_PAIRS", -1)
+    calls, real = [], rt._box_candidates
+    monkeypatch.setattr(rt, "_box_candidates", lambda *a: calls.append(1) or real(*a))
+    sdb = SynthDB(50, invalid_fraction=0.1)
+    proj = sdb.project(CAMERAS[2], full=False)
+    proj.add_stroke_indexes()
+    rng = np.random.default_rng(9)
+    for k in range(4):
+        stroke = _random_stroke(rng, proj, m=int(rng.integers(4, 70)))
+        stroke = stroke + (np.array([35.0, 10.0]) if k == 1 else 0.0)
+        direction = k == 3
+        best, arg = _brute_coarse(sdb, proj, stroke, direction=direction)
+        res = retrieve(stroke, proj, keep=keep, refine=0, direction=direction)
+        got = [(res.example, res.strand, res.distance)]
+        got += [(c.example, c.strand, c.distance) for c in res.candidates]
+        want = [(int(e), int(sdb.root_index[arg[e]]), float(best[e]))
+                for e in np.lexsort((np.arange(12), best))[:keep]]
+        assert got == want, k
+        limit = best * rng.choice([0.5, 1.0, 2.0], size=12)
+        limit[4] = -np.inf
+        got = rt.coarse_distances(stroke, proj, limit, direction=direction)
+        np.testing.assert_array_equal(got, np.where(best <= limit, best, np.inf))
+    assert calls
+
+
 def test_root_distances_and_each_groups_nearest_root():
     from hairgraph.hair.retrieval import _RootTree
     from hairgraph.hair.retrieval_kernels import root_distances
@@ -650,17 +741,17 @@ def test_shrunk_sample_bound_and_all_examples_equal_brute_force(budget, monkeypa
     assert shrunk  # the sample bound ran (with a radius shrunk to the budget)
 
 
-@pytest.mark.parametrize("exhaustive", [False, True])
-def test_refine_examples_equals_a_pinned_retrieve(db, exhaustive, monkeypatch):
-    """... with the sample bound, and with every strand evaluated against the seeds' D (the
-    path a long stroke's refinement takes)."""
+@pytest.mark.parametrize("box", [False, True])
+def test_refine_examples_equals_a_pinned_retrieve(db, box, monkeypatch):
+    """... with the sample bound, and with the box bound over every stroke point (the path a
+    long stroke's refinement takes)."""
     from hairgraph.hair import retrieval as rt
     from hairgraph.hair.retrieval import refine_examples
 
-    monkeypatch.setattr(rt, "_EXHAUSTIVE_PAIRS", -1 if exhaustive else 1 << 62)
+    monkeypatch.setattr(rt, "_REFINE_BOX_PAIRS", -1 if box else 1 << 62)
     took = []
-    real = rt._exhaustive_is_cheaper
-    monkeypatch.setattr(rt, "_exhaustive_is_cheaper", lambda *a: took.append(real(*a)) or took[-1])
+    real = rt._box_is_cheaper
+    monkeypatch.setattr(rt, "_box_is_cheaper", lambda *a: took.append(real(*a)) or took[-1])
     camera = CAMERAS[2]
     proj = db.project(camera)
     rng = np.random.default_rng(11)
@@ -677,7 +768,7 @@ def test_refine_examples_equals_a_pinned_retrieve(db, exhaustive, monkeypatch):
                 r.example, r.strand, r.distance, r.level)
             assert (c.distance, c.strand) == _brute_full(db, camera, stroke, e,
                                                           direction=direction)
-    assert took and set(took) == {exhaustive}
+    assert took and set(took) == {box}
 
 
 def test_store_full_stores_without_keeping_in_memory(db):

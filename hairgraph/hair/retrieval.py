@@ -109,12 +109,31 @@ chunks), fewer root seeds in the refinement (-2 %).
 SIMD, exhaustive refinement, root tree: the Eq. 1 kernel takes 8 stroke points per pass in
 one SIMD register (compiled with LLVM's SLP vectoriser, :mod:`hairgraph.hair.slp`; 4-5x
 faster per strand); a refinement whose sample bound would need over 250,000 pairs evaluates
-all of the example's strands against its seed's D instead (:func:`_exhaustive_is_cheaper`);
+all of the example's strands against its seed's D instead (since replaced by the box bound
+over every point, below);
 the editor's seeds take the 200 nearest roots from a k-d tree (:class:`_RootTree`, built by
 :meth:`ProjectedDatabase.add_stroke_indexes`). Measured the same way, each step against the
 one before: -19 % of the 29 strokes' sum for the kernel, then -5 % for the exhaustive
 refinement and the tree (138 pts 56.8 -> 51.9 -> 40.3 ms); benchmarks/editor_retrieve.py
 then gives a warm median of 13-14 ms and a max of 40-42 ms (three runs), results identical.
+
+Box bound over every stroke point (:func:`_box_candidates`, compiled:
+:func:`hairgraph.hair.retrieval_kernels.box_bound_sums`): ``LB(S) = sum_{i=1..m}
+dist(u_i, box(S))`` with all m points rather than 12. Compared with the full threshold it is
+far stronger (a strand must have its box within about thr / m of every point), and it costs
+m box distances a strand, eight strands per SIMD pass, whatever R: where the sample bound
+needs many pairs (long strokes, strokes far from the hair, keep = every example) it takes
+over (:func:`_box_is_cheaper`). On the coarse copy it runs through bundles
+(:class:`_Bundles`, built by :meth:`ProjectedDatabase.add_stroke_indexes`): each example's
+strands sorted by the Z-order of their boxes, 20 a bundle under the box of their boxes, so
+one bundle over its cap drops 20 strands. At the final threshold of the editor benchmark's
+long strokes it leaves 0.6-4 % of the coarse copy's 410,000 strands and 1-17 % of a
+refined example's 10,000 (the 12-point bound: most of them). Measured on the 29 strokes
+(warm, on an idle machine that still drifts by a fifth between runs): 138 pts 77 -> 47 ms,
+97 pts 61 -> 40 ms, 72 pts 46 -> 38 ms; NearestExample's keep = all examples median 88 ->
+44 ms, max 317 -> 78 ms; results identical. Tried and not kept: four boxes a strand (one a
+quarter of its samples) after the one box, and skipping a strand's pieces whose box is
+farther than the best so far in the exact distances (both cost more than they saved).
 
 Measured (benchmarks/retrieve.py, 128 x 2,500 x 26 coarse, a shared 2-core machine, noisy):
 1.6 s per photo; per stroke 35 ms median for the coarse pass (130 ms with the box bound
@@ -146,6 +165,7 @@ from hairgraph.hair.example_bound import ExampleBound
 from hairgraph.hair.occlusion import HeadOcclusion
 from hairgraph.hair.retrieval_kernels import (
     GROUP,
+    box_bound_sums,
     bucket_samples,
     root_distances,
     sample_bound_group_sums,
@@ -188,11 +208,18 @@ _PILOT_RAD = 0.5
 #: worst example's radius).
 _GRID_FULL_BUDGET = 24_000_000
 _GRID_BUDGET = 4_000_000
-#: A search of one group from a given seed (the refinement) evaluates every strand when the
-#: sample bound would need more pairs than this (see :func:`_exhaustive_is_cheaper`; measured
-#: on the editor benchmark's strokes: below 200,000 pairs the bound is faster, above 650,000
-#: the exhaustive pass).
-_EXHAUSTIVE_PAIRS = 250_000
+#: The box bound over every stroke point replaces the sample bound when the latter would
+#: need more (stroke point, sample) pairs than these (see :func:`_box_is_cheaper`): in a
+#: search of one group from a given seed (the refinement; measured on the editor benchmark's
+#: strokes when every strand was evaluated instead: below 200,000 pairs the sample bound was
+#: faster, above 650,000 the exhaustive pass, which the box bound then beat by 1.5-2x), and
+#: in a coarse pass with bundles (:class:`_Bundles`) after the pilot (the benchmark's strokes
+#: of 72-138 points needing 2.6-10M pairs 15-40 % faster, one of 52 points needing 0.65M
+#: pairs 30 % slower).
+_REFINE_BOX_PAIRS = 250_000
+_COARSE_BOX_PAIRS = 2_000_000
+#: Strands per bundle of the box bound (:class:`_Bundles`).
+BUNDLE = 20
 #: :func:`coarse_distances` searches at most this many examples one by one (each alone is
 #: cheaper than a pass over every example's samples).
 _FEW_EXAMPLES = 16
@@ -594,6 +621,7 @@ class _Set:
     bound: ExampleBound | None = None  # the groups' distance fields (the example bound)
     chunks: _Chunks | None = None  # the groups' samples in cache-sized grids
     root_tree: _RootTree | None = None  # the valid roots in a k-d tree (the seeds)
+    bundles: _Bundles | None = None  # strands of alike boxes in bundles (the box bound)
 
     @classmethod
     def build(cls, uv: np.ndarray, valid: np.ndarray, block: int) -> _Set:
@@ -679,6 +707,60 @@ class _Chunks:
         idx = np.concatenate([f[0] for f in found])
         lb = np.concatenate([f[1] for f in found])
         return idx, lb + st.m * float(rad32)
+
+
+def _morton4(q: np.ndarray) -> np.ndarray:
+    """(N,) uint64 Morton (Z-order) codes of 4-d cell coordinates q (N, 4) in [0, 256): near
+    codes are near cells."""
+    code = np.zeros(len(q), np.uint64)
+    q = q.astype(np.uint64)
+    for bit in range(8):
+        for d in range(4):
+            code |= ((q[:, d] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(4 * bit + d)
+    return code
+
+
+@dataclass(eq=False)
+class _Bundles:
+    """A set's strands in bundles of BUNDLE strands of one group whose boxes are alike (sorted
+    within each group by the Z-order of their box corners lo, hi in 4-d), each bundle with the
+    box of its strands' boxes. A bundle's box bound is at most each of its strands', so one
+    bundle over its cap rules out BUNDLE strands at the cost of one (:func:`_box_candidates`).
+    """
+
+    strands: np.ndarray  # (J, BUNDLE) int64 flat strand indices, -1 = none (a group's last)
+    group: np.ndarray  # (J,) int64, each bundle's group
+    cols: tuple  # lo_x, lo_y, hi_x, hi_y (J,) float32 of each bundle's strands' boxes
+
+    @classmethod
+    def build(cls, sset: _Set) -> _Bundles:
+        box = np.stack(sset.cols, axis=1)  # (N, 4)
+        ok = sset.valid
+        groups = len(ok) // sset.block
+        if ok.any():
+            lo, hi = np.quantile(box[ok], [0.001, 0.999])
+        else:
+            lo, hi = 0.0, 1.0
+        q = np.clip((box - lo) / max(float(hi - lo), 1e-6) * 255.0, 0, 255)
+        code = np.where(ok, _morton4(q), np.iinfo(np.uint64).max)
+        order = np.lexsort((code, np.repeat(np.arange(groups), sset.block)))
+        per = -(-sset.block // BUNDLE)  # bundles per group
+        strands = np.full((groups, per * BUNDLE), -1, dtype=np.int64)
+        counts = ok.reshape(groups, -1).sum(axis=1)
+        order = order.reshape(groups, -1)
+        for g in range(groups):  # valid strands first in each group (their codes are lower)
+            strands[g, :counts[g]] = order[g, :counts[g]]
+        strands = strands.reshape(-1, BUNDLE)
+        used = (strands >= 0).any(axis=1)
+        strands = strands[used]
+        group = np.repeat(np.arange(groups), per)[used]
+        big = np.float32(np.inf)
+        cols = []
+        for c, pick in zip(sset.cols, (np.min, np.min, np.max, np.max), strict=True):
+            v = np.where(strands >= 0, c[np.maximum(strands, 0)],
+                         big if pick is np.min else -big)
+            cols.append(np.ascontiguousarray(pick(v, axis=1), dtype=np.float32))
+        return cls(strands, group, tuple(cols))
 
 
 @dataclass(eq=False)
@@ -859,6 +941,7 @@ class ProjectedDatabase:
                                         grid.cols * grid.cell, grid.rows * grid.cell)
         flat.chunks = _Chunks.build(flat, grid)
         flat.root_tree = _RootTree.build(flat.roots, flat.valid)
+        flat.bundles = _Bundles.build(flat)
 
     def subsample_bound(self, e: int) -> np.ndarray:
         """(S',) float64 px: h_S of example ``e``'s coarse strands against their full-resolution
@@ -1283,17 +1366,20 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
         # The pilot lowers the threshold before the sample bound; one group searched from a
         # given seed (the refinement, from the coarse pass's best strand) has a near-final
         # one already, and the pilot would cost more than it saves (10 % of the ranking).
-        pairs = None  # the sample bound's pairs at the current thr, once counted
         if groups > 1 or not len(first):
             _pilot(st, sset, thr, bests, done, np.repeat(groups_left, sset.block))
             thr = bests.threshold(keep)
-        else:  # no pilot: thr stays, and so do the pairs counted for it
+            # the box bound needs the bundles here (410,000 strands one by one cost more)
+            limit = _COARSE_BOX_PAIRS if sset.bundles is not None else None
+        else:
+            limit = _REFINE_BOX_PAIRS
+        pairs = None  # the sample bound's pairs at the current thr, once counted
+        if limit is not None:
             pairs = _pair_count(st, sset.grid, _sample_radius(st, thr))
-            if _exhaustive_is_cheaper(thr, pairs):
-                rest = np.flatnonzero(sset.valid & ~done)
-                if len(rest):
-                    bests.update(rest, _evaluate(st, sset.uv, rest, bests.caps(keep, thr)[0]),
-                                 sset.block)
+            if _box_is_cheaper(thr, pairs, limit):
+                caps = bests.caps(keep, thr)
+                idx, lb = _box_candidates(st, sset, caps, done, _open_groups(example_lb, caps))
+                _best_first(st, sset, keep, idx, lb, bests, done)
                 return bests
         caps = bests.caps(keep, thr)
         groups_left = _open_groups(example_lb, caps)
@@ -1312,15 +1398,50 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
     return bests
 
 
-def _exhaustive_is_cheaper(thr: float, pairs: int) -> bool:
-    """Whether evaluating every strand of one group against ``thr`` (each strand stopped
-    where its partial sum passes it) costs less than the sample bound and a best-first pass:
-    when the bound would need ``pairs`` > _EXHAUSTIVE_PAIRS (stroke point, sample) pairs (a
-    long stroke, or one far from the group's strands). The Eq. 1 kernel takes 8 points per
-    SIMD pass, and most strands stop after its first 16 points, so a group of 10,000 x 100
-    costs about 2-9 ms whatever the stroke, where the sample bound grows with the points and
-    R."""
-    return bool(np.isfinite(thr)) and pairs > _EXHAUSTIVE_PAIRS
+def _box_candidates(st: _Stroke, sset: _Set, caps: np.ndarray, done: np.ndarray,
+                    groups_left: np.ndarray | None = None):
+    """The strands not ``done`` whose box bound over every stroke point is at most their
+    group's cap (``caps`` (G,); ``groups_left`` (G,) bool: only those groups), and those
+    bounds (shrunk): through the set's bundles when it has them (a bundle over its cap drops
+    all its strands), else strand by strand."""
+    caps = np.asarray(caps, np.float64)
+    if groups_left is not None:
+        caps = np.where(groups_left, caps, -1.0)
+    bundles = sset.bundles
+    if bundles is None:
+        thr = np.where(sset.valid & ~done, np.repeat(caps, sset.block), -1.0)
+        lb = _box_sums(st, sset.cols, thr)
+        idx = np.flatnonzero(np.isfinite(lb))
+        return idx, lb[idx] * _LB_SHRINK
+    lb = _box_sums(st, bundles.cols, caps[bundles.group])
+    idx = bundles.strands[np.isfinite(lb)].ravel()
+    idx = idx[idx >= 0]
+    idx = idx[~done[idx]]
+    lb = _box_sums(st, tuple(c[idx] for c in sset.cols), caps[idx // sset.block])
+    keep = np.isfinite(lb)
+    return idx[keep], lb[keep] * _LB_SHRINK
+
+
+def _box_sums(st: _Stroke, cols: tuple, thr: np.ndarray) -> np.ndarray:
+    """:func:`box_bound_sums` of the boxes ``cols`` (lo_x, lo_y, hi_x, hi_y), on two threads
+    when there are many."""
+    cols = tuple(np.ascontiguousarray(c) for c in cols)
+    thr = np.ascontiguousarray(thr, dtype=np.float64)
+    if len(thr) * st.m < _SPLIT_EVAL:
+        return box_bound_sums(st.uv, st.order, *cols, thr)
+    mid = (len(thr) // 2) // 8 * 8
+    halves = _POOL.map(lambda a, b: box_bound_sums(st.uv, st.order, *(c[a:b] for c in cols),
+                                                   thr[a:b]), (0, mid), (mid, len(thr)))
+    return np.concatenate(list(halves))
+
+
+def _box_is_cheaper(thr: float, pairs: int, limit: int) -> bool:
+    """Whether the box bound over every stroke point (:func:`_box_candidates`) should replace
+    the sample bound at ``thr``: when the latter would need ``pairs`` > ``limit`` (stroke
+    point, sample) pairs (a long stroke, or one far from the strands: its pairs grow with the
+    points and R^2, the box bound's cost with the points alone) and thr is finite (the box
+    bound's passes stop at it)."""
+    return bool(np.isfinite(thr)) and pairs > limit
 
 
 def _open_groups(example_lb: np.ndarray | None, caps: np.ndarray) -> np.ndarray:
