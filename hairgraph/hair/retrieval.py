@@ -117,7 +117,7 @@ one before: -19 % of the 29 strokes' sum for the kernel, then -5 % for the exhau
 refinement and the tree (138 pts 56.8 -> 51.9 -> 40.3 ms); benchmarks/editor_retrieve.py
 then gives a warm median of 13-14 ms and a max of 40-42 ms (three runs), results identical.
 
-Box bound over every stroke point (:func:`_box_candidates`, compiled:
+Box bound over every stroke point (:func:`_box_search`, compiled:
 :func:`hairgraph.hair.retrieval_kernels.box_bound_sums`): ``LB(S) = sum_{i=1..m}
 dist(u_i, box(S))`` with all m points rather than 12. Compared with the full threshold it is
 far stronger (a strand must have its box within about thr / m of every point), and it costs
@@ -215,9 +215,14 @@ _GRID_BUDGET = 4_000_000
 #: faster, above 650,000 the exhaustive pass, which the box bound then beat by 1.5-2x), and
 #: in a coarse pass with bundles (:class:`_Bundles`) after the pilot (the benchmark's strokes
 #: of 72-138 points needing 2.6-10M pairs 15-40 % faster, one of 52 points needing 0.65M
-#: pairs 30 % slower).
+#: pairs 30 % slower). Over _COARSE_BOX_PAIRS_NO_PILOT before the pilot (strokes far from the
+#: hair: 20-200M), the box bound starts at once with its own pilot (:func:`_box_search`:
+#: 97-138 points 15-30 % faster than after the sample bound's pilot; at 4-5M, slower).
 _REFINE_BOX_PAIRS = 250_000
 _COARSE_BOX_PAIRS = 2_000_000
+_COARSE_BOX_PAIRS_NO_PILOT = 10_000_000
+#: Bundles nearest the stroke whose strands :func:`_box_search` evaluates first.
+_BOX_PILOT = 64
 #: Strands per bundle of the box bound (:class:`_Bundles`).
 BUNDLE = 20
 #: :func:`coarse_distances` searches at most this many examples one by one (each alone is
@@ -725,7 +730,7 @@ class _Bundles:
     """A set's strands in bundles of BUNDLE strands of one group whose boxes are alike (sorted
     within each group by the Z-order of their box corners lo, hi in 4-d), each bundle with the
     box of its strands' boxes. A bundle's box bound is at most each of its strands', so one
-    bundle over its cap rules out BUNDLE strands at the cost of one (:func:`_box_candidates`).
+    bundle over its cap rules out BUNDLE strands at the cost of one (:func:`_box_search`).
     """
 
     strands: np.ndarray  # (J, BUNDLE) int64 flat strand indices, -1 = none (a group's last)
@@ -1344,19 +1349,8 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
     keep = min(keep, live)
     if keep == 0:
         return bests
-    seeds = _seeds(st, sset, extra)
     done = np.zeros(len(sset.valid), dtype=bool)
-    first = np.intersect1d(seeds, np.asarray(extra, dtype=np.int64))
-    if len(first):  # the given seeds first: the others are then evaluated against their caps
-        bests.update(first, _evaluate(st, sset.uv, first), sset.block)
-        done[first] = True
-        seeds = seeds[~done[seeds]]
-        if len(seeds):
-            caps = bests.caps(keep)[seeds // sset.block]
-            bests.update(seeds, _evaluate(st, sset.uv, seeds, caps), sset.block)
-    else:
-        bests.update(seeds, _evaluate(st, sset.uv, seeds), sset.block)
-    done[seeds] = True
+    seeded = _evaluate_seeds(st, sset, keep, extra, bests, done)
     example_lb = None if sset.bound is None else sset.bound.lower_bounds(st.uv)
     thr = bests.threshold(keep)
     # Groups left to search: those the example bound does not rule out (caps only fall, so a
@@ -1366,21 +1360,16 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
         # The pilot lowers the threshold before the sample bound; one group searched from a
         # given seed (the refinement, from the coarse pass's best strand) has a near-final
         # one already, and the pilot would cost more than it saves (10 % of the ranking).
-        if groups > 1 or not len(first):
-            _pilot(st, sset, thr, bests, done, np.repeat(groups_left, sset.block))
-            thr = bests.threshold(keep)
-            # the box bound needs the bundles here (410,000 strands one by one cost more)
-            limit = _COARSE_BOX_PAIRS if sset.bundles is not None else None
-        else:
-            limit = _REFINE_BOX_PAIRS
-        pairs = None  # the sample bound's pairs at the current thr, once counted
-        if limit is not None:
-            pairs = _pair_count(st, sset.grid, _sample_radius(st, thr))
-            if _box_is_cheaper(thr, pairs, limit):
-                caps = bests.caps(keep, thr)
-                idx, lb = _box_candidates(st, sset, caps, done, _open_groups(example_lb, caps))
-                _best_first(st, sset, keep, idx, lb, bests, done)
-                return bests
+        if groups > 1 or not seeded:
+            found = _pilot_or_box(st, sset, keep, bests, done, example_lb, groups_left)
+        else:  # no pilot: thr stays, and so do the pairs counted for it
+            found = thr, _pair_count(st, sset.grid, _sample_radius(st, thr))
+            if _box_is_cheaper(*found, _REFINE_BOX_PAIRS):
+                _box_search(st, sset, keep, bests, done, example_lb)
+                found = None
+        if found is None:  # the box bound has searched every group
+            return bests
+        thr, pairs = found
         caps = bests.caps(keep, thr)
         groups_left = _open_groups(example_lb, caps)
         found = _grid_candidates(st, sset, thr, caps, done, np.repeat(groups_left, sset.block),
@@ -1398,28 +1387,87 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
     return bests
 
 
-def _box_candidates(st: _Stroke, sset: _Set, caps: np.ndarray, done: np.ndarray,
-                    groups_left: np.ndarray | None = None):
-    """The strands not ``done`` whose box bound over every stroke point is at most their
-    group's cap (``caps`` (G,); ``groups_left`` (G,) bool: only those groups), and those
-    bounds (shrunk): through the set's bundles when it has them (a bundle over its cap drops
-    all its strands), else strand by strand."""
-    caps = np.asarray(caps, np.float64)
-    if groups_left is not None:
-        caps = np.where(groups_left, caps, -1.0)
+def _evaluate_seeds(st: _Stroke, sset: _Set, keep: int, extra, bests: _Bests,
+                    done: np.ndarray) -> bool:
+    """§3.4 step 1 into ``bests`` and ``done``: the seeds (:func:`_seeds`), the given ones
+    (``extra``) first, the others then against their caps. Returns whether a given seed was
+    among them."""
+    seeds = _seeds(st, sset, extra)
+    first = np.intersect1d(seeds, np.asarray(extra, dtype=np.int64))
+    if len(first):
+        bests.update(first, _evaluate(st, sset.uv, first), sset.block)
+        done[first] = True
+        seeds = seeds[~done[seeds]]
+        if len(seeds):
+            caps = bests.caps(keep)[seeds // sset.block]
+            bests.update(seeds, _evaluate(st, sset.uv, seeds, caps), sset.block)
+    else:
+        bests.update(seeds, _evaluate(st, sset.uv, seeds), sset.block)
+    done[seeds] = True
+    return bool(len(first))
+
+
+def _pilot_or_box(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndarray,
+                  example_lb, groups_left: np.ndarray):
+    """The pilot, or the box bound instead of the sample bound where that needs many pairs
+    (with the set's bundles only: over 410,000 strands one by one it costs more): before the
+    pilot over _COARSE_BOX_PAIRS_NO_PILOT, after it over _COARSE_BOX_PAIRS. Returns the
+    threshold and the sample bound's pairs at it (None: not counted), or None after the box
+    bound (which has then searched every group)."""
+    thr = bests.threshold(keep)
+    if sset.bundles is None:
+        _pilot(st, sset, thr, bests, done, np.repeat(groups_left, sset.block))
+        return bests.threshold(keep), None
+    pairs = _pair_count(st, sset.grid, _sample_radius(st, thr))
+    if not _box_is_cheaper(thr, pairs, _COARSE_BOX_PAIRS_NO_PILOT):
+        _pilot(st, sset, thr, bests, done, np.repeat(groups_left, sset.block))
+        thr = bests.threshold(keep)
+        pairs = _pair_count(st, sset.grid, _sample_radius(st, thr))
+        if not _box_is_cheaper(thr, pairs, _COARSE_BOX_PAIRS):
+            return thr, pairs
+    _box_search(st, sset, keep, bests, done, example_lb)
+    return None
+
+
+def _box_search(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndarray,
+                example_lb: np.ndarray | None) -> None:
+    """§3.4 steps 2-3 with the box bound over every stroke point: the strands not ``done``
+    whose bound is at most their group's cap, evaluated best first (groups the example bound
+    ``example_lb`` rules out are skipped).
+
+    With the set's bundles (:class:`_Bundles`), the bundles are bounded first; the strands of
+    each group's nearest bundle and of the _BOX_PILOT nearest bundles are evaluated, which
+    lowers the caps (as the pilot does for the sample bound, at a fraction of its cost); then
+    only the strands of the bundles still under their caps are bounded one by one."""
+    def open_caps() -> np.ndarray:
+        caps = bests.caps(keep)
+        return np.where(_open_groups(example_lb, caps), caps, -1.0)
+
+    caps = open_caps()
     bundles = sset.bundles
     if bundles is None:
-        thr = np.where(sset.valid & ~done, np.repeat(caps, sset.block), -1.0)
-        lb = _box_sums(st, sset.cols, thr)
-        idx = np.flatnonzero(np.isfinite(lb))
-        return idx, lb[idx] * _LB_SHRINK
-    lb = _box_sums(st, bundles.cols, caps[bundles.group])
-    idx = bundles.strands[np.isfinite(lb)].ravel()
-    idx = idx[idx >= 0]
-    idx = idx[~done[idx]]
+        idx = np.flatnonzero(sset.valid & ~done)
+    else:
+        blb = _box_sums(st, bundles.cols, caps[bundles.group])
+        near = np.flatnonzero(np.isfinite(blb))
+        if len(near):
+            pick = np.r_[_group_argmin(bundles.group[near], blb[near]),
+                         np.argpartition(blb[near], min(_BOX_PILOT, len(near)) - 1)[:_BOX_PILOT]]
+            sel = bundles.strands[near[pick]].ravel()
+            sel = np.unique(sel[sel >= 0])
+            sel = sel[~done[sel]]
+            if len(sel):
+                bests.update(sel, _evaluate(st, sset.uv, sel, caps[sel // sset.block]),
+                             sset.block)
+                done[sel] = True
+            caps = open_caps()
+            near = near[blb[near] * _LB_SHRINK <= caps[bundles.group[near]]]
+        idx = bundles.strands[near].ravel()
+        idx = idx[idx >= 0]
+        idx = idx[~done[idx]]
     lb = _box_sums(st, tuple(c[idx] for c in sset.cols), caps[idx // sset.block])
-    keep = np.isfinite(lb)
-    return idx[keep], lb[keep] * _LB_SHRINK
+    under = np.isfinite(lb)
+    _best_first(st, sset, keep, idx[under], lb[under] * _LB_SHRINK, bests, done)
 
 
 def _box_sums(st: _Stroke, cols: tuple, thr: np.ndarray) -> np.ndarray:
@@ -1436,7 +1484,7 @@ def _box_sums(st: _Stroke, cols: tuple, thr: np.ndarray) -> np.ndarray:
 
 
 def _box_is_cheaper(thr: float, pairs: int, limit: int) -> bool:
-    """Whether the box bound over every stroke point (:func:`_box_candidates`) should replace
+    """Whether the box bound over every stroke point (:func:`_box_search`) should replace
     the sample bound at ``thr``: when the latter would need ``pairs`` > ``limit`` (stroke
     point, sample) pairs (a long stroke, or one far from the strands: its pairs grow with the
     points and R^2, the box bound's cost with the points alone) and thr is finite (the box
