@@ -128,7 +128,9 @@ over (:func:`_box_is_cheaper`). On the coarse copy it runs through bundles
 strands sorted by the Z-order of their boxes, 20 a bundle under the box of their boxes, so
 one bundle over its cap drops 20 strands. At the final threshold of the editor benchmark's
 long strokes it leaves 0.6-4 % of the coarse copy's 410,000 strands and 1-17 % of a
-refined example's 10,000 (the 12-point bound: most of them). Measured on the 29 strokes
+refined example's 10,000 far from the stroke (the 12-point bound: most of them; near it,
+two thirds, where the sample bound is cheap). The refinement evaluates its survivors in
+one pass (:func:`_box_all`), the coarse pass best first. Measured on the 29 strokes
 (warm, on an idle machine that still drifts by a fifth between runs): 138 pts 77 -> 47 ms,
 97 pts 61 -> 40 ms, 72 pts 46 -> 38 ms; NearestExample's keep = all examples median 88 ->
 44 ms, max 317 -> 78 ms; results identical. Tried and not kept: four boxes a strand (one a
@@ -210,15 +212,15 @@ _GRID_FULL_BUDGET = 24_000_000
 _GRID_BUDGET = 4_000_000
 #: The box bound over every stroke point replaces the sample bound when the latter would
 #: need more (stroke point, sample) pairs than these (see :func:`_box_is_cheaper`): in a
-#: search of one group from a given seed (the refinement; measured on the editor benchmark's
-#: strokes when every strand was evaluated instead: below 200,000 pairs the sample bound was
-#: faster, above 650,000 the exhaustive pass, which the box bound then beat by 1.5-2x), and
+#: search of one group from a given seed (the refinement, :func:`_box_all`; on the editor
+#: benchmark's strokes, a refined example's search at 134-200K pairs takes 5-7 ms either
+#: way, at 300-800K 2.5-7 ms against 5-10 ms, at 30-80K 3 ms against 2-3 ms), and
 #: in a coarse pass with bundles (:class:`_Bundles`) after the pilot (the benchmark's strokes
 #: of 72-138 points needing 2.6-10M pairs 15-40 % faster, one of 52 points needing 0.65M
 #: pairs 30 % slower). Over _COARSE_BOX_PAIRS_NO_PILOT before the pilot (strokes far from the
 #: hair: 20-200M), the box bound starts at once with its own pilot (:func:`_box_search`:
 #: 97-138 points 15-30 % faster than after the sample bound's pilot; at 4-5M, slower).
-_REFINE_BOX_PAIRS = 250_000
+_REFINE_BOX_PAIRS = 100_000
 _COARSE_BOX_PAIRS = 2_000_000
 _COARSE_BOX_PAIRS_NO_PILOT = 10_000_000
 #: Bundles nearest the stroke whose strands :func:`_box_search` evaluates first.
@@ -1365,7 +1367,7 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
         else:  # no pilot: thr stays, and so do the pairs counted for it
             found = thr, _pair_count(st, sset.grid, _sample_radius(st, thr))
             if _box_is_cheaper(*found, _REFINE_BOX_PAIRS):
-                _box_search(st, sset, keep, bests, done, example_lb)
+                _box_all(st, sset, keep, bests, done)
                 found = None
         if found is None:  # the box bound has searched every group
             return bests
@@ -1431,43 +1433,50 @@ def _pilot_or_box(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.nd
 
 def _box_search(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndarray,
                 example_lb: np.ndarray | None) -> None:
-    """§3.4 steps 2-3 with the box bound over every stroke point: the strands not ``done``
-    whose bound is at most their group's cap, evaluated best first (groups the example bound
-    ``example_lb`` rules out are skipped).
-
-    With the set's bundles (:class:`_Bundles`), the bundles are bounded first; the strands of
-    each group's nearest bundle and of the _BOX_PILOT nearest bundles are evaluated, which
-    lowers the caps (as the pilot does for the sample bound, at a fraction of its cost); then
-    only the strands of the bundles still under their caps are bounded one by one."""
+    """§3.4 steps 2-3 with the box bound over every stroke point, through the set's bundles
+    (:class:`_Bundles`): the bundles are bounded first; the strands of each group's nearest
+    bundle and of the _BOX_PILOT nearest bundles are evaluated, which lowers the caps (as the
+    pilot does for the sample bound, at a fraction of its cost); then the strands of the
+    bundles still under their caps are bounded one by one, and those under their group's cap
+    evaluated best first (groups the example bound ``example_lb`` rules out are skipped)."""
     def open_caps() -> np.ndarray:
         caps = bests.caps(keep)
         return np.where(_open_groups(example_lb, caps), caps, -1.0)
 
     caps = open_caps()
     bundles = sset.bundles
-    if bundles is None:
-        idx = np.flatnonzero(sset.valid & ~done)
-    else:
-        blb = _box_sums(st, bundles.cols, caps[bundles.group])
-        near = np.flatnonzero(np.isfinite(blb))
-        if len(near):
-            pick = np.r_[_group_argmin(bundles.group[near], blb[near]),
-                         np.argpartition(blb[near], min(_BOX_PILOT, len(near)) - 1)[:_BOX_PILOT]]
-            sel = bundles.strands[near[pick]].ravel()
-            sel = np.unique(sel[sel >= 0])
-            sel = sel[~done[sel]]
-            if len(sel):
-                bests.update(sel, _evaluate(st, sset.uv, sel, caps[sel // sset.block]),
-                             sset.block)
-                done[sel] = True
-            caps = open_caps()
-            near = near[blb[near] * _LB_SHRINK <= caps[bundles.group[near]]]
-        idx = bundles.strands[near].ravel()
-        idx = idx[idx >= 0]
-        idx = idx[~done[idx]]
+    blb = _box_sums(st, bundles.cols, caps[bundles.group])
+    near = np.flatnonzero(np.isfinite(blb))
+    if len(near):
+        pick = np.r_[_group_argmin(bundles.group[near], blb[near]),
+                     np.argpartition(blb[near], min(_BOX_PILOT, len(near)) - 1)[:_BOX_PILOT]]
+        sel = bundles.strands[near[pick]].ravel()
+        sel = np.unique(sel[sel >= 0])
+        sel = sel[~done[sel]]
+        if len(sel):
+            bests.update(sel, _evaluate(st, sset.uv, sel, caps[sel // sset.block]), sset.block)
+            done[sel] = True
+        caps = open_caps()
+        near = near[blb[near] * _LB_SHRINK <= caps[bundles.group[near]]]
+    idx = bundles.strands[near].ravel()
+    idx = idx[idx >= 0]
+    idx = idx[~done[idx]]
     lb = _box_sums(st, tuple(c[idx] for c in sset.cols), caps[idx // sset.block])
     under = np.isfinite(lb)
     _best_first(st, sset, keep, idx[under], lb[under] * _LB_SHRINK, bests, done)
+
+
+def _box_all(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndarray) -> None:
+    """The refinement's box bound: every strand not ``done`` whose box bound over every stroke
+    point is at most its group's cap, evaluated in one pass against the caps (its given seed
+    has made them near-final, so the sorting of a best-first pass would buy nothing)."""
+    caps = bests.caps(keep)
+    lb = _box_sums(st, sset.cols, np.where(sset.valid & ~done, np.repeat(caps, sset.block),
+                                           -1.0))
+    idx = np.flatnonzero(np.isfinite(lb))
+    if len(idx):
+        bests.update(idx, _evaluate(st, sset.uv, idx, caps[idx // sset.block]), sset.block)
+        done[idx] = True
 
 
 def _box_sums(st: _Stroke, cols: tuple, thr: np.ndarray) -> np.ndarray:
