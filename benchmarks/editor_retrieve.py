@@ -7,7 +7,9 @@ pipelines/single_view.yaml (the built-in procedural database at full scale, 164 
 projected coarse copy are cooked or reused; the projected full-resolution examples are the
 Retrieve node's memo pieces), then ranks realistic strokes, prepared as the Strokes node
 prepares them (5 px): the pipeline's strokes SVG and strokes traced along projected strands
-of random examples (root to 40-90 % of the strand, every 3rd sample, 1.5 px noise).
+of random examples (root to 40-90 % of the strand, every 3rd sample, 1.5 px noise), and with
+``--across`` straight strokes drawn across the hair (a strand's root to the middle of another
+strand of the same example, 100-500 px: no strand follows them, the slow case).
 
 Prints, per stroke, in milliseconds:
 
@@ -30,8 +32,8 @@ to a saved run (D to float rounding, 1e-9 relative).
 
 Plain script (no asserts):
 
-    .venv/bin/python benchmarks/editor_retrieve.py [--traced 24] [--no-store] [--warm-up]
-        [--profile]
+    .venv/bin/python benchmarks/editor_retrieve.py [--traced 24] [--across 0] [--no-store]
+        [--warm-up] [--profile]
 """
 
 from __future__ import annotations
@@ -84,6 +86,28 @@ def traced_strokes(matcher, count: int, seed: int) -> list[np.ndarray]:
         uv = matcher.camera.project(x[s])[0]
         uv = uv[: max(8, int(len(uv) * rng.uniform(0.4, 0.9)))][::3]
         uv = uv + rng.normal(0.0, 1.5, uv.shape)
+        if np.isfinite(uv).all() and (uv.min(0) > 1).all() and (uv.max(0) < [w - 2, h - 2]).all():
+            out.append(uv)
+    return out
+
+
+def across_strokes(matcher, count: int, seed: int) -> list[np.ndarray]:
+    """``count`` raw straight strokes (k, 2) px drawn across the hair: from the projected root
+    of a random strand to the projected middle of another strand of the same example, a point
+    every 3 px (no strand follows them: the slow case of Eq. 1's search)."""
+    rng = np.random.default_rng(seed)
+    w, h = matcher.camera.image_size
+    out = []
+    while len(out) < count:
+        e = int(rng.integers(len(matcher.names)))
+        x, valid = matcher.strands(e)
+        a, b = rng.choice(np.flatnonzero(valid), 2, replace=False)
+        p = matcher.camera.project(x[a][:1])[0][0]
+        q = matcher.camera.project(x[b])[0][len(x[b]) // 2]
+        length = float(np.linalg.norm(q - p))
+        if not 100.0 <= length <= 500.0:
+            continue
+        uv = p + np.linspace(0.0, 1.0, int(length // 3) + 1)[:, None] * (q - p)
         if np.isfinite(uv).all() and (uv.min(0) > 1).all() and (uv.max(0) < [w - 2, h - 2]).all():
             out.append(uv)
     return out
@@ -151,6 +175,8 @@ def run(matcher, strokes: list[np.ndarray], repeat: int, profiling: bool):
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--traced", type=int, default=24, help="strokes traced along strands")
+    ap.add_argument("--across", type=int, default=0,
+                    help="straight strokes drawn across the hair (after the traced ones)")
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--repeat", type=int, default=3, help="warm runs per stroke (fastest kept)")
     ap.add_argument("--no-store", action="store_true",
@@ -180,9 +206,12 @@ def main(argv: list[str] | None = None) -> None:
         print(f"warm-up done in {time.perf_counter() - start:.1f} s")
     raw = svg_strokes(svg, matcher.camera.image_size)
     raw += traced_strokes(matcher, args.traced, args.seed)
+    raw += across_strokes(matcher, args.across, args.seed)
     strokes = prepare_strokes(raw, spacing_px=spacing, source="benchmark")
-    print(f"{len(strokes)} strokes ({len(strokes) - args.traced} from {svg.name if svg else '-'}"
-          f", {args.traced} traced), {min(map(len, strokes))}-{max(map(len, strokes))} points")
+    drawn = len(strokes) - args.traced - args.across
+    print(f"{len(strokes)} strokes ({drawn} from {svg.name if svg else '-'}, {args.traced} "
+          f"traced, {args.across} across), {min(map(len, strokes))}-{max(map(len, strokes))} "
+          "points")
 
     times, results, distances, kept, profile = run(matcher, strokes, args.repeat, args.profile)
     for k, (ranked, _) in enumerate(results):

@@ -157,7 +157,7 @@ from collections import OrderedDict
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -421,9 +421,13 @@ def _lb_sum(u: np.ndarray, lox, loy, hix, hiy) -> np.ndarray:
     return out
 
 
+@lru_cache(maxsize=1024)
 def _lb_points(m: int) -> np.ndarray:
-    """Indices of the |I| = 12 evenly spaced stroke points of the box bound (all if m < 12)."""
-    return np.unique(np.round(np.linspace(0, m - 1, min(m, LB_POINTS))).astype(int))
+    """Indices of the |I| = 12 evenly spaced stroke points of the box bound (all if m < 12);
+    read-only (memoised: every exact evaluation asks)."""
+    pts = np.unique(np.round(np.linspace(0, m - 1, min(m, LB_POINTS))).astype(int))
+    pts.setflags(write=False)
+    return pts
 
 
 def box_lower_bound(
@@ -1053,15 +1057,18 @@ class _Bests:
     limit: np.ndarray | None = None
 
     def update(self, idx: np.ndarray, d: np.ndarray, block: int) -> None:
+        self.evaluated += len(idx)
+        finished = np.isfinite(d)  # most strands evaluated stop (inf): they change nothing
+        idx, d = idx[finished], d[finished]
         g = idx // block
         o = np.lexsort((idx, d, g))
         gs = g[o]
-        first = np.r_[True, gs[1:] != gs[:-1]]
+        first = np.ones(len(gs), dtype=bool)
+        first[1:] = gs[1:] != gs[:-1]
         gi, di, ii = gs[first], d[o][first], idx[o][first]
         better = (di < self.d[gi]) | ((di == self.d[gi]) & (ii < self.arg[gi]))
         self.d[gi[better]] = di[better]
         self.arg[gi[better]] = ii[better]
-        self.evaluated += len(idx)
 
     def threshold(self, keep: int) -> float:
         """The keep-th smallest group best (inf while fewer are known), at most the largest
@@ -1308,9 +1315,11 @@ def _fit_radius(st: _Stroke, grid: _Grid, rad: float, budget: int, pts=None) -> 
 def _group_argmin(g: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Per run of equal values in the sorted ``g``, the position of the smallest ``v`` (the
     first one on ties)."""
-    starts = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
+    change = np.ones(len(g), dtype=bool)
+    change[1:] = g[1:] != g[:-1]
+    starts = np.flatnonzero(change)
     mins = np.minimum.reduceat(v, starts)
-    hit = np.flatnonzero(v == np.repeat(mins, np.diff(np.r_[starts, len(v)])))
+    hit = np.flatnonzero(v == np.repeat(mins, np.diff(np.append(starts, len(v)))))
     run = np.searchsorted(starts, hit, side="right")
     return hit[np.r_[True, run[1:] != run[:-1]]]
 
