@@ -491,22 +491,24 @@ def test_bundles_hold_each_valid_strand_once_in_their_groups_box(db):
     assert area(b.strands) < 0.7 * area(consecutive.reshape(-1, rt.BUNDLE))
 
 
-@pytest.mark.parametrize("pilot", [True, False])
+@pytest.mark.parametrize("then", ["box", "grid"])
 @pytest.mark.parametrize("keep", [3, 12])
-def test_coarse_box_bound_path_gives_the_brute_force_result(keep, pilot, monkeypatch):
-    """The coarse pass through the bundles' box bound over every stroke point (the path of
-    long strokes: after the sample bound's pilot, or at once with the bundles' own) ranks as
-    brute force does, for near and far strokes and the direction-aware variant, and its
-    distances up to per-example limits are exact."""
+def test_coarse_box_bound_path_gives_the_brute_force_result(keep, then, monkeypatch):
+    """The coarse pass through the bundles' pilot and then the box bound over every stroke
+    point (the path of long strokes), or the sample bound when the pilot has brought its
+    pairs down, ranks as brute force does, for near and far strokes and the direction-aware
+    variant, and its distances up to per-example limits are exact."""
     from hairgraph.hair import retrieval as rt
 
-    monkeypatch.setattr(rt, "_COARSE_BOX_PAIRS", -1)
-    if not pilot:
-        monkeypatch.setattr(rt, "_COARSE_BOX_PAIRS_NO_PILOT", -1)
+    answers = []  # _box_is_cheaper: yes before the bundles' pilot; after it, per ``then``
+    monkeypatch.setattr(rt, "_box_is_cheaper", lambda *a: answers.append(
+        len(answers) % 2 == 0 or then == "box") or answers[-1])
     calls, real = [], rt._box_search
     monkeypatch.setattr(rt, "_box_search", lambda *a: calls.append(1) or real(*a))
     pilots, real_pilot = [], rt._pilot
     monkeypatch.setattr(rt, "_pilot", lambda *a: pilots.append(1) or real_pilot(*a))
+    grids, real_grid = [], rt._grid_candidates
+    monkeypatch.setattr(rt, "_grid_candidates", lambda *a: grids.append(1) or real_grid(*a))
     sdb = SynthDB(50, invalid_fraction=0.1)
     proj = sdb.project(CAMERAS[2], full=False)
     proj.add_stroke_indexes()
@@ -526,7 +528,8 @@ def test_coarse_box_bound_path_gives_the_brute_force_result(keep, pilot, monkeyp
         limit[4] = -np.inf
         got = rt.coarse_distances(stroke, proj, limit, direction=direction)
         np.testing.assert_array_equal(got, np.where(best <= limit, best, np.inf))
-    assert calls and bool(pilots) == pilot
+    assert bool(calls) == (then == "box") and bool(grids) == (then == "grid")
+    assert not pilots and answers
 
 
 def test_root_distances_and_each_groups_nearest_root():

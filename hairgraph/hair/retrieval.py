@@ -117,7 +117,7 @@ one before: -19 % of the 29 strokes' sum for the kernel, then -5 % for the exhau
 refinement and the tree (138 pts 56.8 -> 51.9 -> 40.3 ms); benchmarks/editor_retrieve.py
 then gives a warm median of 13-14 ms and a max of 40-42 ms (three runs), results identical.
 
-Box bound over every stroke point (:func:`_box_search`, compiled:
+Box bound over every stroke point (:func:`_box_search`, :func:`_box_all`, compiled:
 :func:`hairgraph.hair.retrieval_kernels.box_bound_sums`): ``LB(S) = sum_{i=1..m}
 dist(u_i, box(S))`` with all m points rather than 12. Compared with the full threshold it is
 far stronger (a strand must have its box within about thr / m of every point), and it costs
@@ -217,13 +217,13 @@ _GRID_BUDGET = 4_000_000
 #: way, at 300-800K 2.5-7 ms against 5-10 ms, at 30-80K 3 ms against 2-3 ms), and
 #: in a coarse pass with bundles (:class:`_Bundles`) after the pilot (the benchmark's strokes
 #: of 72-138 points needing 2.6-10M pairs 15-40 % faster, one of 52 points needing 0.65M
-#: pairs 30 % slower). Over _COARSE_BOX_PAIRS_NO_PILOT before the pilot (strokes far from the
-#: hair: 20-200M), the box bound starts at once with its own pilot (:func:`_box_search`:
-#: 97-138 points 15-30 % faster than after the sample bound's pilot; at 4-5M, slower).
+#: pairs 30 % slower). The coarse pass counts the pairs before its pilot: over the limit it
+#: takes the bundles' pilot (:func:`_box_pilot`) instead of the sample bound's, at a fraction
+#: of its cost, and then the box bound unless the pairs have fallen below (97-138 points
+#: 15-30 % faster than after the sample bound's pilot).
 _REFINE_BOX_PAIRS = 100_000
 _COARSE_BOX_PAIRS = 2_000_000
-_COARSE_BOX_PAIRS_NO_PILOT = 10_000_000
-#: Bundles nearest the stroke whose strands :func:`_box_search` evaluates first.
+#: Bundles nearest the stroke whose strands :func:`_box_pilot` evaluates.
 _BOX_PILOT = 64
 #: Strands per bundle of the box bound (:class:`_Bundles`).
 BUNDLE = 20
@@ -1420,39 +1420,40 @@ def _evaluate_seeds(st: _Stroke, sset: _Set, keep: int, extra, bests: _Bests,
 
 def _pilot_or_box(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndarray,
                   example_lb, groups_left: np.ndarray):
-    """The pilot, or the box bound instead of the sample bound where that needs many pairs
-    (with the set's bundles only: over 410,000 strands one by one it costs more): before the
-    pilot over _COARSE_BOX_PAIRS_NO_PILOT, after it over _COARSE_BOX_PAIRS. Returns the
-    threshold and the sample bound's pairs at it (None: not counted), or None after the box
-    bound (which has then searched every group)."""
+    """A pilot, and the box bound instead of the sample bound where that needs many pairs
+    (with the set's bundles only: over 410,000 strands one by one it costs more). Below
+    _COARSE_BOX_PAIRS the sample bound's pilot; above, the bundles' (:func:`_box_pilot`), and
+    then the box bound unless the pilot has brought the pairs below. Returns the threshold
+    and the sample bound's pairs at it (None: not counted), or None after the box bound
+    (which has then searched every group)."""
     thr = bests.threshold(keep)
-    if sset.bundles is None:
+    pairs = None if sset.bundles is None else _pair_count(st, sset.grid,
+                                                          _sample_radius(st, thr))
+    if pairs is None or not _box_is_cheaper(thr, pairs, _COARSE_BOX_PAIRS):
         _pilot(st, sset, thr, bests, done, np.repeat(groups_left, sset.block))
         return bests.threshold(keep), None
+    near, blb = _box_pilot(st, sset, keep, bests, done, example_lb)
+    thr = bests.threshold(keep)
     pairs = _pair_count(st, sset.grid, _sample_radius(st, thr))
-    if not _box_is_cheaper(thr, pairs, _COARSE_BOX_PAIRS_NO_PILOT):
-        _pilot(st, sset, thr, bests, done, np.repeat(groups_left, sset.block))
-        thr = bests.threshold(keep)
-        pairs = _pair_count(st, sset.grid, _sample_radius(st, thr))
-        if not _box_is_cheaper(thr, pairs, _COARSE_BOX_PAIRS):
-            return thr, pairs
-    _box_search(st, sset, keep, bests, done, example_lb)
+    if not _box_is_cheaper(thr, pairs, _COARSE_BOX_PAIRS):
+        return thr, pairs
+    _box_search(st, sset, keep, bests, done, example_lb, near, blb)
     return None
 
 
-def _box_search(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndarray,
-                example_lb: np.ndarray | None) -> None:
-    """§3.4 steps 2-3 with the box bound over every stroke point, through the set's bundles
-    (:class:`_Bundles`): the bundles are bounded first; the strands of each group's nearest
-    bundle and of the _BOX_PILOT nearest bundles are evaluated, which lowers the caps (as the
-    pilot does for the sample bound, at a fraction of its cost); then the strands of the
-    bundles still under their caps are bounded one by one, and those under their group's cap
-    evaluated best first (groups the example bound ``example_lb`` rules out are skipped)."""
-    def open_caps() -> np.ndarray:
-        caps = bests.caps(keep)
-        return np.where(_open_groups(example_lb, caps), caps, -1.0)
+def _open_caps(bests: _Bests, keep: int, example_lb) -> np.ndarray:
+    """(G,) the groups' caps, -1 for those the example bound rules out."""
+    caps = bests.caps(keep)
+    return np.where(_open_groups(example_lb, caps), caps, -1.0)
 
-    caps = open_caps()
+
+def _box_pilot(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndarray,
+               example_lb):
+    """The bundles' box bounds (:class:`_Bundles`) at the current caps, and the strands of
+    each group's nearest bundle and of the _BOX_PILOT nearest bundles evaluated (into
+    ``bests`` and ``done``), which lowers the caps as the sample bound's pilot does, at a
+    fraction of its cost. Returns the bundles under their caps (J',) and the bounds (J,)."""
+    caps = _open_caps(bests, keep, example_lb)
     bundles = sset.bundles
     blb = _box_sums(st, bundles.cols, caps[bundles.group])
     near = np.flatnonzero(np.isfinite(blb))
@@ -1465,8 +1466,18 @@ def _box_search(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndar
         if len(sel):
             bests.update(sel, _evaluate(st, sset.uv, sel, caps[sel // sset.block]), sset.block)
             done[sel] = True
-        caps = open_caps()
-        near = near[blb[near] * _LB_SHRINK <= caps[bundles.group[near]]]
+    return near, blb
+
+
+def _box_search(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndarray,
+                example_lb: np.ndarray | None, near: np.ndarray, blb: np.ndarray) -> None:
+    """§3.4 steps 2-3 with the box bound over every stroke point after :func:`_box_pilot`
+    (its bundles ``near`` and their bounds ``blb``): the strands of the bundles still under
+    their caps are bounded one by one, and those under their group's cap evaluated best
+    first (groups the example bound ``example_lb`` rules out are skipped)."""
+    caps = _open_caps(bests, keep, example_lb)
+    bundles = sset.bundles
+    near = near[blb[near] * _LB_SHRINK <= caps[bundles.group[near]]]
     idx = bundles.strands[near].ravel()
     idx = idx[idx >= 0]
     idx = idx[~done[idx]]
