@@ -532,6 +532,33 @@ def test_coarse_box_bound_path_gives_the_brute_force_result(keep, then, monkeypa
     assert not pilots and answers
 
 
+@pytest.mark.parametrize("indexes", [False, True])
+@pytest.mark.parametrize("seeds", [0, 3])
+def test_search_is_exact_whatever_its_seeds(indexes, seeds, monkeypatch):
+    """Seeds only lower the starting threshold: with a few seeds or none (some examples, or
+    all, then start without a finite best, and the threshold is infinite: no pilot and no
+    sample bound has a radius to take) the ranking and every example's distance are still
+    the brute-force ones, with or without the editor's stroke indexes."""
+    from hairgraph.hair import retrieval as rt
+
+    monkeypatch.setattr(rt, "_seeds", lambda st, sset, extra, *a: np.flatnonzero(
+        sset.valid)[:seeds])
+    sdb = SynthDB(60, invalid_fraction=0.1)
+    proj = sdb.project(CAMERAS[1], full=False)
+    if indexes:
+        proj.add_stroke_indexes()
+    rng = np.random.default_rng(4)
+    for k in range(4):
+        stroke = _random_stroke(rng, proj, m=int(rng.integers(4, 70)))
+        best, arg = _brute_coarse(sdb, proj, stroke)
+        np.testing.assert_array_equal(rt.coarse_distances(stroke, proj), best)
+        res = retrieve(stroke, proj, keep=4, refine=0)
+        got = [(res.example, res.strand, res.distance)]
+        got += [(c.example, c.strand, c.distance) for c in res.candidates]
+        assert got == [(int(e), int(sdb.root_index[arg[e]]), float(best[e]))
+                       for e in np.lexsort((np.arange(12), best))[:4]], k
+
+
 def test_root_distances_and_each_groups_nearest_root():
     from hairgraph.hair.retrieval import _RootTree
     from hairgraph.hair.retrieval_kernels import root_distances

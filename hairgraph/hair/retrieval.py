@@ -1262,7 +1262,10 @@ def _grid_candidates(st: _Stroke, sset: _Set, thr: float, caps: np.ndarray,
     (reach is then
     m R (1 - 1e-5) for the smaller R, and groups whose cap is >= reach need another bound).
     None when even a small radius is over budget. ``pairs``: the pair count at R for this
-    ``thr``, if the caller has it."""
+    ``thr``, if the caller has it; None for an infinite thr too (a group without a finite
+    best)."""
+    if not np.isfinite(thr):  # no radius covers an unbounded threshold
+        return None
     rad = _sample_radius(st, thr)
     if pairs is None:
         pairs = _pair_count(st, sset.grid, rad)
@@ -1329,6 +1332,8 @@ def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray,
     """A better threshold before the sample bound: the sample bound on every 4th stroke point
     with half the radius ranks the ``alive`` strands near the stroke; the best _PILOT of them
     and each group's best are evaluated exactly (heuristic choice, exact values)."""
+    if not np.isfinite(thr):  # a group without a finite best yet: no radius to start from
+        return
     pts = np.arange(0, st.m, _PILOT_STEP)
     rad = _fit_radius(st, sset.grid, _PILOT_RAD * thr / st.m, _PILOT_BUDGET, pts)
     found = None if rad is None else _sample_bound(st, sset.grid, alive, rad, pts,
