@@ -541,7 +541,7 @@ def test_search_is_exact_whatever_its_seeds(indexes, seeds, monkeypatch):
     the brute-force ones, with or without the editor's stroke indexes."""
     from hairgraph.hair import retrieval as rt
 
-    monkeypatch.setattr(rt, "_seeds", lambda st, sset, extra, *a: np.flatnonzero(
+    monkeypatch.setattr(rt, "_seeds", lambda st, sset, extra, *a, **k: np.flatnonzero(
         sset.valid)[:seeds])
     sdb = SynthDB(60, invalid_fraction=0.1)
     proj = sdb.project(CAMERAS[1], full=False)
@@ -557,6 +557,26 @@ def test_search_is_exact_whatever_its_seeds(indexes, seeds, monkeypatch):
         got += [(c.example, c.strand, c.distance) for c in res.candidates]
         assert got == [(int(e), int(sdb.root_index[arg[e]]), float(best[e]))
                        for e in np.lexsort((np.arange(12), best))[:4]], k
+
+
+def test_editor_seeds_take_each_groups_nearest_root_only_when_every_group_is_kept(
+        db, monkeypatch):
+    """With the root tree (the editor's coarse pass) a ranking of a few examples seeds from
+    the tree alone (no pass over every root); every example's distance (NearestExample's)
+    still seeds each example from its nearest root; both as brute force."""
+    from hairgraph.hair import retrieval as rt
+
+    passes, real = [], rt.root_distances
+    monkeypatch.setattr(rt, "root_distances", lambda *a: passes.append(1) or real(*a))
+    proj = db.project(CAMERAS[0], full=False)
+    proj.add_stroke_indexes()
+    stroke = _random_stroke(np.random.default_rng(8), proj, m=30)
+    best, arg = _brute_coarse(db, proj, stroke)
+    res = retrieve(stroke, proj, keep=3, refine=0)
+    assert not passes
+    assert (res.example, res.distance) == (int(np.argmin(best)), float(best.min()))
+    np.testing.assert_array_equal(rt.coarse_distances(stroke, proj), best)
+    assert passes
 
 
 def test_root_distances_and_each_groups_nearest_root():
