@@ -130,12 +130,14 @@ one bundle over its cap drops 20 strands. At the final threshold of the editor b
 long strokes it leaves 0.6-4 % of the coarse copy's 410,000 strands and 1-17 % of a
 refined example's 10,000 far from the stroke (the 12-point bound: most of them; near it,
 two thirds, where the sample bound is cheap). The refinement evaluates its survivors in
-one pass (:func:`_box_all`), the coarse pass best first. Measured on the 29 strokes
-(warm, on an idle machine that still drifts by a fifth between runs): 138 pts 77 -> 47 ms,
-97 pts 61 -> 40 ms, 72 pts 46 -> 38 ms; NearestExample's keep = all examples median 88 ->
-44 ms, max 317 -> 78 ms; results identical. Tried and not kept: four boxes a strand (one a
-quarter of its samples) after the one box, and skipping a strand's pieces whose box is
-farther than the best so far in the exact distances (both cost more than they saved).
+one pass (:func:`_box_all`), the coarse pass best first, after the bundles' own pilot
+(:func:`_box_pilot`). Measured on the 29 strokes (warm, on an idle machine that still drifts
+by a fifth between runs), the box bound alone: 138 pts 77 -> 47 ms, 97 pts 61 -> 40 ms,
+72 pts 46 -> 38 ms; NearestExample's keep = all examples median 88 -> 44 ms, max 317 -> 78
+ms. With the bundles' pilot, the one-pass refinement and the editor's seeds from the root
+tree alone (7 runs): median 22-26 ms, max 45-57 ms, where it was 24 and 65 ms; results
+identical throughout. Tried and not kept (docs/editor.md lists them): four boxes a strand
+after the one box, skipping a strand's pieces in the exact distances, and others.
 
 Measured (benchmarks/retrieve.py, 128 x 2,500 x 26 coarse, a shared 2-core machine, noisy):
 1.6 s per photo; per stroke 35 ms median for the coarse pass (130 ms with the box bound
@@ -1526,11 +1528,11 @@ def _box_sums(st: _Stroke, cols: tuple, thr: np.ndarray) -> np.ndarray:
 
 
 def _box_is_cheaper(thr: float, pairs: int, limit: int) -> bool:
-    """Whether the box bound over every stroke point (:func:`_box_search`) should replace
-    the sample bound at ``thr``: when the latter would need ``pairs`` > ``limit`` (stroke
-    point, sample) pairs (a long stroke, or one far from the strands: its pairs grow with the
-    points and R^2, the box bound's cost with the points alone) and thr is finite (the box
-    bound's passes stop at it)."""
+    """Whether the box bound over every stroke point (:func:`_box_search`, :func:`_box_all`)
+    should replace the sample bound at ``thr``: when the latter would need ``pairs`` >
+    ``limit`` (stroke point, sample) pairs (a long stroke, or one far from the strands: its
+    pairs grow with the points and R^2, the box bound's cost with the points alone) and thr
+    is finite (the box bound's passes stop at it)."""
     return bool(np.isfinite(thr)) and pairs > limit
 
 
