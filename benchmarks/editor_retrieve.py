@@ -74,43 +74,44 @@ def load_matcher(graph: Path):
     return StrokeMatcher(ctx), spacing, parts.strokes_path
 
 
-def traced_strokes(matcher, count: int, seed: int) -> list[np.ndarray]:
-    """``count`` raw strokes (k, 2) px drawn along projected strands of random examples."""
+def random_strokes(matcher, count: int, seed: int, draw) -> list[np.ndarray]:
+    """``count`` raw strokes (k, 2) px, each ``draw(rng, strands (R, n, 3) mm, valid (R,))``
+    on a random example (None: draw again), kept when inside the image."""
     rng = np.random.default_rng(seed)
     w, h = matcher.camera.image_size
     out = []
     while len(out) < count:
-        e = int(rng.integers(len(matcher.names)))
-        x, valid = matcher.strands(e)
-        s = int(rng.choice(np.flatnonzero(valid)))
-        uv = matcher.camera.project(x[s])[0]
-        uv = uv[: max(8, int(len(uv) * rng.uniform(0.4, 0.9)))][::3]
-        uv = uv + rng.normal(0.0, 1.5, uv.shape)
-        if np.isfinite(uv).all() and (uv.min(0) > 1).all() and (uv.max(0) < [w - 2, h - 2]).all():
+        uv = draw(rng, *matcher.strands(int(rng.integers(len(matcher.names)))))
+        if uv is not None and np.isfinite(uv).all() and (uv.min(0) > 1).all() and (
+                uv.max(0) < [w - 2, h - 2]).all():
             out.append(uv)
     return out
+
+
+def traced_strokes(matcher, count: int, seed: int) -> list[np.ndarray]:
+    """``count`` raw strokes (k, 2) px drawn along projected strands of random examples."""
+    def draw(rng, x, valid):
+        uv = matcher.camera.project(x[int(rng.choice(np.flatnonzero(valid)))])[0]
+        uv = uv[: max(8, int(len(uv) * rng.uniform(0.4, 0.9)))][::3]
+        return uv + rng.normal(0.0, 1.5, uv.shape)
+
+    return random_strokes(matcher, count, seed, draw)
 
 
 def across_strokes(matcher, count: int, seed: int) -> list[np.ndarray]:
     """``count`` raw straight strokes (k, 2) px drawn across the hair: from the projected root
     of a random strand to the projected middle of another strand of the same example, a point
     every 3 px (no strand follows them: the slow case of Eq. 1's search)."""
-    rng = np.random.default_rng(seed)
-    w, h = matcher.camera.image_size
-    out = []
-    while len(out) < count:
-        e = int(rng.integers(len(matcher.names)))
-        x, valid = matcher.strands(e)
+    def draw(rng, x, valid):
         a, b = rng.choice(np.flatnonzero(valid), 2, replace=False)
         p = matcher.camera.project(x[a][:1])[0][0]
         q = matcher.camera.project(x[b])[0][len(x[b]) // 2]
         length = float(np.linalg.norm(q - p))
         if not 100.0 <= length <= 500.0:
-            continue
-        uv = p + np.linspace(0.0, 1.0, int(length // 3) + 1)[:, None] * (q - p)
-        if np.isfinite(uv).all() and (uv.min(0) > 1).all() and (uv.max(0) < [w - 2, h - 2]).all():
-            out.append(uv)
-    return out
+            return None
+        return p + np.linspace(0.0, 1.0, int(length // 3) + 1)[:, None] * (q - p)
+
+    return random_strokes(matcher, count, seed, draw)
 
 
 def svg_strokes(path: Path | None, image_size) -> list[np.ndarray]:
