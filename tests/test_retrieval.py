@@ -110,6 +110,16 @@ def _brute_full(db, camera, stroke, e, **kw):
     return float(d.min()), int(d.argmin())
 
 
+def _coarse_db(seed: int, camera, indexes: bool = False):
+    """A SynthDB (10 % of its strands invalid) and its coarse copy projected with ``camera``
+    (no full-resolution strands), with the editor's stroke indexes if ``indexes``."""
+    sdb = SynthDB(seed, invalid_fraction=0.1)
+    proj = sdb.project(camera, full=False)
+    if indexes:
+        proj.add_stroke_indexes()
+    return sdb, proj
+
+
 def _random_stroke(rng, proj, m=32):
     """A noisy copy of part of a random projected coarse strand, resampled to m points."""
     e = rng.integers(proj.uv.shape[0])
@@ -509,9 +519,7 @@ def test_coarse_box_bound_path_gives_the_brute_force_result(keep, then, monkeypa
     monkeypatch.setattr(rt, "_pilot", lambda *a: pilots.append(1) or real_pilot(*a))
     grids, real_grid = [], rt._grid_candidates
     monkeypatch.setattr(rt, "_grid_candidates", lambda *a: grids.append(1) or real_grid(*a))
-    sdb = SynthDB(50, invalid_fraction=0.1)
-    proj = sdb.project(CAMERAS[2], full=False)
-    proj.add_stroke_indexes()
+    sdb, proj = _coarse_db(50, CAMERAS[2], indexes=True)
     rng = np.random.default_rng(9)
     for k in range(4):
         stroke = _random_stroke(rng, proj, m=int(rng.integers(4, 70)))
@@ -543,10 +551,7 @@ def test_search_is_exact_whatever_its_seeds(indexes, seeds, monkeypatch):
 
     monkeypatch.setattr(rt, "_seeds", lambda st, sset, extra, *a, **k: np.flatnonzero(
         sset.valid)[:seeds])
-    sdb = SynthDB(60, invalid_fraction=0.1)
-    proj = sdb.project(CAMERAS[1], full=False)
-    if indexes:
-        proj.add_stroke_indexes()
+    sdb, proj = _coarse_db(60, CAMERAS[1], indexes)
     rng = np.random.default_rng(4)
     for k in range(4):
         stroke = _random_stroke(rng, proj, m=int(rng.integers(4, 70)))
@@ -774,8 +779,7 @@ def test_shrunk_sample_bound_and_all_examples_equal_brute_force(budget, monkeypa
     cover to the box bound; keep = every example (NearestExample) gives each one's exact best."""
     from hairgraph.hair import retrieval as rt
 
-    sdb = SynthDB(30, invalid_fraction=0.1)
-    proj = sdb.project(CAMERAS[1], full=False)
+    sdb, proj = _coarse_db(30, CAMERAS[1])
     monkeypatch.setattr(rt, "_GRID_BUDGET", budget)
     monkeypatch.setattr(rt, "_GRID_FULL_BUDGET", budget)
     shrunk = []
@@ -859,10 +863,7 @@ def test_coarse_distances_are_exact_up_to_each_limit(one_by_one, example_bound, 
     from hairgraph.hair import retrieval as rt
 
     monkeypatch.setattr(rt, "_FEW_EXAMPLES", 16 if one_by_one else 0)
-    sdb = SynthDB(40, invalid_fraction=0.1)
-    proj = sdb.project(CAMERAS[4], full=False)
-    if example_bound:
-        proj.add_stroke_indexes()
+    sdb, proj = _coarse_db(40, CAMERAS[4], example_bound)
     rng = np.random.default_rng(3)
     for k in range(4):
         stroke = _random_stroke(rng, proj, m=int(rng.integers(8, 40)))
@@ -921,8 +922,7 @@ def test_bounds_started_from_a_ranking_give_the_same_choice():
     bounds, and nearest_choice over them is NearestExample's argmin, as from a search."""
     from hairgraph.hair.nearest import StrokeBounds, nearest_choice
 
-    sdb = SynthDB(43, invalid_fraction=0.1)
-    proj = sdb.project(CAMERAS[2], full=False)
+    sdb, proj = _coarse_db(43, CAMERAS[2])
     rng = np.random.default_rng(8)
     strokes = [_random_stroke(rng, proj, m=int(rng.integers(8, 40))) for _ in range(6)]
     bounds, plain = [], []
