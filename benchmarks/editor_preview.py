@@ -11,7 +11,8 @@ combination, about 2,000 strands grown, the pictures from the photo's camera, th
 the back). Prints per stroke, in milliseconds, the new stroke's own ranking (Retrieve for
 it), the edit's whole retrieval (with NearestExample's choice and the preference), the
 preview, and retrieval plus preview (what a person waits for, less the page's own drawing),
-then the median and max of each and the session's start-up time. The browser test measures
+then the median and max of each (with how many pass the issue's 50 ms for a ranking and 1.5 s
+from stroke to preview) and the session's start-up time. The browser test measures
 the same path on a small database.
 
 Plain script (no asserts):
@@ -31,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 sys.path.insert(0, str(ROOT))
 
-from editor_retrieve import summary, traced_strokes  # noqa: E402
+from editor_retrieve import PREVIEW_MS, RETRIEVE_MS, summary, traced_strokes  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -83,7 +84,7 @@ def main(argv: list[str] | None = None) -> None:
               + ", ".join(f"{k} {1000 * v:.0f}" for k, v in stages.items()) + ")", flush=True)
     for name, ms in (("rank", rank), ("retrieve", retrieval), ("preview", preview),
                      ("total", total)):
-        print(summary(name, ms))
+        print(summary(name, ms, {"rank": RETRIEVE_MS, "total": PREVIEW_MS}.get(name)))
     print(f"strokes at the end: {len(session.history.current)}; "
           f"load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
 

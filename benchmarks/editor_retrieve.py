@@ -25,10 +25,11 @@ Prints, per stroke, in milliseconds:
   (the editor runs it on every unpinned stroke after each edit; memoised since the warm-up
   commit, uncached here);
 
-then the median and max of each, the matcher's load time, the peak RSS, and with
-``--profile`` the top entries of a CPU profile of the warm pass. ``--save FILE`` writes every
-result (example, strand, D) as JSON; ``--compare FILE`` reports whether they are identical
-to a saved run (D to float rounding, 1e-9 relative).
+then the median and max of each (and how many rankings pass the issue's 50 ms), the
+matcher's load time, the peak RSS, and with ``--profile`` the top entries of a CPU profile
+of the warm pass. ``--save FILE`` writes every result (example, strand, D) as JSON;
+``--compare FILE`` reports whether they are identical to a saved run (D to float rounding,
+1e-9 relative).
 
 Plain script (no asserts):
 
@@ -123,9 +124,16 @@ def svg_strokes(path: Path | None, image_size) -> list[np.ndarray]:
                              image_size=image_size)
 
 
-def summary(name: str, ms: list[float]) -> str:
+#: The issue's figures (ms): Retrieve per stroke, and stroke to preview.
+RETRIEVE_MS, PREVIEW_MS = 50.0, 1500.0
+
+
+def summary(name: str, ms: list[float], limit: float | None = None) -> str:
+    """One line: the median and max of ``ms``, and with ``limit`` how many are over it."""
     a = np.asarray(ms)
-    return f"{name:8s} median {np.median(a):7.1f} ms   max {a.max():7.1f} ms   (n = {len(a)})"
+    over = "" if limit is None else f"   over {limit:g} ms: {int(np.sum(a > limit))}"
+    return (f"{name:8s} median {np.median(a):7.1f} ms   max {a.max():7.1f} ms   "
+            f"(n = {len(a)}){over}")
 
 
 def run(matcher, strokes: list[np.ndarray], repeat: int, profiling: bool):
@@ -222,7 +230,7 @@ def main(argv: list[str] | None = None) -> None:
               f"{matcher.names[best.example]} strand {best.strand} "
               f"D/m {best.distance / len(kept[k]):.2f} px")
     for name, ms in times.items():
-        print(summary(name, ms))
+        print(summary(name, ms, RETRIEVE_MS if name in ("cold", "warm") else None))
     print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
 
     table = [[[c.example, c.strand, c.distance] for c in r] + [None] +
