@@ -330,6 +330,26 @@ def _as_stroke(stroke_uv, direction: bool, lambda_o: float, lambda_r: float) -> 
     return _Stroke(u, True, directed_tangents(u), float(lambda_o) * rho, float(lambda_r))
 
 
+def _in_halves(run: Callable[[int, int], np.ndarray], count: int, m: int) -> np.ndarray:
+    """``run(0, count)`` for ``count`` independent strands against ``m`` stroke points, or,
+    over _SPLIT_EVAL (strand, point) pairs, ``run`` on two halves on two threads (the
+    kernels release the GIL; the first half a multiple of 8 strands, the kernels' lanes),
+    concatenated."""
+    if count * m < _SPLIT_EVAL:
+        return run(0, count)
+    mid = count // 2 // 8 * 8
+    return np.concatenate(list(_POOL.map(run, (0, mid), (mid, count))))
+
+
+def _evaluate_into(st: _Stroke, sset: _Set, sel: np.ndarray, thr, bests: _Bests,
+                   done: np.ndarray) -> None:
+    """Evaluate the strands ``sel`` exactly against ``thr`` (:func:`_evaluate`), into
+    ``bests``, and mark them ``done``."""
+    if len(sel):
+        bests.update(sel, _evaluate(st, sset.uv, sel, thr), sset.block)
+        done[sel] = True
+
+
 def _root_term(st: _Stroke, g: np.ndarray) -> np.ndarray:
     """§3.3 root term ``lambda_r ||u_1 - s_1||`` of a chunk (C, n, 2): (C,) float64."""
     r = g[:, 0, :] - st.uv[0]
@@ -347,14 +367,8 @@ def _evaluate(st: _Stroke, uv: np.ndarray, sel: np.ndarray, thr=np.inf) -> np.nd
     thr = np.ascontiguousarray(np.broadcast_to(np.asarray(thr, np.float64), sel.shape))
     if not st.direction:
         first = len(_lb_points(st.m))
-        if len(sel) * st.m < _SPLIT_EVAL:
-            return strand_distances_eq1(st.uv, uv, sel, st.order, first, thr)
-        # Strands are independent: two halves on two threads (the kernel releases the GIL).
-        mid = len(sel) // 2
-        halves = _POOL.map(lambda a, b: strand_distances_eq1(st.uv, uv, sel[a:b], st.order,
-                                                             first, thr[a:b]),
-                           (0, mid), (mid, len(sel)))
-        return np.concatenate(list(halves))
+        return _in_halves(lambda a, b: strand_distances_eq1(st.uv, uv, sel[a:b], st.order,
+                                                            first, thr[a:b]), len(sel), st.m)
     g = uv[sel]
     base, tg, tu = _root_term(st, g), directed_tangents(g), st.tangent
     return strand_distances(st.uv, uv, sel, st.order, len(_lb_points(st.m)), base, thr,
@@ -1157,8 +1171,7 @@ def _candidates(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndar
     if len(idx):
         near = _group_argmin(idx // sset.block, lb)
         sel = idx[near]
-        bests.update(sel, _evaluate(st, sset.uv, sel, caps[sel // sset.block]), sset.block)
-        done[sel] = True
+        _evaluate_into(st, sset, sel, caps[sel // sset.block], bests, done)
         caps = group_caps()
         ok = ~done[idx] & (lb <= caps[idx // sset.block])
         idx, lb = idx[ok], lb[ok]
@@ -1353,9 +1366,7 @@ def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray,
         return
     first = _group_argmin(idx // sset.block, lb)
     near = np.argpartition(lb, min(_PILOT, len(lb)) - 1)[:_PILOT]
-    sel = np.unique(idx[np.r_[first, near]])
-    bests.update(sel, _evaluate(st, sset.uv, sel, thr), sset.block)
-    done[sel] = True
+    _evaluate_into(st, sset, np.unique(idx[np.r_[first, near]]), thr, bests, done)
 
 
 def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
@@ -1421,15 +1432,11 @@ def _evaluate_seeds(st: _Stroke, sset: _Set, keep: int, extra, bests: _Bests,
     seeds = _seeds(st, sset, extra, per_group=keep >= groups or bests.limit is not None)
     first = np.intersect1d(seeds, np.asarray(extra, dtype=np.int64))
     if len(first):
-        bests.update(first, _evaluate(st, sset.uv, first), sset.block)
-        done[first] = True
+        _evaluate_into(st, sset, first, np.inf, bests, done)
         seeds = seeds[~done[seeds]]
-        if len(seeds):
-            caps = bests.caps(keep)[seeds // sset.block]
-            bests.update(seeds, _evaluate(st, sset.uv, seeds, caps), sset.block)
+        _evaluate_into(st, sset, seeds, bests.caps(keep)[seeds // sset.block], bests, done)
     else:
-        bests.update(seeds, _evaluate(st, sset.uv, seeds), sset.block)
-    done[seeds] = True
+        _evaluate_into(st, sset, seeds, np.inf, bests, done)
     return bool(len(first))
 
 
@@ -1478,9 +1485,7 @@ def _box_pilot(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndarr
         sel = bundles.strands[near[pick]].ravel()
         sel = np.unique(sel[sel >= 0])
         sel = sel[~done[sel]]
-        if len(sel):
-            bests.update(sel, _evaluate(st, sset.uv, sel, caps[sel // sset.block]), sset.block)
-            done[sel] = True
+        _evaluate_into(st, sset, sel, caps[sel // sset.block], bests, done)
     return near, blb
 
 
@@ -1509,9 +1514,7 @@ def _box_all(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndarray
     lb = _box_sums(st, sset.cols, np.where(sset.valid & ~done, np.repeat(caps, sset.block),
                                            -1.0))
     idx = np.flatnonzero(np.isfinite(lb))
-    if len(idx):
-        bests.update(idx, _evaluate(st, sset.uv, idx, caps[idx // sset.block]), sset.block)
-        done[idx] = True
+    _evaluate_into(st, sset, idx, caps[idx // sset.block], bests, done)
 
 
 def _box_sums(st: _Stroke, cols: tuple, thr: np.ndarray) -> np.ndarray:
@@ -1519,12 +1522,8 @@ def _box_sums(st: _Stroke, cols: tuple, thr: np.ndarray) -> np.ndarray:
     when there are many."""
     cols = tuple(np.ascontiguousarray(c) for c in cols)
     thr = np.ascontiguousarray(thr, dtype=np.float64)
-    if len(thr) * st.m < _SPLIT_EVAL:
-        return box_bound_sums(st.uv, st.order, *cols, thr)
-    mid = (len(thr) // 2) // 8 * 8
-    halves = _POOL.map(lambda a, b: box_bound_sums(st.uv, st.order, *(c[a:b] for c in cols),
-                                                   thr[a:b]), (0, mid), (mid, len(thr)))
-    return np.concatenate(list(halves))
+    return _in_halves(lambda a, b: box_bound_sums(st.uv, st.order, *(c[a:b] for c in cols),
+                                                  thr[a:b]), len(thr), st.m)
 
 
 def _box_is_cheaper(thr: float, pairs: int, limit: int) -> bool:
@@ -1566,10 +1565,7 @@ def _best_first(st: _Stroke, sset: _Set, keep: int, idx: np.ndarray, lb: np.ndar
         sel = idx[take]
         own = bests.caps(keep, thr)[sel // sset.block]
         useful = lb[take] <= own
-        sel, own = sel[useful], own[useful]
-        if len(sel):
-            bests.update(sel, _evaluate(st, sset.uv, sel, own), sset.block)
-            done[sel] = True
+        _evaluate_into(st, sset, sel[useful], own[useful], bests, done)
         thr = bests.threshold(keep)
         idx, lb = idx[rest], lb[rest]
         live = lb <= thr
