@@ -602,6 +602,41 @@ def test_root_distances_and_each_groups_nearest_root():
     assert want[near].max() <= np.sort(want)[9]  # the 10 nearest, whichever of tied ones
 
 
+@settings(max_examples=60, deadline=None)
+@given(seed=hst.integers(0, 2**32 - 1), m=hst.integers(1, 50), spread=hst.floats(0.5, 400),
+       rad=hst.floats(1e-3, 300))
+def test_disc_runs_hold_every_sample_within_the_radius_and_no_far_cell(seed, m, spread, rad):
+    """A point's runs (the cells under its disc's chords) hold every sample within the radius
+    of it, and span no cell farther than the radius from it (edge cells, which reach to
+    infinity, aside)."""
+    from hairgraph.hair import retrieval as rt
+
+    rng = np.random.default_rng(seed)
+    s = rng.uniform(-spread, spread, (80, 12, 2)).astype(np.float32)
+    grid = rt._Grid.build(s, np.ones(80, dtype=bool))
+    u = rng.uniform(-1.5 * spread, 1.5 * spread, (m, 2))
+    rows, c0, c1, pt = grid._chords(u, rad)
+    start, length, point = grid.runs(u, rad)
+    np.testing.assert_array_equal(point, pt)
+    assert np.all(np.diff(pt) >= 0) and np.all(c0 <= c1)
+    xy = np.stack([grid.x, grid.y], axis=1).astype(np.float64)
+    for i in range(m):
+        held = np.zeros(len(xy), dtype=bool)
+        for a, n in zip(start[point == i], length[point == i], strict=True):
+            held[a:a + n] = True
+        near = np.sum((xy - u[i]) ** 2, axis=1) < rad * rad
+        assert held[near].all()
+    inner = (rows > 0) & (rows < grid.rows - 1)
+    cell_lo = grid.y0 + rows * grid.cell
+    gap_y = np.maximum(np.maximum(cell_lo - u[pt, 1], u[pt, 1] - cell_lo - grid.cell), 0)
+    assert np.all(gap_y[inner] <= rad * (1 + 1e-9))
+    for c in (c0, c1):
+        inner_c = inner & (c > 0) & (c < grid.cols - 1)
+        x_lo = grid.x0 + c * grid.cell
+        gap_x = np.maximum(np.maximum(x_lo - u[pt, 0], u[pt, 0] - x_lo - grid.cell), 0)
+        assert np.all((gap_x ** 2 + gap_y ** 2)[inner_c] <= (rad * (1 + 1e-9)) ** 2)
+
+
 @pytest.mark.parametrize("seed", [4, 5])
 def test_sample_and_box_bounds_give_the_brute_force_result(seed):
     sdb = SynthDB(20 + seed, invalid_fraction=0.1)

@@ -171,6 +171,7 @@ from hairgraph.hair.retrieval_kernels import (
     GROUP,
     box_bound_sums,
     bucket_samples,
+    disc_chords,
     root_distances,
     sample_bound_group_sums,
     sample_bound_sums_into,
@@ -580,10 +581,6 @@ class _Grid:
         return cls(a["grid_start"], a["grid_x"], a["grid_y"], a["grid_strand"], x0, y0, cell,
                    int(cols), int(rows))
 
-    def _index(self, v, origin: float, count: int) -> np.ndarray:
-        c = np.floor((np.asarray(v, dtype=np.float64) - origin) / self.cell)
-        return np.clip(c, 0, count - 1).astype(np.int64)
-
     def runs(self, u: np.ndarray, r: float):
         """Runs of samples covering the discs of radius ``r`` around the points u (k, 2):
         start (J,) and length (J,) per run, the point of each run (J,), sorted by point. Each
@@ -619,20 +616,10 @@ class _Grid:
 
     def _chords(self, u: np.ndarray, r: float):
         """Per point and grid row its disc spans: the row, the first and last cell column
-        under the disc's chord over the row's band, and the point (by point)."""
-        r0, r1 = self._index(u[:, 1] - r, self.y0, self.rows), self._index(u[:, 1] + r,
-                                                                             self.y0, self.rows)
-        nr = r1 - r0 + 1
-        pt = np.repeat(np.arange(len(u)), nr)
-        rows = np.repeat(r0, nr) + (np.arange(len(pt)) - np.repeat(np.cumsum(nr) - nr, nr))
-        band_lo = np.where(rows > 0, self.y0 + rows * self.cell, -np.inf)
-        band_hi = np.where(rows < self.rows - 1, self.y0 + (rows + 1) * self.cell, np.inf)
-        uy = u[pt, 1]
-        gap = np.maximum(np.maximum(band_lo - uy, uy - band_hi), 0.0)
-        half = np.sqrt(np.maximum(r * r - gap * gap, 0.0))
-        c0 = self._index(u[pt, 0] - half, self.x0, self.cols)
-        c1 = self._index(u[pt, 0] + half, self.x0, self.cols)
-        return rows, c0, c1, pt
+        under the disc's chord over the row's band, and the point (by point;
+        :func:`disc_chords`)."""
+        return disc_chords(np.ascontiguousarray(u, dtype=np.float64), float(r), self.x0,
+                           self.y0, self.cell, self.cols, self.rows)
 
 
 @dataclass(eq=False)

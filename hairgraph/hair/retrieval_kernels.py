@@ -18,9 +18,9 @@ from numba import njit, types
 
 from hairgraph.hair.slp import slp_njit
 
-__all__ = ["GROUP", "box_bound_sums", "bucket_samples", "root_distances", "sample_bound_group_sums",
-           "sample_bound_sums", "sample_bound_sums_into", "strand_boxes", "strand_distances",
-           "strand_distances_eq1"]
+__all__ = ["GROUP", "box_bound_sums", "bucket_samples", "disc_chords", "root_distances",
+           "sample_bound_group_sums", "sample_bound_sums", "sample_bound_sums_into",
+           "strand_boxes", "strand_distances", "strand_distances_eq1"]
 
 
 @njit(cache=True, nogil=True)
@@ -408,6 +408,55 @@ def _cell_of(x, y, x0, y0, cell, cols, rows):  # pragma: no cover
     c = min(max(np.floor((np.float64(x) - x0) / cell), 0.0), cols - 1.0)
     r = min(max(np.floor((np.float64(y) - y0) / cell), 0.0), rows - 1.0)
     return int(r) * cols + int(c)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _clipped_index(v, origin, cell, count):  # pragma: no cover
+    """``clip(floor((v - origin) / cell), 0, count - 1)`` as an int (float64 arithmetic)."""
+    return int(min(max(np.floor((v - origin) / cell), 0.0), count - 1.0))
+
+
+@njit(cache=True, nogil=True)
+def disc_chords(u, r, x0, y0, cell, cols, rows):  # pragma: no cover
+    """Per stroke point and grid row its disc spans, the cells under the disc's chord over
+    the row's band (see :class:`hairgraph.hair.retrieval._Grid`; edge rows and columns reach
+    to infinity, as the grid's clipped cell coordinates do).
+
+    Parameters
+    ----------
+    u : (k, 2) float64 px, the points.  r : px, the discs' radius.
+    x0, y0 : px, the grid's corner.  cell : px.  cols, rows : the grid's size in cells.
+
+    Returns
+    -------
+    row, c0, c1, point : (J,) int64 each, by point then row: the row, its first and last
+    column under the chord, and the point.
+    """
+    k = u.shape[0]
+    r_lo = np.empty(k, dtype=np.int64)
+    r_hi = np.empty(k, dtype=np.int64)
+    total = 0
+    for p in range(k):
+        r_lo[p] = _clipped_index(u[p, 1] - r, y0, cell, rows)
+        r_hi[p] = _clipped_index(u[p, 1] + r, y0, cell, rows)
+        total += r_hi[p] - r_lo[p] + 1
+    row = np.empty(total, dtype=np.int64)
+    c0 = np.empty(total, dtype=np.int64)
+    c1 = np.empty(total, dtype=np.int64)
+    point = np.empty(total, dtype=np.int64)
+    j = 0
+    for p in range(k):
+        ux, uy = u[p, 0], u[p, 1]
+        for w in range(r_lo[p], r_hi[p] + 1):
+            band_lo = y0 + w * cell if w > 0 else -np.inf
+            band_hi = y0 + (w + 1) * cell if w < rows - 1 else np.inf
+            gap = max(max(band_lo - uy, uy - band_hi), 0.0)
+            half = np.sqrt(max(r * r - gap * gap, 0.0))
+            row[j], point[j] = w, p
+            c0[j] = _clipped_index(ux - half, x0, cell, cols)
+            c1[j] = _clipped_index(ux + half, x0, cell, cols)
+            j += 1
+    return row, c0, c1, point
 
 
 @njit(cache=True, nogil=True)
