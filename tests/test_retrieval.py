@@ -637,6 +637,27 @@ def test_disc_runs_hold_every_sample_within_the_radius_and_no_far_cell(seed, m, 
         assert np.all((gap_x ** 2 + gap_y ** 2)[inner_c] <= (rad * (1 + 1e-9)) ** 2)
 
 
+def test_update_bests_keeps_each_groups_lexicographic_minimum():
+    """Each group keeps its smallest D, the lowest strand index on ties, whatever the order
+    the strands come in; stopped strands (inf, NaN) change nothing."""
+    from hairgraph.hair.retrieval_kernels import update_bests
+
+    rng = np.random.default_rng(2)
+    block, groups = 7, 5
+    best, arg = np.full(groups, np.inf), np.full(groups, groups * block, dtype=np.int64)
+    seen = []
+    for _ in range(6):
+        idx = rng.integers(0, groups * block, 9).astype(np.int64)
+        d = rng.integers(0, 4, 9).astype(np.float64)  # few values: many ties
+        d[rng.random(9) < 0.3] = np.inf
+        d[0] = np.nan
+        update_bests(best, arg, idx, d, block)
+        seen += [(i // block, v, i) for i, v in zip(idx, d, strict=True) if np.isfinite(v)]
+        for g in range(groups):
+            mine = sorted((v, i) for h, v, i in seen if h == g)
+            assert (best[g], arg[g]) == (mine[0] if mine else (np.inf, groups * block))
+
+
 @pytest.mark.parametrize("seed", [4, 5])
 def test_sample_and_box_bounds_give_the_brute_force_result(seed):
     sdb = SynthDB(20 + seed, invalid_fraction=0.1)

@@ -178,6 +178,7 @@ from hairgraph.hair.retrieval_kernels import (
     strand_boxes,
     strand_distances,
     strand_distances_eq1,
+    update_bests,
 )
 
 #: §3.3 direction-aware variant: weight of the tangent term (times rho px).
@@ -1060,18 +1061,11 @@ class _Bests:
     limit: np.ndarray | None = None
 
     def update(self, idx: np.ndarray, d: np.ndarray, block: int) -> None:
+        """The evaluated strands ``idx`` (flat) and their distances ``d`` (inf: stopped) into
+        the groups' bests (:func:`update_bests`)."""
         self.evaluated += len(idx)
-        finished = np.isfinite(d)  # most strands evaluated stop (inf): they change nothing
-        idx, d = idx[finished], d[finished]
-        g = idx // block
-        o = np.lexsort((idx, d, g))
-        gs = g[o]
-        first = np.ones(len(gs), dtype=bool)
-        first[1:] = gs[1:] != gs[:-1]
-        gi, di, ii = gs[first], d[o][first], idx[o][first]
-        better = (di < self.d[gi]) | ((di == self.d[gi]) & (ii < self.arg[gi]))
-        self.d[gi[better]] = di[better]
-        self.arg[gi[better]] = ii[better]
+        update_bests(self.d, self.arg, np.asarray(idx, dtype=np.int64),
+                     np.asarray(d, dtype=np.float64), int(block))
 
     def threshold(self, keep: int) -> float:
         """The keep-th smallest group best (inf while fewer are known), at most the largest

@@ -20,7 +20,7 @@ from hairgraph.hair.slp import slp_njit
 
 __all__ = ["GROUP", "box_bound_sums", "bucket_samples", "disc_chords", "root_distances",
            "sample_bound_group_sums", "sample_bound_sums", "sample_bound_sums_into",
-           "strand_boxes", "strand_distances", "strand_distances_eq1"]
+           "strand_boxes", "strand_distances", "strand_distances_eq1", "update_bests"]
 
 
 @njit(cache=True, nogil=True)
@@ -524,6 +524,29 @@ def root_distances(roots, valid, ux, uy, block):  # pragma: no cover
                 best, arg = v, s
         per_group[g] = arg
     return d, per_group
+
+
+@njit(cache=True, nogil=True)
+def update_bests(best, arg, idx, d, block):  # pragma: no cover
+    """Each group's best (D, strand) with the evaluated strands' in place: the smallest D,
+    the lowest flat index on ties (a lexicographic minimum: the order of ``idx`` does not
+    matter).
+
+    Parameters
+    ----------
+    best : (G,) float64 px and arg : (G,) int64, each group's best D and its flat strand
+        index, updated in place.
+    idx : (C,) int64 flat strand indices (group = index // block).  d : (C,) float64 px,
+        their distances; those not finite (stopped strands) change nothing.
+    """
+    for c in range(len(idx)):
+        v = d[c]
+        if not np.isfinite(v):
+            continue
+        s = idx[c]
+        g = s // block
+        if v < best[g] or (v == best[g] and s < arg[g]):
+            best[g], arg[g] = v, s
 
 
 #: Strands per block of :func:`box_bound_sums` (eight float32 lanes of one SIMD register).
