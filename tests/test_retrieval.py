@@ -887,6 +887,28 @@ def test_refine_examples_equals_a_pinned_retrieve(db, box, monkeypatch):
     assert took and set(took) == {box}
 
 
+def test_refinement_from_a_given_seed_takes_no_pass_over_the_roots(db, monkeypatch):
+    """An example searched again from a valid given seed (the coarse pass's best strand)
+    starts from that seed alone; without one (an index out of range) it seeds from the
+    nearest roots. Both give the brute-force best (as the test above checks)."""
+    from hairgraph.hair import retrieval as rt
+    from hairgraph.hair.retrieval import refine_examples
+
+    passes, real = [], rt.root_distances
+    monkeypatch.setattr(rt, "root_distances", lambda *a: passes.append(1) or real(*a))
+    camera = CAMERAS[2]
+    proj = db.project(camera)
+    stroke = _random_stroke(np.random.default_rng(5), proj, m=20)
+    e = 3
+    seed = int(np.flatnonzero(proj.full_set(e).valid)[0])
+    (c,) = refine_examples(stroke, proj, [(e, seed)])
+    assert not passes
+    (out_of_range,) = refine_examples(stroke, proj, [(e, 10 ** 6)])
+    assert passes
+    assert (c.distance, c.strand) == (out_of_range.distance, out_of_range.strand) == \
+        _brute_full(db, camera, stroke, e)
+
+
 def test_store_full_stores_without_keeping_in_memory(db):
     from hairgraph.hair.retrieval import ProjectedDatabase
 

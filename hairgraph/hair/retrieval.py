@@ -1403,15 +1403,24 @@ def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
 def _evaluate_seeds(st: _Stroke, sset: _Set, keep: int, extra, bests: _Bests,
                     done: np.ndarray) -> bool:
     """§3.4 step 1 into ``bests`` and ``done``: the seeds (:func:`_seeds`), the given ones
-    (``extra``) first, the others then against their caps. Returns whether a given seed was
-    among them."""
+    (``extra``) first, the others then against their caps; one group with a valid given seed
+    takes its given seeds alone. Returns whether a given seed was among them."""
     # Each group's nearest root gives every group a cap of its own from the start: needed
     # when every group is kept (NearestExample); else, with the root tree (the editor), the
     # pass over all roots it takes (1.7 ms over the coarse copy's 410,000) buys nothing the
     # pilots do not (the editor benchmark's 29 strokes 7 % faster, results the same).
     groups = len(sset.valid) // sset.block
+    given = np.unique(np.asarray(extra, dtype=np.int64))
+    given = given[sset.valid[given]]
+    if groups == 1 and len(given):
+        # One group from a given seed (the refinement, from the coarse pass's best strand of
+        # the example): its threshold is near-final from the start (0.87 to 1 of the final D
+        # on the editor benchmark's slowest strokes), and finding and evaluating the nearest
+        # roots as well cost more than they save (the refinement 16 % faster without them).
+        _evaluate_into(st, sset, given, np.inf, bests, done)
+        return True
     seeds = _seeds(st, sset, extra, per_group=keep >= groups or bests.limit is not None)
-    first = np.intersect1d(seeds, np.asarray(extra, dtype=np.int64))
+    first = np.intersect1d(seeds, given)
     if len(first):
         _evaluate_into(st, sset, first, np.inf, bests, done)
         seeds = seeds[~done[seeds]]
