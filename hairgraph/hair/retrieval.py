@@ -332,15 +332,23 @@ def _as_stroke(stroke_uv, direction: bool, lambda_o: float, lambda_r: float) -> 
     return _Stroke(u, True, directed_tangents(u), float(lambda_o) * rho, float(lambda_r))
 
 
+def _two_threads(run: Callable, first: tuple, second: tuple) -> tuple:
+    """``(run(*first), run(*second))``, the second on a worker thread while this one runs the
+    first (the kernels release the GIL; one hand-off instead of two, the editor benchmark's
+    rankings 4 % faster than with both on the workers)."""
+    later = _POOL.submit(run, *second)
+    return run(*first), later.result()
+
+
 def _in_halves(run: Callable[[int, int], np.ndarray], count: int, m: int) -> np.ndarray:
     """``run(0, count)`` for ``count`` independent strands against ``m`` stroke points, or,
-    over _SPLIT_EVAL (strand, point) pairs, ``run`` on two halves on two threads (the
-    kernels release the GIL; the first half a multiple of 8 strands, the kernels' lanes),
+    over _SPLIT_EVAL (strand, point) pairs, ``run`` on two halves on two threads
+    (:func:`_two_threads`; the first half a multiple of 8 strands, the kernels' lanes),
     concatenated."""
     if count * m < _SPLIT_EVAL:
         return run(0, count)
     mid = count // 2 // 8 * 8
-    return np.concatenate(list(_POOL.map(run, (0, mid), (mid, count))))
+    return np.concatenate(_two_threads(run, (0, mid), (mid, count)))
 
 
 def _evaluate_into(st: _Stroke, sset: _Set, sel: np.ndarray, thr, bests: _Bests,
@@ -1213,7 +1221,7 @@ def _sample_bound(st: _Stroke, grid: _Grid, alive: np.ndarray, rad: float, pts=N
             touched, lb = part(0, len(a))
         else:  # two halves of the stroke points on two threads (the kernel releases the GIL)
             mid = int(np.searchsorted(pt, half))
-            (touched, lb), (t2, lb2) = _POOL.map(part, (0, mid), (mid, len(a)))
+            (touched, lb), (t2, lb2) = _two_threads(part, (0, mid), (mid, len(a)))
             touched |= t2
             lb += lb2
         idx = np.flatnonzero(touched)
