@@ -637,6 +637,18 @@ def test_disc_runs_hold_every_sample_within_the_radius_and_no_far_cell(seed, m, 
         assert np.all((gap_x ** 2 + gap_y ** 2)[inner_c] <= (rad * (1 + 1e-9)) ** 2)
 
 
+def test_unique_and_in_sorted_agree_with_numpy():
+    from hairgraph.hair.retrieval import _in_sorted, _unique
+
+    rng = np.random.default_rng(6)
+    for n in (0, 1, 7, 300, 5000):
+        a = rng.integers(0, max(1, n // 3), n)
+        np.testing.assert_array_equal(_unique(a), np.unique(a))
+        b = _unique(rng.integers(0, max(1, n // 3), n // 2))
+        q = rng.permutation(_unique(a))
+        np.testing.assert_array_equal(_in_sorted(q, b), q[np.isin(q, b)])
+
+
 def test_update_bests_keeps_each_groups_lexicographic_minimum():
     """Each group keeps its smallest D, the lowest strand index on ties, whatever the order
     the strands come in; stopped strands (inf, NaN) change nothing."""

@@ -332,6 +332,21 @@ def _as_stroke(stroke_uv, direction: bool, lambda_o: float, lambda_r: float) -> 
     return _Stroke(u, True, directed_tangents(u), float(lambda_o) * rho, float(lambda_r))
 
 
+def _unique(a: np.ndarray) -> np.ndarray:
+    """The distinct values of an int array, ascending: ``np.unique`` by sorting (numpy 2.4's
+    hash-based ``np.unique`` takes 730 us for 4,560 strand indices, a sort 100 us)."""
+    a = np.sort(np.asarray(a, dtype=np.int64).ravel())
+    return a[np.r_[True, a[1:] != a[:-1]]] if len(a) else a
+
+
+def _in_sorted(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The values of ``a`` that are in ``b`` (sorted ascending), in a's order."""
+    if not len(b):
+        return a[:0]
+    at = np.searchsorted(b, a).clip(0, len(b) - 1)
+    return a[b[at] == a]
+
+
 def _two_threads(run: Callable, first: tuple, second: tuple) -> tuple:
     """``(run(*first), run(*second))``, the second on a worker thread while this one runs the
     first (the kernels release the GIL; one hand-off instead of two, the editor benchmark's
@@ -1103,7 +1118,7 @@ def _seeds(st: _Stroke, sset: _Set, extra, per_group: bool = True) -> np.ndarray
                                   sset.block)
         near = (sset.root_tree.nearest(st.uv[0], k) if sset.root_tree is not None
                 else np.argpartition(d, k - 1)[:k])
-    idx = np.unique(np.concatenate([near, first, np.asarray(extra, dtype=np.int64)]))
+    idx = _unique(np.concatenate([near, first, np.asarray(extra, dtype=np.int64)]))
     return idx[sset.valid[idx]]
 
 
@@ -1355,7 +1370,7 @@ def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray,
         return
     first = _group_argmin(idx // sset.block, lb)
     near = np.argpartition(lb, min(_PILOT, len(lb)) - 1)[:_PILOT]
-    _evaluate_into(st, sset, np.unique(idx[np.r_[first, near]]), thr, bests, done)
+    _evaluate_into(st, sset, _unique(idx[np.r_[first, near]]), thr, bests, done)
 
 
 def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
@@ -1418,7 +1433,7 @@ def _evaluate_seeds(st: _Stroke, sset: _Set, keep: int, extra, bests: _Bests,
     # pass over all roots it takes (1.7 ms over the coarse copy's 410,000) buys nothing the
     # pilots do not (the editor benchmark's 29 strokes 7 % faster, results the same).
     groups = len(sset.valid) // sset.block
-    given = np.unique(np.asarray(extra, dtype=np.int64))
+    given = _unique(np.asarray(extra, dtype=np.int64))
     given = given[sset.valid[given]]
     if groups == 1 and len(given):
         # One group from a given seed (the refinement, from the coarse pass's best strand of
@@ -1428,7 +1443,7 @@ def _evaluate_seeds(st: _Stroke, sset: _Set, keep: int, extra, bests: _Bests,
         _evaluate_into(st, sset, given, np.inf, bests, done)
         return True
     seeds = _seeds(st, sset, extra, per_group=keep >= groups or bests.limit is not None)
-    first = np.intersect1d(seeds, given)
+    first = _in_sorted(given, seeds)
     if len(first):
         _evaluate_into(st, sset, first, np.inf, bests, done)
         seeds = seeds[~done[seeds]]
@@ -1481,7 +1496,7 @@ def _box_pilot(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndarr
         pick = np.r_[_group_argmin(bundles.group[near], blb[near]),
                      np.argpartition(blb[near], min(_BOX_PILOT, len(near)) - 1)[:_BOX_PILOT]]
         sel = bundles.strands[near[pick]].ravel()
-        sel = np.unique(sel[sel >= 0])
+        sel = _unique(sel[sel >= 0])
         sel = sel[~done[sel]]
         _evaluate_into(st, sset, sel, caps[sel // sset.block], bests, done)
     return near, blb
