@@ -159,7 +159,7 @@ from collections import OrderedDict
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from functools import lru_cache
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -311,12 +311,11 @@ class _Stroke:
     def m(self) -> int:
         return len(self.uv)
 
-    @cached_property
+    @property
     def order(self) -> np.ndarray:
         """Stroke point order of :func:`_evaluate`: the |I| = 12 bound points, then the rest
-        (the partial sum over the first can stop a strand)."""
-        pts = _lb_points(self.m)
-        return np.r_[pts, np.setdiff1d(np.arange(self.m), pts)].astype(np.int64)
+        (the partial sum over the first can stop a strand); :func:`_point_order`."""
+        return _point_order(self.m)
 
 
 def _as_stroke(stroke_uv, direction: bool, lambda_o: float, lambda_r: float) -> _Stroke:
@@ -332,11 +331,20 @@ def _as_stroke(stroke_uv, direction: bool, lambda_o: float, lambda_r: float) -> 
     return _Stroke(u, True, directed_tangents(u), float(lambda_o) * rho, float(lambda_r))
 
 
+def _run_starts(a: np.ndarray) -> np.ndarray:
+    """(len(a),) bool: where a run of equal values of ``a`` (1-d) starts."""
+    starts = np.empty(len(a), dtype=bool)
+    if len(a):
+        starts[0] = True
+        np.not_equal(a[1:], a[:-1], out=starts[1:])
+    return starts
+
+
 def _unique(a: np.ndarray) -> np.ndarray:
     """The distinct values of an int array, ascending: ``np.unique`` by sorting (numpy 2.4's
     hash-based ``np.unique`` takes 730 us for 4,560 strand indices, a sort 100 us)."""
     a = np.sort(np.asarray(a, dtype=np.int64).ravel())
-    return a[np.r_[True, a[1:] != a[:-1]]] if len(a) else a
+    return a[_run_starts(a)]
 
 
 def _in_sorted(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -469,6 +477,18 @@ def _lb_points(m: int) -> np.ndarray:
     pts = np.unique(np.round(np.linspace(0, m - 1, min(m, LB_POINTS))).astype(int))
     pts.setflags(write=False)
     return pts
+
+
+@lru_cache(maxsize=1024)
+def _point_order(m: int) -> np.ndarray:
+    """(m,) int64, read-only: the :func:`_lb_points` of m stroke points, then the others in
+    order (memoised: a ranking asks for it on every kernel call)."""
+    pts = _lb_points(m)
+    rest = np.ones(m, dtype=bool)
+    rest[pts] = False
+    order = np.concatenate([pts, np.flatnonzero(rest)]).astype(np.int64)
+    order.setflags(write=False)
+    return order
 
 
 def box_lower_bound(
@@ -629,7 +649,7 @@ class _Grid:
         key = (pt // size) * self.rows + rows
         o = np.argsort(key, kind="stable")
         key = key[o]
-        first = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+        first = np.flatnonzero(_run_starts(key))
         lo, hi = np.minimum.reduceat(c0[o], first), np.maximum.reduceat(c1[o], first)
         return rows[o][first], lo, hi, pt[o][first] // size
 
@@ -1340,13 +1360,11 @@ def _fit_radius(st: _Stroke, grid: _Grid, rad: float, budget: int, pts=None) -> 
 def _group_argmin(g: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Per run of equal values in the sorted ``g``, the position of the smallest ``v`` (the
     first one on ties)."""
-    change = np.ones(len(g), dtype=bool)
-    change[1:] = g[1:] != g[:-1]
-    starts = np.flatnonzero(change)
+    starts = np.flatnonzero(_run_starts(g))
     mins = np.minimum.reduceat(v, starts)
     hit = np.flatnonzero(v == np.repeat(mins, np.diff(np.append(starts, len(v)))))
     run = np.searchsorted(starts, hit, side="right")
-    return hit[np.r_[True, run[1:] != run[:-1]]]
+    return hit[_run_starts(run)]
 
 
 def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray,
@@ -1370,7 +1388,7 @@ def _pilot(st: _Stroke, sset: _Set, thr: float, bests: _Bests, done: np.ndarray,
         return
     first = _group_argmin(idx // sset.block, lb)
     near = np.argpartition(lb, min(_PILOT, len(lb)) - 1)[:_PILOT]
-    _evaluate_into(st, sset, _unique(idx[np.r_[first, near]]), thr, bests, done)
+    _evaluate_into(st, sset, _unique(idx[np.concatenate([first, near])]), thr, bests, done)
 
 
 def _search(st: _Stroke, sset: _Set, keep: int, extra=(), grid: bool = True,
@@ -1493,8 +1511,9 @@ def _box_pilot(st: _Stroke, sset: _Set, keep: int, bests: _Bests, done: np.ndarr
     blb = _box_sums(st, bundles.cols, caps[bundles.group])
     near = np.flatnonzero(np.isfinite(blb))
     if len(near):
-        pick = np.r_[_group_argmin(bundles.group[near], blb[near]),
-                     np.argpartition(blb[near], min(_BOX_PILOT, len(near)) - 1)[:_BOX_PILOT]]
+        pick = np.concatenate([
+            _group_argmin(bundles.group[near], blb[near]),
+            np.argpartition(blb[near], min(_BOX_PILOT, len(near)) - 1)[:_BOX_PILOT]])
         sel = bundles.strands[near[pick]].ravel()
         sel = _unique(sel[sel >= 0])
         sel = sel[~done[sel]]
