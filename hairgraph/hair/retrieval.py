@@ -1455,9 +1455,9 @@ def _evaluate_seeds(st: _Stroke, sset: _Set, keep: int, extra, bests: _Bests,
     given = given[sset.valid[given]]
     if groups == 1 and len(given):
         # One group from a given seed (the refinement, from the coarse pass's best strand of
-        # the example): its threshold is near-final from the start (0.87 to 1 of the final D
-        # on the editor benchmark's slowest strokes), and finding and evaluating the nearest
-        # roots as well cost more than they save (the refinement 16 % faster without them).
+        # the example): its D is near-final from the start (0.65 to 1 of the final, mostly
+        # over 0.87, on the editor benchmarks' slowest strokes), and finding and evaluating
+        # the nearest roots as well cost more than they save (the refinement 16 % faster).
         _evaluate_into(st, sset, given, np.inf, bests, done)
         return True
     seeds = _seeds(st, sset, extra, per_group=keep >= groups or bests.limit is not None)

@@ -402,18 +402,17 @@ def strand_boxes(uv, valid):  # pragma: no cover
     return ok, lo, hi
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _clipped_index(v, origin, cell, count):  # pragma: no cover
+    """``clip(floor((v - origin) / cell), 0, count - 1)`` as an int (float64 arithmetic): a
+    grid coordinate, clipped (monotone, so samples outside the grid sit in its edge cells)."""
+    return int(min(max(np.floor((np.float64(v) - origin) / cell), 0.0), count - 1.0))
+
+
 @njit(cache=True, nogil=True)
 def _cell_of(x, y, x0, y0, cell, cols, rows):  # pragma: no cover
     """Cell index ``row * cols + col`` of a point, coordinates clipped to the grid."""
-    c = min(max(np.floor((np.float64(x) - x0) / cell), 0.0), cols - 1.0)
-    r = min(max(np.floor((np.float64(y) - y0) / cell), 0.0), rows - 1.0)
-    return int(r) * cols + int(c)
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _clipped_index(v, origin, cell, count):  # pragma: no cover
-    """``clip(floor((v - origin) / cell), 0, count - 1)`` as an int (float64 arithmetic)."""
-    return int(min(max(np.floor((v - origin) / cell), 0.0), count - 1.0))
+    return _clipped_index(y, y0, cell, rows) * cols + _clipped_index(x, x0, cell, cols)
 
 
 @njit(cache=True, nogil=True)
